@@ -1,0 +1,87 @@
+"""The paper's thrust-vector attitude law: PD (with an optional I term) on body pitch and
+yaw, allocated to the pitch angles of the two feet.
+
+Signs (REP-103, derived in jethr2_control.model): a foot pitched by theta tilts its thrust
+f towards +x, giving a pitch torque (p_fz - z_c) f sin(theta) about the CoM. The feet are
+below the CoM (p_fz < z_c), so a positive (nose-down) body pitch is corrected by a
+positive common foot pitch. The yaw torque is (L_f / 2) f (sin(theta_R) - sin(theta_L)),
+so a positive (counter-clockwise) yaw error is corrected by theta_L > theta_R:
+
+    theta_common = PD_pitch(pitch - pitch_setpoint)      theta_L = theta_common + delta
+    delta        = PD_yaw(yaw - yaw_setpoint)            theta_R = theta_common - delta
+"""
+import math
+from dataclasses import dataclass
+
+from jethr2_msgs_py.rotations import wrap_angle
+
+
+class Pid:
+    """PID with the derivative taken from a measured rate (no derivative kick) and a
+    clamped integral (anti-windup)."""
+
+    def __init__(self, kp, ki, kd, integral_limit):
+        self.kp, self.ki, self.kd = kp, ki, kd
+        self.integral_limit = integral_limit
+        self.integral = 0.0
+
+    def reset(self):
+        self.integral = 0.0
+
+    def update(self, error, rate, dt):
+        if self.ki > 0.0 and dt > 0.0:
+            limit = self.integral_limit / self.ki
+            self.integral = max(-limit, min(limit, self.integral + error * dt))
+        return self.kp * error + self.ki * self.integral + self.kd * rate
+
+
+@dataclass
+class FootPitch:
+    left: float  # rad, foot pitch in base_link
+    right: float
+    common: float
+    differential: float
+
+
+def clamp(value, low, high):
+    return max(low, min(high, value))
+
+
+class TvcAttitudeLaw:
+    """Body attitude -> foot pitch angles."""
+
+    def __init__(self, pitch_gains, yaw_gains, integral_limit, max_common, max_differential,
+                 foot_range):
+        self.pitch = Pid(*pitch_gains, integral_limit)
+        self.yaw = Pid(*yaw_gains, integral_limit)
+        self.max_common = max_common
+        self.max_differential = max_differential
+        self.foot_range = foot_range
+
+    def reset(self):
+        self.pitch.reset()
+        self.yaw.reset()
+
+    def update(self, pitch_error, pitch_rate, yaw_error, yaw_rate, dt,
+               pitch_enabled=True, yaw_enabled=True):
+        common = 0.0
+        if pitch_enabled:
+            common = clamp(self.pitch.update(pitch_error, pitch_rate, dt),
+                           -self.max_common, self.max_common)
+        differential = 0.0
+        if yaw_enabled:
+            differential = clamp(self.yaw.update(wrap_angle(yaw_error), yaw_rate, dt),
+                                 -self.max_differential, self.max_differential)
+        low, high = self.foot_range
+        return FootPitch(
+            left=clamp(common + differential, low, high),
+            right=clamp(common - differential, low, high),
+            common=common, differential=differential)
+
+
+def euler_rates(roll, pitch, body_rate):
+    """(pitch rate, yaw rate) in rad/s from body angular velocity (ZYX Euler kinematics)."""
+    _, wy, wz = body_rate
+    cr, sr = math.cos(roll), math.sin(roll)
+    cp = max(math.cos(pitch), 1e-3)
+    return cr * wy - sr * wz, (sr * wy + cr * wz) / cp

@@ -1,0 +1,32 @@
+"""Parameter specifications, free of rclpy: name, default, description and range.
+
+Pure modules define their parameters with these; node shells turn them into
+ROS parameter declarations with descriptors (jethr2_msgs_py.ros_params).
+"""
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    name: str
+    default: object
+    description: str
+    min: float = None
+    max: float = None
+    choices: tuple = ()
+    read_only: bool = False
+
+    def check(self, value):
+        """The reason value is not acceptable, or None."""
+        if self.choices and value not in self.choices:
+            return f'{self.name} must be one of {", ".join(map(str, self.choices))}, not {value!r}'
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            if self.min is not None and value < self.min:
+                return f'{self.name} = {value} is below its minimum {self.min}'
+            if self.max is not None and value > self.max:
+                return f'{self.name} = {value} is above its maximum {self.max}'
+        return None
+
+
+def defaults(specs):
+    return {spec.name: spec.default for spec in specs}

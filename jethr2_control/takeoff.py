@@ -1,0 +1,81 @@
+"""Takeoff building blocks: the preplanned thrust profile and liftoff detection."""
+import enum
+import math
+
+GRAVITY = 9.81
+
+
+class Phase(enum.Enum):
+    DISARMED = 'disarmed'  # zero thrust; arming needed before anything else
+    ARMED = 'armed'  # zero thrust, ready for takeoff
+    TAKEOFF = 'takeoff'  # thrust follows the profile
+    LANDING = 'landing'  # thrust ramps down, then ARMED
+    FAILSAFE = 'failsafe'  # thrust ramps down, then DISARMED
+    EMERGENCY_STOP = 'emergency_stop'  # zero thrust at once, latched
+
+
+class ThrustProfile:
+    """Each fan's thrust ramps linearly from 0 to the takeoff thrust, then holds
+    (the paper: all fans equal, preplanned)."""
+
+    def __init__(self, takeoff_thrust_n, ramp_time_s):
+        self.takeoff_thrust_n = takeoff_thrust_n
+        self.ramp_time_s = ramp_time_s
+
+    def thrust(self, time_since_takeoff_s):
+        if time_since_takeoff_s <= 0.0:
+            return 0.0
+        if self.ramp_time_s <= 0.0:
+            return self.takeoff_thrust_n
+        return self.takeoff_thrust_n * min(1.0, time_since_takeoff_s / self.ramp_time_s)
+
+
+def ramp_down(thrust_n, rate_n_per_s, dt):
+    return max(0.0, thrust_n - rate_n_per_s * dt)
+
+
+class LiftoffDetector:
+    """Airborne once the world-vertical specific force exceeds g by a margin for a few
+    consecutive samples: on the ground the feet carry what the fans do not, so the IMU
+    reads g; in the air it reads thrust / mass. Needs no ground truth, works on hardware."""
+
+    def __init__(self, margin_m_s2, confirm_samples):
+        self.margin = margin_m_s2
+        self.confirm_samples = confirm_samples
+        self.count = 0
+
+    def reset(self):
+        self.count = 0
+
+    def update(self, vertical_specific_force):
+        if vertical_specific_force > GRAVITY + self.margin:
+            self.count += 1
+        else:
+            self.count = 0
+        return self.count >= self.confirm_samples
+
+
+class GroundClearance:
+    """How far the feet may pitch just after liftoff without striking the ground.
+
+    The climb since liftoff is integrated from the IMU's vertical specific force (a short
+    window, so drift does not matter), and a foot of half-length l clears the ground at
+    pitch theta once the climb h exceeds l sin(theta)."""
+
+    def __init__(self, foot_half_length_m):
+        self.foot_half_length_m = foot_half_length_m
+        self.reset()
+
+    def reset(self):
+        self.velocity = 0.0
+        self.height = 0.0
+
+    def update(self, vertical_specific_force, dt):
+        self.velocity += (vertical_specific_force - GRAVITY) * dt
+        self.height = max(0.0, self.height + self.velocity * dt)
+        return self.max_foot_pitch()
+
+    def max_foot_pitch(self):
+        if self.foot_half_length_m <= 0.0:
+            return math.pi / 2
+        return math.asin(min(1.0, self.height / self.foot_half_length_m))

@@ -1,0 +1,1 @@
+"""Trial tools: the recorder node, the takeoff trial runner and bag analysis."""

@@ -1,0 +1,151 @@
+"""Takeoff-trial analysis from a rosbag2 bag (sim or hardware), with rosbags; no rclpy.
+
+Everything is computed from the bag alone. Attitude comes from ground truth when the bag
+has it (sim) and from the IMU otherwise; liftoff from ground-truth height, or (hardware)
+from the IMU with the controller's own liftoff detector. Metrics that need ground truth
+are None in a hardware bag, not guessed.
+"""
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from rosbags.highlevel import AnyReader
+from rosbags.typesys import Stores, get_typestore
+
+from jethr2_control.controller import PARAMETERS as CONTROLLER_PARAMETERS
+from jethr2_control.params import defaults
+from jethr2_control.robot_model import foot_pitch
+from jethr2_control.takeoff import LiftoffDetector
+from jethr2_msgs_py import contract
+from jethr2_msgs_py.rotations import euler_from_quaternion, rotation_matrix, wrap_angle
+
+LIFTOFF_HEIGHT_M = 0.01  # ground-truth climb that counts as liftoff
+
+
+@dataclass
+class Series:
+    t: np.ndarray  # s, header stamps
+    values: np.ndarray
+
+
+@dataclass
+class Trial:
+    attitude: Series  # roll, pitch, yaw [rad]
+    attitude_source: str
+    height: Series  # base_link z [m] (ground truth only)
+    fan_thrust: Series  # commanded thrust per fan [N], columns in contract.FAN_NAMES order
+    foot_pitch: Series  # commanded foot pitch in base_link, left and right [rad]
+    imu_vertical_force: Series  # world-vertical specific force [m/s^2]
+
+
+def _stamp(msg):
+    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+
+
+def _series(rows):
+    if not rows:
+        return Series(np.zeros(0), np.zeros((0, 0)))
+    rows.sort(key=lambda r: r[0])
+    return Series(np.array([r[0] for r in rows]), np.array([r[1] for r in rows], dtype=float))
+
+
+def load_trial(bag_path):
+    typestore = get_typestore(Stores.ROS2_JAZZY)
+    rows = {key: [] for key in ('odom', 'odom_z', 'imu', 'imu_z', 'fans', 'feet')}
+    with AnyReader([Path(bag_path)], default_typestore=typestore) as reader:
+        for connection, _, raw in reader.messages():
+            topic = connection.topic
+            msg = reader.deserialize(raw, connection.msgtype)
+            t = _stamp(msg)
+            if topic.endswith(contract.TOPIC_GROUND_TRUTH):
+                o = msg.pose.pose.orientation
+                rows['odom'].append((t, euler_from_quaternion((o.x, o.y, o.z, o.w))))
+                rows['odom_z'].append((t, msg.pose.pose.position.z))
+            elif topic.endswith(contract.TOPIC_IMU):
+                o, a = msg.orientation, msg.linear_acceleration
+                q = (o.x, o.y, o.z, o.w)
+                rows['imu'].append((t, euler_from_quaternion(q)))
+                rows['imu_z'].append((t, (rotation_matrix(q) @ np.array([a.x, a.y, a.z]))[2]))
+            elif topic.endswith(contract.TOPIC_FAN_COMMANDS):
+                thrust = dict(zip(msg.name, msg.effort))
+                rows['fans'].append((t, [thrust.get(n, 0.0) for n in contract.FAN_NAMES]))
+            elif topic.endswith(contract.TOPIC_JOINT_COMMANDS):
+                position = dict(zip(msg.name, msg.position))
+                if all(n in position for n in contract.JOINT_NAMES):
+                    rows['feet'].append((t, [foot_pitch(position, leg) for leg in contract.LEGS]))
+    has_truth = bool(rows['odom'])
+    return Trial(
+        attitude=_series(rows['odom'] if has_truth else rows['imu']),
+        attitude_source='ground_truth' if has_truth else 'imu',
+        height=_series(rows['odom_z']),
+        fan_thrust=_series(rows['fans']),
+        foot_pitch=_series(rows['feet']),
+        imu_vertical_force=_series(rows['imu_z']),
+    )
+
+
+def takeoff_time(trial):
+    """Stamp of the first fan command above zero thrust, or None."""
+    fans = trial.fan_thrust
+    above = np.nonzero(fans.values.max(axis=1) > 0.0)[0] if len(fans.t) else []
+    return float(fans.t[above[0]]) if len(above) else None
+
+
+def liftoff_time(trial, takeoff_t):
+    if len(trial.height.t):
+        before = trial.height.t <= takeoff_t
+        ground = trial.height.values[before][-1] if before.any() else trial.height.values[0]
+        after = np.nonzero((trial.height.t >= takeoff_t)
+                           & (trial.height.values > ground + LIFTOFF_HEIGHT_M))[0]
+        return (float(trial.height.t[after[0]]) if len(after) else None), float(ground)
+    cfg = defaults(CONTROLLER_PARAMETERS)
+    detector = LiftoffDetector(cfg['liftoff_accel_margin_m_s2'], cfg['liftoff_confirm_samples'])
+    for t, force in zip(trial.imu_vertical_force.t, trial.imu_vertical_force.values):
+        if t >= takeoff_t and detector.update(force):
+            return float(t), None
+    return None, None
+
+
+def _value_at(series, t):
+    index = np.searchsorted(series.t, t)
+    return float(series.values[index]) if index < len(series.t) else None
+
+
+def _crop(series, end_t):
+    keep = series.t <= end_t
+    return Series(series.t[keep], series.values[keep])
+
+
+def compute_metrics(trial, duration_s=None):
+    """Metrics of a trial; with duration_s, of the window [takeoff, takeoff + duration_s]
+    only, so that what the bag holds past the end does not count."""
+    takeoff_t = takeoff_time(trial)
+    if takeoff_t is not None and duration_s is not None:
+        end_t = takeoff_t + duration_s
+        trial = Trial(_crop(trial.attitude, end_t), trial.attitude_source,
+                      _crop(trial.height, end_t), _crop(trial.fan_thrust, end_t),
+                      _crop(trial.foot_pitch, end_t), _crop(trial.imu_vertical_force, end_t))
+    metrics = {'attitude_source': trial.attitude_source, 'takeoff_time_s': takeoff_t,
+               'liftoff_time_s': None, 'height_at_liftoff_plus_2s_m': None,
+               'max_height_m': None}
+    if takeoff_t is None:
+        return metrics
+    lift_t, ground = liftoff_time(trial, takeoff_t)
+    if lift_t is None:
+        return metrics
+    metrics['liftoff_time_s'] = lift_t - takeoff_t  # after the takeoff command
+    if ground is not None:
+        at_2s = _value_at(trial.height, lift_t + 2.0)
+        metrics['height_at_liftoff_plus_2s_m'] = None if at_2s is None else at_2s - ground
+        metrics['max_height_m'] = float(trial.height.values.max() - ground)
+    att = trial.attitude
+    yaw0 = _value_at(Series(att.t, att.values[:, 2]), takeoff_t)
+    after = att.t >= lift_t
+    angles = {'roll': att.values[after, 0], 'pitch': att.values[after, 1],
+              'yaw': np.array([wrap_angle(y - yaw0) for y in att.values[after, 2]])}
+    for name, values in angles.items():
+        degrees = np.degrees(values)
+        metrics[f'{name}_min_deg'] = float(degrees.min())
+        metrics[f'{name}_max_deg'] = float(degrees.max())
+        metrics[f'{name}_final_deg'] = float(degrees[-1])
+    return metrics

@@ -1,0 +1,120 @@
+"""trial_recorder: records topics to a rosbag2 bag (written with rosbags).
+
+Subscriptions are raw: the CDR bytes that arrive are the bytes written, with no
+deserialise/serialise on the way. Topic types come from the contract, or from the graph
+for topics outside it (recorded from when they first appear).
+"""
+import importlib
+from pathlib import Path
+
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.typesys import Stores, get_typestore
+
+from jethr2_control.params import ParamSpec
+from jethr2_msgs_py import contract
+from jethr2_msgs_py.ros_node import declare_parameters, diagnostic_array, run_node
+
+STORAGE = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
+PARAMETERS = (
+    ParamSpec('output', '', 'bag directory to create; it must not exist yet'),
+    ParamSpec('topics', list(contract.RECORDED_TOPICS), 'topics to record (relative names are '
+              'resolved in the node namespace)'),
+    ParamSpec('storage', 'mcap', 'storage plugin', choices=tuple(STORAGE)),
+)
+DISCOVERY_PERIOD_S = 0.5
+DIAGNOSTICS_PERIOD_S = 0.5
+
+
+def message_class(type_name):
+    """'sensor_msgs/msg/Imu' -> the generated Python class."""
+    package, kind, name = type_name.split('/')
+    return getattr(importlib.import_module(f'{package}.{kind}'), name)
+
+
+class TrialRecorderNode(Node):
+    def __init__(self):
+        super().__init__('trial_recorder')
+        values = declare_parameters(self, PARAMETERS)
+        if not values['output']:
+            raise ValueError('parameter output (the bag directory) is required')
+        self.path = Path(values['output'])
+        if self.path.exists():
+            raise ValueError(f'{self.path} exists already; the recorder never overwrites a bag')
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.typestore = get_typestore(Stores.ROS2_JAZZY)
+        self.writer = Writer(self.path, version=9, storage_plugin=STORAGE[values['storage']])
+        self.writer.open()
+        self.wanted = {}
+        for topic in values['topics']:
+            resolved = self.resolve_topic_name(topic)
+            relative = topic.lstrip('/')
+            self.wanted[resolved] = contract.RECORDED_TOPICS.get(relative)
+        self.counts = {}
+        self._recorded = {}
+        self._wall = Clock(clock_type=ClockType.STEADY_TIME)
+        self.diagnostics_pub = self.create_publisher(
+            DiagnosticArray, contract.TOPIC_DIAGNOSTICS, 10)
+        self.subscribe_known()
+        self.create_timer(DISCOVERY_PERIOD_S, self.subscribe_known, clock=self._wall)
+        self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics, clock=self._wall)
+        self.get_logger().info(f'recording {len(self.wanted)} topics to {self.path}')
+
+    def subscribe_known(self):
+        graph = dict(self.get_topic_names_and_types())
+        for topic, type_name in self.wanted.items():
+            if topic in self._recorded:
+                continue
+            if type_name is None and topic in graph:
+                type_name = graph[topic][0]
+            if type_name is None:
+                continue
+            connection = self.writer.add_connection(topic, type_name, typestore=self.typestore)
+            self.counts[topic] = {'received': 0, 'written': 0, 'dropped': 0}
+            latched = topic.lstrip('/') in contract.LATCHED_TOPICS
+            self._recorded[topic] = self.create_subscription(
+                message_class(type_name), topic,
+                lambda data, t=topic, c=connection: self.on_message(t, c, data),
+                contract.QOS_LATCHED if latched else contract.QOS_RECORD, raw=True)
+
+    def on_message(self, topic, connection, data):
+        counts = self.counts[topic]
+        counts['received'] += 1
+        try:
+            self.writer.write(connection, self.get_clock().now().nanoseconds, data)
+            counts['written'] += 1
+        except Exception as error:  # a full disk must not end the recording of the rest
+            counts['dropped'] += 1
+            self.get_logger().error(f'{topic}: message not written: {error}',
+                                    throttle_duration_sec=1.0)
+
+    def publish_diagnostics(self):
+        statuses = []
+        for topic in self.wanted:
+            counts = self.counts.get(topic)
+            if counts is None:
+                statuses.append((f'trial_recorder: {topic}', str(self.path), 'WARN',
+                                 'topic not seen yet', {}))
+                continue
+            level = 'ERROR' if counts['dropped'] else 'OK'
+            publishers = self._recorded[topic].get_publisher_count()
+            statuses.append((f'trial_recorder: {topic}', str(self.path), level,
+                             f'{counts["written"]} written', {**counts, 'publishers': publishers}))
+        self.diagnostics_pub.publish(diagnostic_array(self.get_clock().now().to_msg(), statuses))
+
+    def destroy_node(self):
+        self.writer.close()
+        summary = ', '.join(f'{t}: {c["received"]} received, {c["written"]} written, '
+                            f'{c["dropped"]} dropped' for t, c in self.counts.items())
+        self.get_logger().info(f'bag closed: {self.path} ({summary})')
+        super().destroy_node()
+
+
+def main(args=None):
+    run_node(TrialRecorderNode, args)
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,248 @@
+"""takeoff_trial: one simulated takeoff, end to end.
+
+Starts sim_plant (paused, lockstep unless told otherwise), tvc_controller and
+trial_recorder as separate processes, arms, takes off, runs --duration seconds of sim
+time, stops everything (also on Ctrl-C or when a node fails) and writes metrics.json
+next to the bag. Exit status: 0 done, 1 the trial failed, 130 interrupted.
+"""
+import argparse
+import json
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from datetime import datetime
+from pathlib import Path
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rosgraph_msgs.msg import Clock
+from std_srvs.srv import SetBool, Trigger
+
+from jethr2_control.controller import CONDITIONS
+from jethr2_control.trials.analysis import compute_metrics, load_trial
+from jethr2_msgs_py import contract
+from jethr2_msgs_py.convert import ns_from_time
+
+STARTUP_TIMEOUT_S = 60.0
+STOP_TIMEOUT_S = 10.0
+
+
+class TrialError(RuntimeError):
+    pass
+
+
+def ros_environment(environ=None):
+    """The environment for every ROS process of a trial: DDS on loopback, and a domain of
+    its own unless the caller chose one."""
+    env = dict(os.environ if environ is None else environ)
+    env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    env.setdefault('ROS_DOMAIN_ID', str(random.randint(1, 100)))
+    env['PYTHONUNBUFFERED'] = '1'
+    return env
+
+
+def ros_args(**parameters):
+    args = ['--ros-args']
+    for name, value in parameters.items():
+        if isinstance(value, bool):
+            value = str(value).lower()
+        args += ['-p', f'{name}:={value}']
+    return args
+
+
+class Processes:
+    """Child processes in their own sessions, stopped in a chosen order, never orphaned."""
+
+    def __init__(self, log_dir, env):
+        self.log_dir = log_dir
+        self.env = env
+        self.children = {}
+
+    def start(self, name, module, args):
+        log = open(self.log_dir / f'{name}.log', 'w')
+        self.children[name] = subprocess.Popen(
+            [sys.executable, '-m', module, *args], stdout=log, stderr=subprocess.STDOUT,
+            env=self.env, start_new_session=True)
+        log.close()
+
+    def check_alive(self):
+        for name, child in self.children.items():
+            if child.poll() is not None:
+                tail = (self.log_dir / f'{name}.log').read_text().strip().splitlines()[-5:]
+                raise TrialError(f'{name} exited with {child.returncode}: ' + ' | '.join(tail))
+
+    def stop(self, name):
+        child = self.children.pop(name, None)
+        if child is None or child.poll() is not None:
+            return
+        child.send_signal(signal.SIGINT)
+        try:
+            child.wait(STOP_TIMEOUT_S)
+        except subprocess.TimeoutExpired:
+            child.kill()
+            child.wait()
+
+    def stop_all(self):
+        for name in list(self.children):
+            self.stop(name)
+
+
+class TrialClient:
+    """The runner's own ROS node: service calls and sim time, all waits with deadlines."""
+
+    def __init__(self, env_domain):
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=int(env_domain))
+        self.node = rclpy.create_node('takeoff_trial', context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.sim_time_ns = None
+        self.recorder_reports = []
+        self.node.create_subscription(Clock, contract.TOPIC_CLOCK, self._on_clock,
+                                      contract.QOS_LATCHED)
+        self.node.create_subscription(DiagnosticArray, contract.TOPIC_DIAGNOSTICS,
+                                      self._on_diagnostics, 50)
+        self.arm = self.node.create_client(SetBool, contract.SERVICE_ARM)
+        self.takeoff = self.node.create_client(Trigger, contract.SERVICE_TAKEOFF)
+        self.pause = self.node.create_client(SetBool, contract.SERVICE_PAUSE)
+
+    def _on_clock(self, msg):
+        self.sim_time_ns = ns_from_time(msg.clock)
+
+    def _on_diagnostics(self, msg):
+        counts = sorted((s.name, tuple((kv.key, kv.value) for kv in s.values))
+                        for s in msg.status if s.name.startswith('trial_recorder'))
+        if counts:
+            self.recorder_reports.append(counts)
+
+    def recorder_caught_up(self):
+        """A condition: with the plant paused, the recorder has everything once two of its
+        reports after now show the same counts."""
+        start = len(self.recorder_reports)
+
+        def condition():
+            reports = self.recorder_reports[start:]
+            return len(reports) >= 2 and reports[-1] == reports[-2]
+        return condition
+
+    def wait_for(self, condition, timeout_s, what, processes):
+        deadline = time.monotonic() + timeout_s
+        while not condition():
+            if time.monotonic() > deadline:
+                raise TrialError(f'timed out after {timeout_s} s waiting for {what}')
+            processes.check_alive()
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def call(self, client, request, processes):
+        future = client.call_async(request)
+        self.wait_for(future.done, 10.0, f'{client.srv_name}', processes)
+        return future.result()
+
+    def recorder_matched(self, topics):
+        """True once the recorder reports a matched publisher on every topic: the graph
+        showing its subscriptions is not enough, the publishers must have matched them."""
+        if not self.recorder_reports:
+            return False
+        report = dict(self.recorder_reports[-1])
+        for topic in topics:
+            values = dict(report.get(f'trial_recorder: {self.node.resolve_topic_name(topic)}', ()))
+            if int(values.get('publishers', 0)) < 1:
+                return False
+        return True
+
+    def close(self):
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.context.try_shutdown()
+
+
+def run_trial(condition='pitch_yaw', duration_s=3.0, out_dir=None, seed=0, pacing='lockstep',
+              posture='P1', plant_parameters=None, controller_parameters=None, env=None):
+    """Run one trial; returns (metrics dict, bag path). Raises TrialError on failure."""
+    pitch, yaw = CONDITIONS[condition]
+    out = Path(out_dir or Path('trials') / datetime.now().strftime(f'%Y%m%d-%H%M%S-{condition}'))
+    bag = out / 'bag'
+    if bag.exists():
+        raise TrialError(f'{bag} exists already; choose another --out')
+    out.mkdir(parents=True, exist_ok=True)
+    env = ros_environment(env)
+    processes = Processes(out, env)
+    client = None
+    try:
+        processes.start('sim_plant', 'jethr2_sim.plant_node', ros_args(
+            seed=seed, pacing=pacing, start_paused=True, posture=posture,
+            **(plant_parameters or {})))
+        processes.start('tvc_controller', 'jethr2_control.tvc_node', ros_args(
+            use_sim_time=True, enable_pitch_control=pitch, enable_yaw_control=yaw,
+            posture=posture, **(controller_parameters or {})))
+        processes.start('trial_recorder', 'jethr2_control.trials.recorder', ros_args(
+            use_sim_time=True, output=str(bag)))
+        client = TrialClient(env['ROS_DOMAIN_ID'])
+        for service in (client.arm, client.takeoff, client.pause):
+            client.wait_for(service.service_is_ready, STARTUP_TIMEOUT_S,
+                            f'service {service.srv_name}', processes)
+        published = [t for t in contract.RECORDED_TOPICS if t not in contract.LATCHED_TOPICS]
+        client.wait_for(lambda: client.recorder_matched(published), STARTUP_TIMEOUT_S,
+                        'the recorder to match every publisher', processes)
+        client.wait_for(lambda: client.sim_time_ns is not None, STARTUP_TIMEOUT_S, '/clock',
+                        processes)
+        deadline = time.monotonic() + STARTUP_TIMEOUT_S
+        while not (answer := client.call(client.arm, SetBool.Request(data=True), processes)).success:
+            if time.monotonic() > deadline:
+                raise TrialError(f'arm refused: {answer.message}')
+            client.executor.spin_once(timeout_sec=0.2)
+        answer = client.call(client.takeoff, Trigger.Request(), processes)
+        if not answer.success:
+            raise TrialError(f'takeoff refused: {answer.message}')
+        end_ns = client.sim_time_ns + int(duration_s * 1e9)
+        client.call(client.pause, SetBool.Request(data=False), processes)
+        client.wait_for(lambda: client.sim_time_ns >= end_ns, 30.0 + 20.0 * duration_s,
+                        f'{duration_s} s of sim time', processes)
+        client.call(client.pause, SetBool.Request(data=True), processes)
+        client.wait_for(client.recorder_caught_up(), 10.0, 'the recorder to catch up',
+                        processes)
+    finally:
+        processes.stop('trial_recorder')
+        processes.stop_all()
+        if client is not None:
+            client.close()
+    metrics = compute_metrics(load_trial(bag), duration_s)
+    metrics.update(condition=condition, seed=seed, pacing=pacing, posture=posture,
+                   duration_s=duration_s)
+    (out / 'metrics.json').write_text(json.dumps(metrics, indent=2) + '\n')
+    return metrics, bag
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--condition', choices=tuple(CONDITIONS), default='pitch_yaw')
+    parser.add_argument('--duration', type=float, default=3.0,
+                        help='seconds of sim time after the takeoff command (default 3)')
+    parser.add_argument('--out', help='output directory (default trials/<date>-<condition>)')
+    parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument('--pacing', choices=('lockstep', 'realtime', 'fast'), default='lockstep')
+    parser.add_argument('--posture', choices=('P1', 'P2', 'P3'), default='P1')
+    args = parser.parse_args(argv)
+    if args.duration <= 0:
+        parser.error('--duration must be positive')
+    try:
+        metrics, bag = run_trial(args.condition, args.duration, args.out, args.seed,
+                                 args.pacing, args.posture)
+    except KeyboardInterrupt:
+        print('interrupted: every process stopped', file=sys.stderr)
+        return 130
+    except TrialError as error:
+        print(f'trial failed: {error}', file=sys.stderr)
+        return 1
+    print(json.dumps(metrics, indent=2))
+    print(f'bag: {bag}\nmetrics: {bag.parent / "metrics.json"}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

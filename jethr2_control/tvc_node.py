@@ -1,0 +1,168 @@
+"""tvc_controller: the thrust-vector attitude controller node.
+
+A thin shell around jethr2_control.controller.TvcController: every IMU sample runs one
+control step and the answer is published on joint_commands and fan_commands, stamped
+with the sample's stamp. It works the same against sim_plant and against the hardware
+bridges.
+"""
+import math
+
+from diagnostic_msgs.msg import DiagnosticArray
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.node import Node
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import Bool
+from std_srvs.srv import SetBool, Trigger
+
+from jethr2_control.controller import PARAMETERS, TvcController
+from jethr2_control.robot_model import RobotModel, load_postures
+from jethr2_control.takeoff import Phase
+from jethr2_msgs_py import contract, resources
+from jethr2_msgs_py.convert import fan_thrusts_msg, imu_from_msg, joint_state_msg
+from jethr2_msgs_py.ros_node import declare_parameters, diagnostic_array, run_node
+
+DIAGNOSTICS_PERIOD_S = 1.0
+
+
+class TvcControllerNode(Node):
+    def __init__(self):
+        super().__init__('tvc_controller')
+        config = declare_parameters(self, PARAMETERS)
+        postures, _ = load_postures(resources.config_path(config['postures_file']))
+        self.controller = TvcController(
+            config, postures, RobotModel.from_file(resources.urdf_path()))
+        self.add_on_set_parameters_callback(self._refuse_while_armed)
+        self.add_post_set_parameters_callback(self._rebuild)
+        self._postures = postures
+        self._last_phase = None
+
+        self.joint_pub = self.create_publisher(
+            JointState, contract.TOPIC_JOINT_COMMANDS, contract.QOS_COMMANDS)
+        self.fan_pub = self.create_publisher(
+            JointState, contract.TOPIC_FAN_COMMANDS, contract.QOS_COMMANDS)
+        self.diagnostics_pub = self.create_publisher(
+            DiagnosticArray, contract.TOPIC_DIAGNOSTICS, 10)
+        self.create_subscription(
+            Imu, contract.TOPIC_IMU, self.on_imu, contract.QOS_SENSOR_SUBSCRIBE)
+        self.create_subscription(
+            JointState, contract.TOPIC_JOINT_STATES, self.on_joint_states,
+            contract.QOS_SENSOR_SUBSCRIBE)
+        self.create_subscription(
+            Bool, contract.TOPIC_EMERGENCY_STOP, self.on_emergency_stop, contract.QOS_LATCHED)
+        self.create_service(SetBool, contract.SERVICE_ARM, self.on_arm)
+        self.create_service(Trigger, contract.SERVICE_TAKEOFF, self.on_takeoff)
+        self.create_service(Trigger, contract.SERVICE_LAND, self.on_land)
+        self.create_timer(config['imu_period_s'], self.on_watchdog)
+        self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics)
+
+    def _now_ns(self):
+        return self.get_clock().now().nanoseconds
+
+    # -- parameters ----------------------------------------------------------------
+    def _refuse_while_armed(self, parameters):
+        if self.controller.status.phase not in (Phase.DISARMED, Phase.EMERGENCY_STOP):
+            return SetParametersResult(
+                successful=False, reason='parameters change only while disarmed')
+        return SetParametersResult(successful=True)
+
+    def _rebuild(self, parameters):
+        config = {spec.name: self.get_parameter(spec.name).value for spec in PARAMETERS}
+        previous = self.controller
+        self.controller = TvcController(config, self._postures, previous.model)
+        self.controller.set_emergency_stop(previous.emergency_stop)
+        self.get_logger().info(
+            'parameters changed: ' + ', '.join(f'{p.name}={p.value}' for p in parameters))
+
+    # -- inputs --------------------------------------------------------------------
+    def on_imu(self, msg):
+        commands = self.controller.update(imu_from_msg(msg), self._now_ns())
+        if commands is None:
+            self.get_logger().warn(
+                'IMU sample with non-finite values dropped', throttle_duration_sec=1.0)
+        else:
+            self.publish(commands)
+        self._log_phase()
+
+    def on_joint_states(self, msg):
+        self.controller.joint_states_received(self._now_ns())
+
+    def on_emergency_stop(self, msg):
+        self.controller.set_emergency_stop(msg.data)
+        if msg.data:
+            self.publish_zero_thrust()
+        self._log_phase()
+
+    def on_watchdog(self):
+        commands = self.controller.check_watchdog(self._now_ns())
+        if commands is not None:
+            self.publish(commands)
+        self._log_phase()
+
+    def on_arm(self, request, response):
+        response.success, response.message = self.controller.arm(request.data, self._now_ns())
+        self._answer('arm' if request.data else 'disarm', response)
+        return response
+
+    def on_takeoff(self, request, response):
+        response.success, response.message = self.controller.takeoff()
+        self._answer('takeoff', response)
+        return response
+
+    def on_land(self, request, response):
+        response.success, response.message = self.controller.land()
+        self._answer('land', response)
+        return response
+
+    # -- outputs -------------------------------------------------------------------
+    def publish(self, commands):
+        self.joint_pub.publish(joint_state_msg(
+            commands.stamp_ns, commands.joint_positions.keys(),
+            position=commands.joint_positions.values()))
+        self.fan_pub.publish(fan_thrusts_msg(commands.stamp_ns, commands.fan_thrusts_n))
+
+    def publish_zero_thrust(self):
+        stamp = (self.controller.last_sample.stamp_ns if self.controller.last_sample
+                 else self._now_ns())
+        self.fan_pub.publish(fan_thrusts_msg(stamp, {n: 0.0 for n in contract.FAN_NAMES}))
+
+    def _answer(self, request, response):
+        if response.success:
+            self.get_logger().info(f'{request}: {response.message}')
+        else:
+            self.get_logger().warn(f'{request} refused: {response.message}')
+        self._log_phase()
+
+    def _log_phase(self):
+        status = self.controller.status
+        key = (status.phase, status.reason, status.airborne)
+        if key == self._last_phase:
+            return
+        self._last_phase = key
+        text = f'phase {status.phase.value}{" (airborne)" if status.airborne else ""}: ' \
+            f'{status.reason}'
+        if status.phase in (Phase.FAILSAFE, Phase.EMERGENCY_STOP):
+            self.get_logger().warn(text)
+        else:
+            self.get_logger().info(text)
+
+    def publish_diagnostics(self):
+        status = self.controller.status
+        level = {Phase.FAILSAFE: 'ERROR', Phase.EMERGENCY_STOP: 'ERROR'}.get(status.phase, 'OK')
+        values = {'phase': status.phase.value, 'airborne': status.airborne,
+                  'thrust_per_fan_n': f'{self.controller.thrust_n:.2f}',
+                  **status.counters}
+        if status.foot is not None:
+            values['foot_pitch_left_deg'] = f'{math.degrees(status.foot.left):.2f}'
+            values['foot_pitch_right_deg'] = f'{math.degrees(status.foot.right):.2f}'
+        self.diagnostics_pub.publish(diagnostic_array(
+            self.get_clock().now().to_msg(),
+            [('tvc_controller: takeoff', self.get_fully_qualified_name(), level,
+              status.reason, values)]))
+
+
+def main(args=None):
+    run_node(TvcControllerNode, args)
+
+
+if __name__ == '__main__':
+    main()

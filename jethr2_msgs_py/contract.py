@@ -1,0 +1,71 @@
+"""The one place that defines Jet-HR2's joint and fan names, topics, frames and QoS.
+
+Frames follow REP-103: bodies are x forward, y left, z up (FLU); the world is ENU.
+The paper puts the left foot at -y; here the left foot is at +y. Its force equations
+(1)-(3) hold as printed once the left foot is taken at +y (see jethr2_control.model).
+
+Topics are relative names so that a namespace can be pushed onto every node.
+"""
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+    qos_profile_sensor_data,
+)
+
+LEGS = ('left', 'right')
+LEG_JOINTS = ('hip_roll', 'hip_yaw', 'hip_pitch', 'knee', 'ankle_pitch')
+JOINT_NAMES = tuple(f'{leg}_{joint}' for leg in LEGS for joint in LEG_JOINTS)
+
+WAIST_FRONT_FAN = 'waist_front_fan'
+WAIST_REAR_FAN = 'waist_rear_fan'
+LEFT_FOOT_FAN = 'left_foot_fan'
+RIGHT_FOOT_FAN = 'right_foot_fan'
+FAN_NAMES = (WAIST_FRONT_FAN, WAIST_REAR_FAN, LEFT_FOOT_FAN, RIGHT_FOOT_FAN)
+
+BASE_FRAME = 'base_link'
+IMU_FRAME = 'imu_link'
+WORLD_FRAME = 'world'
+
+TOPIC_IMU = 'imu/data'
+TOPIC_JOINT_STATES = 'joint_states'
+TOPIC_JOINT_COMMANDS = 'joint_commands'
+TOPIC_FAN_COMMANDS = 'fan_commands'
+TOPIC_FAN_STATES = 'fan_states'
+TOPIC_GROUND_TRUTH = 'ground_truth/odom'
+TOPIC_EMERGENCY_STOP = 'emergency_stop'
+TOPIC_DIAGNOSTICS = 'diagnostics'
+TOPIC_CLOCK = '/clock'
+
+SERVICE_ARM = 'arm'
+SERVICE_TAKEOFF = 'takeoff'
+SERVICE_LAND = 'land'
+SERVICE_PAUSE = 'pause'
+
+# Publishers are reliable: that serves reliable and best-effort subscribers alike. The
+# deep history lets a reliable reader (the recorder) lag briefly without losing samples.
+QOS_PUBLISH = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE)
+# Consumers of high-rate sensor streams prefer the newest sample over a blocked queue.
+QOS_SENSOR_SUBSCRIBE = qos_profile_sensor_data
+# Commands must not be lost: lockstep simulation waits for them.
+QOS_COMMANDS = QOS_PUBLISH
+# A late joiner must still learn that the robot is e-stopped.
+QOS_LATCHED = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL)
+# The recorder must see every message the publishers send.
+QOS_RECORD = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=200, reliability=ReliabilityPolicy.RELIABLE)
+
+# Every topic of the contract with its message type, as recorded in trial bags.
+RECORDED_TOPICS = {
+    TOPIC_IMU: 'sensor_msgs/msg/Imu',
+    TOPIC_JOINT_STATES: 'sensor_msgs/msg/JointState',
+    TOPIC_JOINT_COMMANDS: 'sensor_msgs/msg/JointState',
+    TOPIC_FAN_COMMANDS: 'sensor_msgs/msg/JointState',
+    TOPIC_GROUND_TRUTH: 'nav_msgs/msg/Odometry',
+    TOPIC_EMERGENCY_STOP: 'std_msgs/msg/Bool',
+}
+LATCHED_TOPICS = frozenset({TOPIC_EMERGENCY_STOP})

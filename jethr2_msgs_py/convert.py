@@ -1,0 +1,144 @@
+"""Conversions between domain values and the standard messages of the contract.
+
+Domain values are plain Python/numpy data (nanosecond stamps, dicts of name -> value),
+so that the control and physics code never handles messages.
+"""
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import Quaternion, Vector3
+from nav_msgs.msg import Odometry
+from sensor_msgs.msg import Imu, JointState
+
+from jethr2_msgs_py import contract
+from jethr2_msgs_py.rotations import rotation_matrix
+
+NOT_REPORTED = (-1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+"""REP-145 covariance of a field that the sensor does not report."""
+
+
+class CommandError(ValueError):
+    """A command message that must not reach the actuators; the text says why."""
+
+
+@dataclass
+class ImuSample:
+    """One IMU sample in the sensor frame (FLU), REP-145 units."""
+
+    stamp_ns: int
+    orientation: tuple  # quaternion (x, y, z, w) of the sensor in the world (ENU)
+    angular_velocity: tuple  # rad/s
+    linear_acceleration: tuple  # specific force, m/s^2, gravity included
+    orientation_covariance: tuple = NOT_REPORTED
+    angular_velocity_covariance: tuple = NOT_REPORTED
+    linear_acceleration_covariance: tuple = NOT_REPORTED
+
+
+@dataclass
+class BodyState:
+    """Ground-truth pose and twist of base_link in the world frame."""
+
+    stamp_ns: int
+    position: tuple
+    orientation: tuple
+    linear_velocity: tuple  # world frame
+    angular_velocity: tuple  # world frame
+
+
+def time_from_ns(stamp_ns):
+    return Time(sec=int(stamp_ns // 1_000_000_000), nanosec=int(stamp_ns % 1_000_000_000))
+
+
+def ns_from_time(stamp):
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def _vector(v):
+    return Vector3(x=float(v[0]), y=float(v[1]), z=float(v[2]))
+
+
+def _quaternion(q):
+    return Quaternion(x=float(q[0]), y=float(q[1]), z=float(q[2]), w=float(q[3]))
+
+
+def imu_to_msg(sample, frame_id=contract.IMU_FRAME):
+    msg = Imu()
+    msg.header.stamp = time_from_ns(sample.stamp_ns)
+    msg.header.frame_id = frame_id
+    msg.orientation = _quaternion(sample.orientation)
+    msg.angular_velocity = _vector(sample.angular_velocity)
+    msg.linear_acceleration = _vector(sample.linear_acceleration)
+    msg.orientation_covariance = [float(c) for c in sample.orientation_covariance]
+    msg.angular_velocity_covariance = [float(c) for c in sample.angular_velocity_covariance]
+    msg.linear_acceleration_covariance = [
+        float(c) for c in sample.linear_acceleration_covariance]
+    return msg
+
+
+def imu_from_msg(msg):
+    o, w, a = msg.orientation, msg.angular_velocity, msg.linear_acceleration
+    return ImuSample(
+        stamp_ns=ns_from_time(msg.header.stamp),
+        orientation=(o.x, o.y, o.z, o.w),
+        angular_velocity=(w.x, w.y, w.z),
+        linear_acceleration=(a.x, a.y, a.z),
+        orientation_covariance=tuple(msg.orientation_covariance),
+        angular_velocity_covariance=tuple(msg.angular_velocity_covariance),
+        linear_acceleration_covariance=tuple(msg.linear_acceleration_covariance),
+    )
+
+
+def joint_state_msg(stamp_ns, names, position=(), velocity=(), effort=()):
+    msg = JointState()
+    msg.header.stamp = time_from_ns(stamp_ns)
+    msg.name = list(names)
+    msg.position = [float(v) for v in position]
+    msg.velocity = [float(v) for v in velocity]
+    msg.effort = [float(v) for v in effort]
+    return msg
+
+
+def fan_thrusts_msg(stamp_ns, thrusts_n):
+    """fan_commands / fan_states: name = fan names, effort = thrust in N."""
+    names = list(thrusts_n)
+    return joint_state_msg(stamp_ns, names, effort=[thrusts_n[n] for n in names])
+
+
+def named_values(msg, field_name, allowed_names):
+    """{name: value} of one JointState field, validated.
+
+    Raises CommandError for an unknown or repeated name, a length mismatch or a value
+    that is not finite: such a command must be dropped whole, never applied in part.
+    """
+    values = getattr(msg, field_name)
+    if len(values) != len(msg.name):
+        raise CommandError(
+            f'{len(msg.name)} names but {len(values)} {field_name} values')
+    result = {}
+    for name, value in zip(msg.name, values):
+        if name not in allowed_names:
+            raise CommandError(f'unknown name {name!r} (known: {", ".join(allowed_names)})')
+        if name in result:
+            raise CommandError(f'name {name!r} given twice')
+        if not math.isfinite(value):
+            raise CommandError(f'{field_name} of {name!r} is {value}')
+        result[name] = float(value)
+    return result
+
+
+def odometry_msg(state, frame_id=contract.WORLD_FRAME, child_frame_id=contract.BASE_FRAME):
+    """nav_msgs/Odometry of a BodyState. REP-105 puts the twist in the child frame."""
+    msg = Odometry()
+    msg.header.stamp = time_from_ns(state.stamp_ns)
+    msg.header.frame_id = frame_id
+    msg.child_frame_id = child_frame_id
+    p = state.position
+    msg.pose.pose.position.x, msg.pose.pose.position.y, msg.pose.pose.position.z = (
+        float(p[0]), float(p[1]), float(p[2]))
+    msg.pose.pose.orientation = _quaternion(state.orientation)
+    to_body = rotation_matrix(state.orientation).T
+    msg.twist.twist.linear = _vector(to_body @ np.asarray(state.linear_velocity))
+    msg.twist.twist.angular = _vector(to_body @ np.asarray(state.angular_velocity))
+    return msg

@@ -1,0 +1,95 @@
+"""Node-layer helpers shared by every Jet-HR2 node: parameters declared from ParamSpecs
+with descriptors and ranges, diagnostics messages, and the main() of the ROS 2 examples."""
+import signal
+import sys
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import (
+    FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult)
+from rclpy.executors import ExternalShutdownException
+from rclpy.signals import SignalHandlerOptions
+
+LEVELS = {'OK': DiagnosticStatus.OK, 'WARN': DiagnosticStatus.WARN,
+          'ERROR': DiagnosticStatus.ERROR, 'STALE': DiagnosticStatus.STALE}
+
+
+def _descriptor(spec):
+    description = spec.description
+    if spec.choices:
+        description += f' (one of: {", ".join(map(str, spec.choices))})'
+    descriptor = ParameterDescriptor(description=description, read_only=spec.read_only)
+    value = spec.default
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return descriptor
+    if spec.min is not None and spec.max is not None:
+        if isinstance(value, int):
+            descriptor.integer_range = [IntegerRange(
+                from_value=int(spec.min), to_value=int(spec.max), step=0)]
+        else:
+            descriptor.floating_point_range = [FloatingPointRange(
+                from_value=float(spec.min), to_value=float(spec.max), step=0.0)]
+    return descriptor
+
+
+def declare_parameters(node, specs):
+    """Declare every spec; returns {name: value}. Values outside a range are refused by
+    rclpy itself; choices and cross-checks by the callback installed here."""
+    by_name = {spec.name: spec for spec in specs}
+    values = {}
+    for spec in specs:
+        values[spec.name] = node.declare_parameter(
+            spec.name, spec.default, _descriptor(spec)).value
+        problem = spec.check(values[spec.name])
+        if problem:
+            raise ValueError(problem)
+
+    def check(parameters):
+        for parameter in parameters:
+            spec = by_name.get(parameter.name)
+            problem = spec.check(parameter.value) if spec else None
+            if problem:
+                return SetParametersResult(successful=False, reason=problem)
+        return SetParametersResult(successful=True)
+    node.add_on_set_parameters_callback(check)
+    return values
+
+
+def diagnostic_array(stamp, statuses):
+    """statuses: iterable of (name, hardware_id, level 'OK'/'WARN'/..., message, {key: value})."""
+    msg = DiagnosticArray()
+    msg.header.stamp = stamp
+    for name, hardware_id, level, message, values in statuses:
+        msg.status.append(DiagnosticStatus(
+            level=LEVELS[level], name=name, hardware_id=hardware_id, message=message,
+            values=[KeyValue(key=str(k), value=str(v)) for k, v in values.items()]))
+    return msg
+
+
+def _terminate(signum, frame):
+    """SIGTERM, what a process supervisor sends, ends a node like Ctrl-C."""
+    raise KeyboardInterrupt
+
+
+def run_node(node_factory, args=None):
+    """main() of ros2/examples: init, spin, and on Ctrl-C, SIGTERM or an external
+    shutdown destroy the node (its destroy_node puts devices in their safe state) and
+    try_shutdown."""
+    # rclpy's own SIGINT handler would invalidate the context before destroy_node runs;
+    # as a plain KeyboardInterrupt the node still logs and reaches its devices there.
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    signal.signal(signal.SIGTERM, _terminate)
+    try:
+        node = node_factory()
+    except (ValueError, OSError) as error:
+        # Bad parameters or configuration: say so plainly instead of a traceback.
+        print(f'error: {error}', file=sys.stderr)
+        rclpy.try_shutdown()
+        sys.exit(2)
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()

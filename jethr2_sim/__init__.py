@@ -1,0 +1,1 @@
+"""Jet-HR2 simulation: PyBullet physics backend, plant node and device emulators."""

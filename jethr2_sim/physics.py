@@ -1,0 +1,333 @@
+"""PyBullet physics of Jet-HR2, free of ROS. The backend owns the simulation clock.
+
+The plant node hands it joint targets and fan thrust commands, calls step(), and
+publishes what it returns: IMU samples (with noise, bias and latency), joint states
+and the ground truth of base_link.
+
+Modelled error sources of the paper, with as-built defaults in PlantConfig:
+- com_offset_m: the CoM is not where the URDF says (moves the base_link's inertial origin);
+- ankle_position_error_deg: at equal command the left ankle angle exceeds the right one by this
+  (position control errors under thrust load, the cause of the spin the paper reports);
+- fan_thrust_error: per-fan relative thrust error (fan-to-fan mismatch).
+Fans have first-order spool-up lag and a rotor reaction torque about their axis.
+"""
+import math
+import tempfile
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pybullet
+
+from jethr2_control.params import ParamSpec, defaults
+from jethr2_control.robot_model import RobotModel
+from jethr2_msgs_py import contract
+from jethr2_msgs_py.convert import BodyState, ImuSample
+from jethr2_msgs_py.rotations import quaternion_from_euler, quaternion_multiply, rotation_matrix
+
+GRAVITY = 9.81
+SOLE_DEPTH_M = 0.13  # foot frame to sole, from the URDF's foot collision box
+
+
+@dataclass
+class PlantConfig:
+    """Plant settings; the defaults (as built) and their meaning are in PLANT_PARAMETERS."""
+
+    physics_rate_hz: float
+    imu_rate_hz: float
+    imu_latency_s: float
+    gyro_noise_rad_s: float
+    accel_noise_m_s2: float
+    orientation_noise_rad: float
+    gyro_bias_rad_s: float
+    accel_bias_m_s2: float
+    com_offset_m: tuple
+    ankle_position_error_deg: float
+    fan_thrust_error: dict
+    fan_spin_direction: dict  # +1: rotor counter-clockwise about the fan's +z (thrust) axis
+    fan_time_constant_s: float
+    fan_reaction_torque_m: float
+    max_fan_thrust_n: float
+    foot_friction: float
+    settle_time_s: float
+
+    @classmethod
+    def as_built(cls, **overrides):
+        return plant_config({**defaults(PLANT_PARAMETERS), **overrides})
+
+
+PLANT_PARAMETERS = (
+    ParamSpec('physics_rate_hz', 500.0, 'physics steps per second', 100.0, 5000.0),
+    ParamSpec('imu_rate_hz', 250.0, 'IMU sample rate (the INS550 gives 250 Hz)', 10.0, 1000.0),
+    ParamSpec('imu_latency_s', 0.004, 'delay from measurement to publication [s]', 0.0, 0.1),
+    ParamSpec('gyro_noise_rad_s', 0.002, 'gyro white noise, 1 sigma [rad/s]', 0.0, 1.0),
+    ParamSpec('accel_noise_m_s2', 0.03, 'accelerometer white noise, 1 sigma [m/s^2]', 0.0, 5.0),
+    ParamSpec('orientation_noise_rad', 0.0005, 'orientation noise per axis, 1 sigma [rad]',
+              0.0, 0.1),
+    ParamSpec('gyro_bias_rad_s', 0.001, 'sigma of the constant gyro bias drawn per seed [rad/s]',
+              0.0, 0.1),
+    ParamSpec('accel_bias_m_s2', 0.02, 'sigma of the constant accelerometer bias [m/s^2]',
+              0.0, 1.0),
+    ParamSpec('com_offset_m', [0.005, 0.0, 0.0], 'CoM error [x, y, z] against the URDF [m]'),
+    ParamSpec('ankle_position_error_deg', 2.0, 'left minus right ankle angle at equal command '
+              '[deg]', -20.0, 20.0),
+    ParamSpec('fan_thrust_error', [0.01, -0.01, 0.003, -0.003],
+              f'relative thrust error per fan, in the order {", ".join(contract.FAN_NAMES)}'),
+    ParamSpec('fan_spin_direction', [1, -1, -1, 1],
+              '+1 = rotor counter-clockwise about the thrust axis, per fan in the same order'),
+    ParamSpec('fan_time_constant_s', 0.08, 'first-order spool-up time constant [s]', 0.0, 1.0),
+    ParamSpec('fan_reaction_torque_m', 0.02, 'rotor reaction torque per newton of thrust [m]',
+              0.0, 0.2),
+    ParamSpec('max_fan_thrust_n', 50.0, 'largest thrust a fan command may ask for [N]',
+              0.0, 100.0),
+    ParamSpec('foot_friction', 0.9, 'sole-ground friction coefficient', 0.0, 3.0),
+    ParamSpec('settle_time_s', 0.5, 'physics time to settle on the ground before t = 0 [s]',
+              0.0, 5.0),
+)
+
+
+def plant_config(values):
+    """PlantConfig from {parameter: value} (lists per fan in contract.FAN_NAMES order)."""
+    values = dict(values)
+    for name in ('fan_thrust_error', 'fan_spin_direction'):
+        per_fan = list(values[name])
+        if len(per_fan) != len(contract.FAN_NAMES):
+            raise ValueError(f'{name} needs {len(contract.FAN_NAMES)} values, got {len(per_fan)}')
+        values[name] = dict(zip(contract.FAN_NAMES, per_fan))
+    if len(values['com_offset_m']) != 3:
+        raise ValueError('com_offset_m needs 3 values [x, y, z]')
+    values['com_offset_m'] = tuple(values['com_offset_m'])
+    fields = PlantConfig.__dataclass_fields__
+    return PlantConfig(**{k: v for k, v in values.items() if k in fields})
+
+
+class FanModel:
+    """First-order spool-up lag and a fixed relative thrust error, per fan."""
+
+    def __init__(self, time_constant_s, thrust_error):
+        self.time_constant_s = time_constant_s
+        self.thrust_error = dict(thrust_error)
+        self.thrust_n = {name: 0.0 for name in contract.FAN_NAMES}
+
+    def step(self, commanded_n, dt):
+        alpha = 1.0 - math.exp(-dt / self.time_constant_s) if self.time_constant_s > 0 else 1.0
+        for name in contract.FAN_NAMES:
+            target = commanded_n.get(name, 0.0) * (1.0 + self.thrust_error.get(name, 0.0))
+            self.thrust_n[name] += alpha * (target - self.thrust_n[name])
+        return self.thrust_n
+
+
+def _with_com_offset(urdf_text, offset, robot_mass):
+    """URDF text whose base_link inertial origin is moved so the whole-robot CoM moves by offset."""
+    root = ET.fromstring(urdf_text)
+    base = next(link for link in root.findall('link') if link.get('name') == contract.BASE_FRAME)
+    inertial = base.find('inertial')
+    base_mass = float(inertial.find('mass').get('value'))
+    origin = inertial.find('origin')
+    xyz = np.array([float(v) for v in origin.get('xyz').split()])
+    xyz += np.asarray(offset) * robot_mass / base_mass
+    origin.set('xyz', ' '.join(f'{v:.6f}' for v in xyz))
+    return ET.tostring(root, encoding='unicode')
+
+
+class JetHR2Physics:
+    """One PyBullet world with Jet-HR2 standing on the ground in a posture."""
+
+    def __init__(self, urdf_path, posture_joint_positions, config=None, seed=0):
+        self.config = config or PlantConfig.as_built()
+        cfg = self.config
+        self.dt = 1.0 / cfg.physics_rate_hz
+        self.substeps = max(1, round(cfg.physics_rate_hz / cfg.imu_rate_hz))
+        self.imu_period_ns = round(1e9 * self.substeps * self.dt)
+        self.time_ns = 0
+        self.rng = np.random.default_rng(seed)
+        urdf_text = Path(urdf_path).read_text()
+        self.model = RobotModel(urdf_text)
+
+        self.client = pybullet.connect(pybullet.DIRECT)
+        p = self._p = _ClientBound(self.client)
+        p.setGravity(0, 0, -GRAVITY)
+        p.setTimeStep(self.dt)
+        plane = p.createCollisionShape(pybullet.GEOM_PLANE)
+        self.ground = p.createMultiBody(0, plane)
+        p.changeDynamics(self.ground, -1, lateralFriction=cfg.foot_friction)
+
+        with tempfile.NamedTemporaryFile('w', suffix='.urdf', delete=False) as f:
+            f.write(_with_com_offset(urdf_text, cfg.com_offset_m, self.model.total_mass))
+            modified = f.name
+        try:
+            self.robot = p.loadURDF(modified, flags=pybullet.URDF_USE_INERTIA_FROM_FILE)
+        finally:
+            Path(modified).unlink()
+        self.link_index = {contract.BASE_FRAME: -1}
+        self.joint_index = {}
+        for i in range(p.getNumJoints(self.robot)):
+            info = p.getJointInfo(self.robot, i)
+            self.link_index[info[12].decode()] = i
+            if info[2] == pybullet.JOINT_REVOLUTE:
+                self.joint_index[info[1].decode()] = i
+            p.changeDynamics(self.robot, i, linearDamping=0.0, angularDamping=0.0)
+        p.changeDynamics(self.robot, -1, linearDamping=0.0, angularDamping=0.0)
+        for leg in contract.LEGS:
+            p.changeDynamics(self.robot, self.link_index[f'{leg}_foot'],
+                             lateralFriction=cfg.foot_friction)
+        self._fan_link_indices = [self.link_index[name] for name in contract.FAN_NAMES]
+        dyn = p.getDynamicsInfo(self.robot, -1)
+        self._base_inertial_pos, self._base_inertial_orn = dyn[3], dyn[4]
+
+        self.joint_targets = {}
+        self.set_joint_targets(posture_joint_positions)
+        self.fan_commands = {name: 0.0 for name in contract.FAN_NAMES}
+        self.fans = FanModel(cfg.fan_time_constant_s, cfg.fan_thrust_error)
+        self._place_standing(posture_joint_positions)
+        self.gyro_bias = self.rng.normal(0, cfg.gyro_bias_rad_s, 3)
+        self.accel_bias = self.rng.normal(0, cfg.accel_bias_m_s2, 3)
+        self._imu_queue = []
+        self._latency_samples = round(cfg.imu_latency_s * cfg.imu_rate_hz)
+        self._prev_imu_velocity = np.zeros(3)
+        for _ in range(round(cfg.settle_time_s / self.dt)):
+            self._physics_step()
+        self.time_ns = 0  # simulation time starts once the robot stands settled
+        self._prev_imu_velocity = self._imu_link_velocity()[0]
+
+    def close(self):
+        if self.client is not None:
+            pybullet.disconnect(self.client)
+            self.client = None
+
+    # -- set-up --------------------------------------------------------------------
+    def _place_standing(self, joint_positions):
+        p = self._p
+        for name, index in self.joint_index.items():
+            p.resetJointState(self.robot, index, joint_positions.get(name, 0.0))
+        foot_z = min(self.model.position(f'{leg}_foot', joint_positions)[2]
+                     for leg in contract.LEGS)
+        base_z = -(foot_z - SOLE_DEPTH_M) + 0.002
+        self.set_base_pose((0.0, 0.0, base_z), (0.0, 0.0, 0.0, 1.0))
+        self.initial_base_height = base_z
+
+    def set_base_pose(self, position, orientation):
+        """Place base_link (the URDF frame, not PyBullet's inertial frame)."""
+        p = self._p
+        pos, orn = pybullet.multiplyTransforms(
+            position, orientation, self._base_inertial_pos, self._base_inertial_orn)
+        p.resetBasePositionAndOrientation(self.robot, pos, orn)
+
+    # -- inputs --------------------------------------------------------------------
+    def set_joint_targets(self, targets):
+        """Position targets {joint: rad}; PyBullet keeps motor settings until changed."""
+        self.joint_targets.update(targets)
+        half_error = math.radians(self.config.ankle_position_error_deg) / 2
+        for name, target in targets.items():
+            joint = self.model.joints[name]
+            if name == 'left_ankle_pitch':
+                target += half_error
+            elif name == 'right_ankle_pitch':
+                target -= half_error
+            self._p.setJointMotorControl2(
+                self.robot, self.joint_index[name], pybullet.POSITION_CONTROL,
+                targetPosition=target, force=joint.effort, maxVelocity=joint.velocity,
+                positionGain=0.3, velocityGain=1.0)
+
+    def set_fan_commands(self, thrusts_n):
+        self.fan_commands.update(thrusts_n)
+
+    # -- stepping ------------------------------------------------------------------
+    def step(self):
+        """Advance one IMU period. Returns the IMU sample due now (None while the
+        latency queue fills)."""
+        for _ in range(self.substeps):
+            self._physics_step()
+        self._imu_queue.append(self._measure_imu())
+        if len(self._imu_queue) > self._latency_samples:
+            return self._imu_queue.pop(0)
+        return None
+
+    def _physics_step(self):
+        p, cfg = self._p, self.config
+        thrusts = self.fans.step(self.fan_commands, self.dt)
+        links = p.getLinkStates(self.robot, self._fan_link_indices, computeForwardKinematics=True)
+        for (name, thrust), link in zip(thrusts.items(), links):
+            index = self.link_index[name]
+            pos, orn = link[4:6]
+            axis = rotation_matrix(orn)[:, 2]
+            p.applyExternalForce(self.robot, index, (axis * thrust).tolist(), pos,
+                                 pybullet.WORLD_FRAME)
+            reaction = -cfg.fan_spin_direction[name] * cfg.fan_reaction_torque_m * thrust
+            # Torques are free vectors: applied to the base they act on the whole body.
+            p.applyExternalTorque(self.robot, -1, (axis * reaction).tolist(),
+                                  pybullet.WORLD_FRAME)
+        p.stepSimulation()
+        self.time_ns += round(self.dt * 1e9)
+
+    # -- outputs -------------------------------------------------------------------
+    def _imu_link_velocity(self):
+        state = self._p.getLinkState(self.robot, self.link_index[contract.IMU_FRAME],
+                                     computeLinkVelocity=True, computeForwardKinematics=True)
+        return np.array(state[6]), np.array(state[7]), state[5]
+
+    def _measure_imu(self):
+        cfg = self.config
+        velocity, angular, orientation = self._imu_link_velocity()
+        period = self.substeps * self.dt
+        # Mean acceleration over the IMU period, as an IMU's internal averaging gives.
+        acceleration = (velocity - self._prev_imu_velocity) / period
+        self._prev_imu_velocity = velocity
+        to_body = rotation_matrix(orientation).T
+        specific_force = to_body @ (acceleration + np.array([0.0, 0.0, GRAVITY]))
+        gyro = to_body @ angular
+        noise = self.rng.normal(0.0, 1.0, 9)
+        tilt = quaternion_from_euler(*(noise[6:9] * cfg.orientation_noise_rad))
+        gyro_var = cfg.gyro_noise_rad_s ** 2
+        accel_var = cfg.accel_noise_m_s2 ** 2
+        orient_var = cfg.orientation_noise_rad ** 2
+        return ImuSample(
+            stamp_ns=self.time_ns,
+            orientation=tuple(quaternion_multiply(orientation, tilt)),
+            angular_velocity=tuple(gyro + self.gyro_bias + noise[0:3] * cfg.gyro_noise_rad_s),
+            linear_acceleration=tuple(
+                specific_force + self.accel_bias + noise[3:6] * cfg.accel_noise_m_s2),
+            orientation_covariance=_diagonal(orient_var),
+            angular_velocity_covariance=_diagonal(gyro_var),
+            linear_acceleration_covariance=_diagonal(accel_var),
+        )
+
+    def joint_states(self):
+        """{name: (position rad, velocity rad/s, effort N m)} of the ten joints."""
+        states = self._p.getJointStates(self.robot, list(self.joint_index.values()))
+        return {name: (s[0], s[1], s[3]) for name, s in zip(self.joint_index, states)}
+
+    def body_state(self):
+        p = self._p
+        pos, orn = p.getBasePositionAndOrientation(self.robot)
+        inv_pos, inv_orn = pybullet.invertTransform(
+            self._base_inertial_pos, self._base_inertial_orn)
+        link_pos, link_orn = pybullet.multiplyTransforms(pos, orn, inv_pos, inv_orn)
+        linear, angular = p.getBaseVelocity(self.robot)
+        # getBaseVelocity is the inertial frame's; move it to the link origin.
+        offset = np.array(link_pos) - np.array(pos)
+        linear = np.array(linear) + np.cross(angular, offset)
+        return BodyState(self.time_ns, tuple(link_pos), tuple(link_orn),
+                         tuple(linear), tuple(angular))
+
+    def fan_thrusts(self):
+        return dict(self.fans.thrust_n)
+
+
+def _diagonal(variance):
+    return (variance, 0.0, 0.0, 0.0, variance, 0.0, 0.0, 0.0, variance)
+
+
+class _ClientBound:
+    """pybullet functions with physicsClientId filled in."""
+
+    def __init__(self, client):
+        self._client = client
+
+    def __getattr__(self, name):
+        function = getattr(pybullet, name)
+
+        def bound(*args, **kwargs):
+            return function(*args, physicsClientId=self._client, **kwargs)
+        return bound

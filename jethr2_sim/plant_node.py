@@ -1,0 +1,236 @@
+"""sim_plant: the PyBullet plant as a ROS 2 node (crazyflie_sim style).
+
+The node orchestrates: commands in -> JetHR2Physics.step() -> publish. The backend owns
+the clock; this node publishes it on /clock, so the other nodes run on sim time.
+
+Pacing:
+- lockstep: after publishing an IMU sample, wait until joint_commands and fan_commands
+  stamped with that sample's stamp have arrived, then step (as PX4 SITL does). An
+  unanswered sample is sent again every lockstep_resend_s; after lockstep_timeout_s the
+  plant steps anyway and counts it. Until the first answer ever arrives it runs in real
+  time, so that a plant started alone still moves.
+- realtime: one IMU period per IMU period of wall time.
+- fast: as fast as the physics goes.
+"""
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray
+from nav_msgs.msg import Odometry
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import Bool
+from std_srvs.srv import SetBool
+
+from jethr2_control.params import ParamSpec
+from jethr2_control.robot_model import load_postures
+from jethr2_msgs_py import contract, resources
+from jethr2_msgs_py.convert import (
+    CommandError, fan_thrusts_msg, imu_to_msg, joint_state_msg, named_values, ns_from_time,
+    odometry_msg, time_from_ns)
+from jethr2_msgs_py.ros_node import declare_parameters, diagnostic_array, run_node
+from jethr2_sim.physics import PLANT_PARAMETERS, JetHR2Physics, plant_config
+
+NODE_PARAMETERS = (
+    ParamSpec('posture', 'P1', 'posture the robot starts standing in', choices=('P1', 'P2', 'P3')),
+    ParamSpec('postures_file', 'postures.yaml', 'posture table: a path or a name in config/'),
+    ParamSpec('seed', 0, 'seed of every random draw (noise, biases)', 0, 2**31 - 1),
+    ParamSpec('pacing', 'lockstep', 'how simulation time advances',
+              choices=('lockstep', 'realtime', 'fast')),
+    ParamSpec('start_paused', False, 'start with simulation time frozen (service pause)'),
+    ParamSpec('lockstep_resend_s', 0.05, 'wall time before an unanswered sample is resent [s]',
+              0.001, 10.0),
+    ParamSpec('lockstep_timeout_s', 2.0, 'wall time before stepping without an answer [s]',
+              0.01, 60.0),
+    ParamSpec('joint_limit_tolerance_rad', 0.001, 'how far beyond a URDF limit a joint command '
+              'may be before it is rejected [rad]', 0.0, 0.1),
+)
+POLL_PERIOD_S = 0.001
+FAST_BUDGET_S = 0.02  # wall time per poll spent stepping in fast pacing
+DIAGNOSTICS_PERIOD_S = 1.0
+
+
+class SimPlantNode(Node):
+    def __init__(self):
+        super().__init__('sim_plant')
+        values = declare_parameters(self, NODE_PARAMETERS + PLANT_PARAMETERS)
+        self.values = values
+        postures, _ = load_postures(resources.config_path(values['postures_file']))
+        self.physics = JetHR2Physics(
+            resources.urdf_path(), postures[values['posture']].joint_positions,
+            plant_config(values), seed=values['seed'])
+        self.model = self.physics.model
+        self.paused = values['start_paused']
+        self.emergency_stop = False
+        self.counters = {'steps': 0, 'rejected_joint_commands': 0, 'rejected_fan_commands': 0,
+                         'lockstep_resends': 0, 'lockstep_timeouts': 0}
+        self._wall = Clock(clock_type=ClockType.STEADY_TIME)
+        self._awaiting_stamp_ns = None  # stamp of the sample the plant waits an answer for
+        self._answered = {contract.TOPIC_JOINT_COMMANDS: -1, contract.TOPIC_FAN_COMMANDS: -1}
+        self._ever_answered = False
+        self._last_sample = None
+        self._sent_wall_ns = 0
+        self._next_wall_ns = 0
+
+        pub = contract.QOS_PUBLISH
+        # Latched, so a late joiner learns the sim time even while the plant is paused.
+        self.clock_pub = self.create_publisher(ClockMsg, contract.TOPIC_CLOCK, contract.QOS_LATCHED)
+        self.imu_pub = self.create_publisher(Imu, contract.TOPIC_IMU, pub)
+        self.joint_pub = self.create_publisher(JointState, contract.TOPIC_JOINT_STATES, pub)
+        self.fan_pub = self.create_publisher(JointState, contract.TOPIC_FAN_STATES, pub)
+        self.odom_pub = self.create_publisher(Odometry, contract.TOPIC_GROUND_TRUTH, pub)
+        self.diagnostics_pub = self.create_publisher(
+            DiagnosticArray, contract.TOPIC_DIAGNOSTICS, 10)
+        self.create_subscription(JointState, contract.TOPIC_JOINT_COMMANDS,
+                                 self.on_joint_commands, contract.QOS_COMMANDS)
+        self.create_subscription(JointState, contract.TOPIC_FAN_COMMANDS,
+                                 self.on_fan_commands, contract.QOS_COMMANDS)
+        self.create_subscription(Bool, contract.TOPIC_EMERGENCY_STOP, self.on_emergency_stop,
+                                 contract.QOS_LATCHED)
+        self.create_service(SetBool, contract.SERVICE_PAUSE, self.on_pause)
+        self.create_timer(POLL_PERIOD_S, self.on_poll, clock=self._wall)
+        self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics, clock=self._wall)
+
+    def destroy_node(self):
+        self.physics.close()
+        super().destroy_node()
+
+    # -- commands ------------------------------------------------------------------
+    def on_joint_commands(self, msg):
+        try:
+            targets = named_values(msg, 'position', contract.JOINT_NAMES)
+            tolerance = self.values['joint_limit_tolerance_rad']
+            for name, target in targets.items():
+                low, high = self.model.limits(name)
+                if not low - tolerance <= target <= high + tolerance:
+                    raise CommandError(
+                        f'{name} = {target:.4f} rad is outside [{low:.4f}, {high:.4f}]')
+        except CommandError as error:
+            self._reject('rejected_joint_commands', 'joint_commands', error)
+            return
+        self.physics.set_joint_targets(targets)
+        self._answer(contract.TOPIC_JOINT_COMMANDS, msg)
+
+    def on_fan_commands(self, msg):
+        try:
+            thrusts = named_values(msg, 'effort', contract.FAN_NAMES)
+            limit = self.physics.config.max_fan_thrust_n
+            for name, thrust in thrusts.items():
+                if not 0.0 <= thrust <= limit:
+                    raise CommandError(f'{name} thrust {thrust:.2f} N is outside [0, {limit}] N')
+        except CommandError as error:
+            self._reject('rejected_fan_commands', 'fan_commands', error)
+            return
+        if not self.emergency_stop:
+            self.physics.set_fan_commands(thrusts)
+        self._answer(contract.TOPIC_FAN_COMMANDS, msg)
+
+    def _reject(self, counter, topic, error):
+        self.counters[counter] += 1
+        self.get_logger().error(f'{topic} rejected, not applied: {error}',
+                                throttle_duration_sec=1.0)
+
+    def _answer(self, topic, msg):
+        self._answered[topic] = max(self._answered[topic], ns_from_time(msg.header.stamp))
+        if self._lockstep_answered():
+            self._ever_answered = True
+            if not self.paused:
+                self.step_and_publish()
+
+    def _answered_latest(self):
+        return (self._awaiting_stamp_ns is not None
+                and min(self._answered.values()) >= self._awaiting_stamp_ns)
+
+    def _lockstep_answered(self):
+        return self.values['pacing'] == 'lockstep' and self._answered_latest()
+
+    def on_emergency_stop(self, msg):
+        self.emergency_stop = bool(msg.data)
+        if self.emergency_stop:
+            # The plant plays the ESCs: they go idle at once.
+            self.physics.set_fan_commands({name: 0.0 for name in contract.FAN_NAMES})
+            self.get_logger().warn('emergency stop: fans idle until it is released')
+        else:
+            self.get_logger().info('emergency stop released')
+
+    def on_pause(self, request, response):
+        self.paused = bool(request.data)
+        response.success = True
+        response.message = 'paused' if self.paused else 'running'
+        self.get_logger().info(f'simulation {response.message} at '
+                               f'{self.physics.time_ns * 1e-9:.3f} s')
+        if not self.paused and self._lockstep_answered():
+            self.step_and_publish()
+        return response
+
+    # -- stepping ------------------------------------------------------------------
+    def on_poll(self):
+        now = self._wall.now().nanoseconds
+        if self._last_sample is None:
+            self._publish(self.physics.step())  # first sample, paused or not
+            return
+        pacing = self.values['pacing']
+        waiting = pacing == 'lockstep' and self._ever_answered
+        if self.paused or waiting:
+            since = (now - self._sent_wall_ns) * 1e-9
+            if waiting and not self.paused and since >= self.values['lockstep_timeout_s']:
+                self.counters['lockstep_timeouts'] += 1
+                self.get_logger().warn(
+                    f'lockstep: no answer to the sample at {self._awaiting_stamp_ns * 1e-9:.3f} s '
+                    f'within {self.values["lockstep_timeout_s"]} s; stepping anyway',
+                    throttle_duration_sec=5.0)
+                self.step_and_publish()
+            elif since >= self.values['lockstep_resend_s'] and not self._answered_latest():
+                self.counters['lockstep_resends'] += 1
+                self._publish(self._last_sample, resend=True)
+            return
+        if pacing == 'fast':
+            deadline = time.monotonic() + FAST_BUDGET_S
+            while time.monotonic() < deadline:
+                self.step_and_publish()
+            return
+        period_ns = self.physics.imu_period_ns
+        if now >= self._next_wall_ns:
+            self._next_wall_ns = max(self._next_wall_ns + period_ns, now - 5 * period_ns)
+            self.step_and_publish()
+
+    def step_and_publish(self):
+        sample = self.physics.step()
+        self.counters['steps'] += 1
+        self._publish(sample)
+
+    def _publish(self, sample, resend=False):
+        physics = self.physics
+        stamp = time_from_ns(physics.time_ns)
+        self.clock_pub.publish(ClockMsg(clock=stamp))
+        if sample is not None:
+            self.imu_pub.publish(imu_to_msg(sample))
+            self._last_sample = sample
+            self._awaiting_stamp_ns = sample.stamp_ns
+        self._sent_wall_ns = self._wall.now().nanoseconds
+        states = physics.joint_states()
+        self.joint_pub.publish(joint_state_msg(
+            physics.time_ns, states.keys(), *zip(*states.values())))
+        if not resend:
+            self.fan_pub.publish(fan_thrusts_msg(physics.time_ns, physics.fan_thrusts()))
+            self.odom_pub.publish(odometry_msg(physics.body_state()))
+
+    def publish_diagnostics(self):
+        rejected = self.counters['rejected_joint_commands'] + self.counters['rejected_fan_commands']
+        level = 'WARN' if rejected or self.counters['lockstep_timeouts'] else 'OK'
+        message = 'paused' if self.paused else f'{self.values["pacing"]} pacing'
+        if self.emergency_stop:
+            level, message = 'WARN', 'emergency stop: fans idle'
+        values = {'sim_time_s': f'{self.physics.time_ns * 1e-9:.3f}', **self.counters}
+        self.diagnostics_pub.publish(diagnostic_array(
+            self.get_clock().now().to_msg(),
+            [('sim_plant', self.get_fully_qualified_name(), level, message, values)]))
+
+
+def main(args=None):
+    run_node(SimPlantNode, args)
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,33 @@
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = 'jethr2_control'
+
+# Every node and tool, as `ros2 run jethr2_control <name>` finds it.
+EXECUTABLES = {
+    'tvc_controller': 'jethr2_control.tvc_node:main',
+    'sim_plant': 'jethr2_sim.plant_node:main',
+    'trial_recorder': 'jethr2_control.trials.recorder:main',
+    'takeoff_trial': 'jethr2_control.trials.takeoff_trial:main',
+}
+
+setup(
+    name=PACKAGE,
+    version='0.1.0',
+    packages=find_packages(include=['jethr2_*']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', [f'resource/{PACKAGE}']),
+        (f'share/{PACKAGE}', ['package.xml']),
+        (f'share/{PACKAGE}/urdf', glob('urdf/*.urdf')),
+        (f'share/{PACKAGE}/config', glob('config/*.yaml')),
+    ],
+    # Dependencies come from package.xml (rosdep) or requirements.txt (plain venv).
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='Jet-HR2 software team',
+    maintainer_email='jethr2-dev@example.com',
+    description='Jet-HR2 thrust-vector attitude control, simulation and hardware bridges',
+    license='Apache-2.0',
+    entry_points={'console_scripts': [f'{name} = {target}' for name, target in EXECUTABLES.items()]},
+)
