@@ -25,8 +25,8 @@ DIAGNOSTICS_PERIOD_S = 1.0
 
 
 class TvcControllerNode(Node):
-    def __init__(self):
-        super().__init__('tvc_controller')
+    def __init__(self, **node_options):
+        super().__init__('tvc_controller', **node_options)
         config = declare_parameters(self, PARAMETERS)
         postures, _ = load_postures(resources.config_path(config['postures_file']))
         self.controller = TvcController(

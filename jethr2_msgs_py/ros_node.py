@@ -7,9 +7,11 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import (
     FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult)
-from rclpy.executors import ExternalShutdownException
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
+SIGNAL_POLL_S = 0.1
 LEVELS = {'OK': DiagnosticStatus.OK, 'WARN': DiagnosticStatus.WARN,
           'ERROR': DiagnosticStatus.ERROR, 'STALE': DiagnosticStatus.STALE}
 
@@ -79,17 +81,24 @@ def run_node(node_factory, args=None):
     # as a plain KeyboardInterrupt the node still logs and reaches its devices there.
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     signal.signal(signal.SIGTERM, _terminate)
+    node = None
     try:
         node = node_factory()
-    except (ValueError, OSError) as error:
-        # Bad parameters or configuration: say so plainly instead of a traceback.
-        print(f'error: {error}', file=sys.stderr)
-        rclpy.try_shutdown()
-        sys.exit(2)
-    try:
-        rclpy.spin(node)
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        # A bounded wait: with rclpy's handler off nothing else wakes the executor for a
+        # signal (a node on sim time without /clock has no timer firing).
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=SIGNAL_POLL_S)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except (ValueError, OSError, ParameterException) as error:
+        if node is not None:
+            raise
+        # Bad parameters or configuration: say so plainly instead of a traceback.
+        print(f'error: {error}', file=sys.stderr)
+        sys.exit(2)
     finally:
-        node.destroy_node()
+        if node is not None:
+            node.destroy_node()
         rclpy.try_shutdown()

@@ -52,8 +52,8 @@ DIAGNOSTICS_PERIOD_S = 1.0
 
 
 class SimPlantNode(Node):
-    def __init__(self):
-        super().__init__('sim_plant')
+    def __init__(self, **node_options):
+        super().__init__('sim_plant', **node_options)
         values = declare_parameters(self, NODE_PARAMETERS + PLANT_PARAMETERS)
         self.values = values
         postures, _ = load_postures(resources.config_path(values['postures_file']))

@@ -35,8 +35,8 @@ def message_class(type_name):
 
 
 class TrialRecorderNode(Node):
-    def __init__(self):
-        super().__init__('trial_recorder')
+    def __init__(self, **node_options):
+        super().__init__('trial_recorder', **node_options)
         values = declare_parameters(self, PARAMETERS)
         if not values['output']:
             raise ValueError('parameter output (the bag directory) is required')

@@ -20,6 +20,7 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import SetBool, Trigger
 
@@ -97,7 +98,8 @@ class TrialClient:
 
     def __init__(self, env_domain):
         self.context = Context()
-        rclpy.init(context=self.context, domain_id=int(env_domain))
+        rclpy.init(context=self.context, domain_id=int(env_domain),
+                   signal_handler_options=SignalHandlerOptions.NO)
         self.node = rclpy.create_node('takeoff_trial', context=self.context)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
@@ -218,6 +220,10 @@ def run_trial(condition='pitch_yaw', duration_s=3.0, out_dir=None, seed=0, pacin
     return metrics, bag
 
 
+def _terminate(signum, frame):
+    raise KeyboardInterrupt
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--condition', choices=tuple(CONDITIONS), default='pitch_yaw')
@@ -230,6 +236,7 @@ def main(argv=None):
     args = parser.parse_args(argv)
     if args.duration <= 0:
         parser.error('--duration must be positive')
+    signal.signal(signal.SIGTERM, _terminate)
     try:
         metrics, bag = run_trial(args.condition, args.duration, args.out, args.seed,
                                  args.pacing, args.posture)

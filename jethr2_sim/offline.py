@@ -1,0 +1,69 @@
+"""The closed loop without ROS: JetHR2Physics and TvcController in one process, stepped
+in lockstep. For parameter studies in a notebook, fast tests and benchmarks; the ROS
+trial (takeoff_trial) runs the same two classes behind their nodes."""
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from jethr2_control.controller import CONDITIONS, TvcController
+from jethr2_control.robot_model import RobotModel, load_postures
+from jethr2_msgs_py import resources
+from jethr2_msgs_py.rotations import euler_from_quaternion, wrap_angle
+from jethr2_sim.physics import JetHR2Physics, PlantConfig
+
+
+@dataclass
+class OfflineTrial:
+    t: np.ndarray  # s since the takeoff command
+    height: np.ndarray  # m above the start
+    roll: np.ndarray  # deg
+    pitch: np.ndarray  # deg
+    yaw: np.ndarray  # deg, relative to the start
+    liftoff_t: float  # s since takeoff, ground truth (None: never)
+    controller: TvcController
+
+    def after_liftoff(self):
+        return self.t >= self.liftoff_t
+
+
+def fly(condition='pitch_yaw', duration_s=3.0, seed=0, posture='P1', plant=None, control=None):
+    """Arm, take off, fly duration_s; plant and control are parameter overrides."""
+    postures, _ = load_postures(resources.config_path('postures.yaml'))
+    model = RobotModel.from_file(resources.urdf_path())
+    pitch_on, yaw_on = CONDITIONS[condition]
+    controller = TvcController(
+        {'posture': posture, 'enable_pitch_control': pitch_on, 'enable_yaw_control': yaw_on,
+         'joint_states_timeout_s': 0.0, **(control or {})}, postures, model)
+    physics = JetHR2Physics(resources.urdf_path(), postures[posture].joint_positions,
+                            PlantConfig.as_built(**(plant or {})), seed=seed)
+    try:
+        sample = None
+        while sample is None:
+            sample = physics.step()
+        controller.update(sample, sample.stamp_ns)
+        for ok, message in (controller.arm(True, sample.stamp_ns), controller.takeoff()):
+            if not ok:
+                raise RuntimeError(message)
+        start = physics.body_state()
+        t0, z0 = start.stamp_ns, start.position[2]
+        yaw0 = euler_from_quaternion(start.orientation)[2]
+        rows, liftoff_t = [], None
+        while physics.time_ns - t0 < duration_s * 1e9:
+            commands = controller.update(sample, sample.stamp_ns)
+            if commands is not None:
+                physics.set_joint_targets(commands.joint_positions)
+                physics.set_fan_commands(commands.fan_thrusts_n)
+            sample = physics.step()
+            body = physics.body_state()
+            t = (body.stamp_ns - t0) * 1e-9
+            roll, pitch, yaw = euler_from_quaternion(body.orientation)
+            height = body.position[2] - z0
+            if liftoff_t is None and height > 0.01:
+                liftoff_t = t
+            rows.append((t, height, math.degrees(roll), math.degrees(pitch),
+                         math.degrees(wrap_angle(yaw - yaw0))))
+    finally:
+        physics.close()
+    columns = np.array(rows).T
+    return OfflineTrial(*columns, liftoff_t=liftoff_t, controller=controller)

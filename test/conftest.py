@@ -1,0 +1,73 @@
+"""Test session set-up: DDS stays on loopback, on a domain of this session's own, before
+any rclpy import; every in-process ROS test gets a Context of its own."""
+import os
+import random
+
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+os.environ.setdefault('ROS_DOMAIN_ID', str(random.randint(1, 100)))
+
+import time  # noqa: E402
+
+import pytest  # noqa: E402
+import rclpy  # noqa: E402
+from rclpy.context import Context  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+
+from jethr2_control.robot_model import RobotModel, load_postures  # noqa: E402
+from jethr2_msgs_py import resources  # noqa: E402
+
+
+@pytest.fixture
+def ros_context():
+    context = Context()
+    rclpy.init(context=context)
+    yield context
+    context.try_shutdown()
+
+
+class Spinner:
+    """Spins nodes on one context until a condition holds, with a deadline."""
+
+    def __init__(self, context):
+        self.executor = SingleThreadedExecutor(context=context)
+        self.nodes = []
+
+    def add(self, node):
+        self.executor.add_node(node)
+        self.nodes.append(node)
+        return node
+
+    def until(self, condition, timeout_s=10.0, what='condition'):
+        deadline = time.monotonic() + timeout_s
+        while not condition():
+            if time.monotonic() > deadline:
+                raise AssertionError(f'timed out after {timeout_s} s waiting for {what}')
+            self.executor.spin_once(timeout_sec=0.01)
+
+    def call(self, client, request, timeout_s=10.0):
+        self.until(client.service_is_ready, timeout_s, f'service {client.srv_name}')
+        future = client.call_async(request)
+        self.until(future.done, timeout_s, f'answer of {client.srv_name}')
+        return future.result()
+
+    def close(self):
+        self.executor.shutdown()
+        for node in self.nodes:
+            node.destroy_node()
+
+
+@pytest.fixture
+def spinner(ros_context):
+    spinner = Spinner(ros_context)
+    yield spinner
+    spinner.close()
+
+
+@pytest.fixture(scope='session')
+def robot_model():
+    return RobotModel.from_file(resources.urdf_path())
+
+
+@pytest.fixture(scope='session')
+def postures():
+    return load_postures(resources.config_path('postures.yaml'))[0]

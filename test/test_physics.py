@@ -1,0 +1,116 @@
+"""The PyBullet backend: the robot stands, the IMU obeys REP-145, the fans obey their
+model, the paper's error sources do what they say, and a seed reproduces a run."""
+import math
+
+import numpy as np
+import pytest
+
+from jethr2_msgs_py import contract, resources
+from jethr2_msgs_py.rotations import euler_from_quaternion
+from jethr2_control.params import defaults
+from jethr2_sim.physics import PLANT_PARAMETERS, FanModel, JetHR2Physics, PlantConfig, plant_config
+
+QUIET = dict(gyro_noise_rad_s=0.0, accel_noise_m_s2=0.0, orientation_noise_rad=0.0,
+             gyro_bias_rad_s=0.0, accel_bias_m_s2=0.0)
+
+
+@pytest.fixture
+def physics(postures):
+    created = []
+
+    def make(seed=0, **overrides):
+        sim = JetHR2Physics(resources.urdf_path(), postures['P1'].joint_positions,
+                            PlantConfig.as_built(**overrides), seed=seed)
+        created.append(sim)
+        return sim
+    yield make
+    for sim in created:
+        sim.close()
+
+
+def run(sim, seconds):
+    samples = [sim.step() for _ in range(round(seconds * sim.config.imu_rate_hz))]
+    return [s for s in samples if s is not None]
+
+
+def test_stands_still_in_the_posture_and_the_imu_reads_gravity(physics):
+    sim = physics(**QUIET)
+    start = sim.body_state()
+    samples = run(sim, 1.0)
+    end = sim.body_state()
+    assert np.allclose(start.position, end.position, atol=1e-3)
+    roll, pitch, _ = euler_from_quaternion(end.orientation)
+    assert abs(roll) < math.radians(0.5) and abs(pitch) < math.radians(0.5)
+    accel = np.array(samples[-1].linear_acceleration)
+    assert accel == pytest.approx([0.0, 0.0, 9.81], abs=0.05)  # REP-145: +g on z at rest
+    assert np.abs(samples[-1].angular_velocity).max() < 1e-3
+    joints = sim.joint_states()
+    assert set(joints) == set(contract.JOINT_NAMES)
+
+
+def test_imu_latency_delays_samples_and_stamps_are_measurement_times(physics):
+    sim = physics(imu_latency_s=0.008)
+    assert sim.step() is None and sim.step() is None
+    third = sim.step()
+    assert third.stamp_ns == sim.imu_period_ns  # measured one period in, published two later
+    assert sim.time_ns == 3 * sim.imu_period_ns
+
+
+def test_fan_lag_is_first_order():
+    fans = FanModel(0.08, {})
+    for _ in range(80):
+        thrust = fans.step({contract.WAIST_FRONT_FAN: 10.0}, 0.001)
+    assert thrust[contract.WAIST_FRONT_FAN] == pytest.approx(10 * (1 - math.exp(-1)), rel=0.01)
+    assert FanModel(0.0, {contract.LEFT_FOOT_FAN: 0.1}).step(
+        {contract.LEFT_FOOT_FAN: 10.0}, 0.001)[contract.LEFT_FOOT_FAN] == pytest.approx(11.0)
+
+
+def test_equal_thrust_lifts_off_and_the_com_offset_dives(physics):
+    """With all fans equal and no vectoring, the CoM ahead of the fans' centre dives the
+    robot nose down (the paper's 'off' condition); a larger offset dives faster."""
+    pitches = []
+    for offset in (0.0, 0.03):
+        sim = physics(com_offset_m=(offset, 0.0, 0.0), ankle_position_error_deg=0.0, **QUIET)
+        sim.set_fan_commands({name: 48.0 for name in contract.FAN_NAMES})
+        z0 = sim.body_state().position[2]
+        run(sim, 0.4)  # liftoff comes at about 0.2 s; later the dive ends on the ground
+        body = sim.body_state()
+        assert body.position[2] > z0 + 0.02
+        pitches.append(euler_from_quaternion(body.orientation)[1])
+    assert 0 < pitches[0] < pitches[1]
+
+
+def test_ankle_error_makes_the_robot_spin(physics):
+    yaws = {}
+    for error in (0.0, 4.0):
+        sim = physics(ankle_position_error_deg=error, fan_thrust_error=[0, 0, 0, 0], **QUIET)
+        sim.set_fan_commands({name: 48.0 for name in contract.FAN_NAMES})
+        run(sim, 0.4)
+        yaws[error] = euler_from_quaternion(sim.body_state().orientation)[2]
+    # left ankle ahead: its thrust tilts forward at +y, a clockwise (negative) yaw torque
+    assert abs(yaws[0.0]) < math.radians(1.0)
+    assert yaws[4.0] < -math.radians(3.0)
+
+
+def test_rotor_reaction_torque_turns_the_body_against_the_rotor(physics):
+    sim = physics(ankle_position_error_deg=0.0, fan_thrust_error=[0, 0, 0, 0],
+                  fan_spin_direction=[1, 1, 1, 1], fan_reaction_torque_m=0.05, **QUIET)
+    sim.set_fan_commands({name: 48.0 for name in contract.FAN_NAMES})
+    run(sim, 0.3)  # soon after liftoff, before the yaw wraps past 180 deg
+    assert euler_from_quaternion(sim.body_state().orientation)[2] < -math.radians(10)
+
+
+def test_a_seed_reproduces_a_run_and_another_seed_does_not(physics):
+    def imu_trace(seed):
+        sim = physics(seed=seed)
+        sim.set_fan_commands({name: 30.0 for name in contract.FAN_NAMES})
+        return [s.angular_velocity for s in run(sim, 0.2)]
+    assert imu_trace(3) == imu_trace(3)
+    assert imu_trace(3) != imu_trace(4)
+
+
+def test_plant_config_checks_per_fan_lists():
+    values = defaults(PLANT_PARAMETERS)
+    assert plant_config(values).fan_spin_direction[contract.WAIST_REAR_FAN] == -1
+    with pytest.raises(ValueError, match='fan_thrust_error needs 4 values'):
+        plant_config({**values, 'fan_thrust_error': [0.0]})

@@ -1,0 +1,84 @@
+"""takeoff_trial as users run it: plant, controller and recorder as separate processes.
+
+Children of a trial are found by a marker in their environment, to prove that none is
+left behind, whatever ends the trial."""
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+import uuid
+from pathlib import Path
+
+import pytest
+from rosbags.highlevel import AnyReader
+
+from jethr2_control.trials.takeoff_trial import TrialError, run_trial
+from jethr2_msgs_py import contract
+
+
+def marked_env():
+    marker = uuid.uuid4().hex
+    return marker, {**os.environ, 'JETHR2_TEST_MARKER': marker}
+
+
+def processes_with(marker):
+    found = []
+    for proc in Path('/proc').iterdir():
+        try:
+            if f'JETHR2_TEST_MARKER={marker}'.encode() in (proc / 'environ').read_bytes():
+                found.append(int(proc.name))
+        except (OSError, ValueError):
+            continue
+    return found
+
+
+def wait_until(condition, timeout_s, what):
+    deadline = time.monotonic() + timeout_s
+    while not condition():
+        if time.monotonic() > deadline:
+            raise AssertionError(f'timed out waiting for {what}')
+        time.sleep(0.05)
+
+
+def test_pitch_yaw_trial_flies_records_and_reproduces(tmp_path):
+    marker, env = marked_env()
+    metrics, bag = run_trial('pitch_yaw', 3.0, tmp_path / 'a', seed=0, env=env)
+    assert processes_with(marker) == []
+    assert metrics['liftoff_time_s'] is not None
+    assert metrics['height_at_liftoff_plus_2s_m'] >= 1.0
+    assert max(abs(metrics['pitch_min_deg']), abs(metrics['pitch_max_deg'])) <= 5.0
+    assert max(abs(metrics['yaw_min_deg']), abs(metrics['yaw_max_deg'])) <= 10.0
+    assert json.loads((tmp_path / 'a' / 'metrics.json').read_text()) == metrics
+    with AnyReader([bag]) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+    for topic in contract.RECORDED_TOPICS:
+        if topic not in contract.LATCHED_TOPICS:
+            assert counts[f'/{topic}'] >= 3.0 * 250, topic  # every sample of 3 s at 250 Hz
+    again, _ = run_trial('pitch_yaw', 3.0, tmp_path / 'b', seed=0, env=env)
+    assert again == metrics  # lockstep and a fixed seed: the same trial
+
+
+def test_a_failing_node_ends_the_trial_cleanly(tmp_path):
+    marker, env = marked_env()
+    with pytest.raises(TrialError, match='sim_plant exited'):
+        run_trial('pitch_yaw', 1.0, tmp_path, plant_parameters={'physics_rate_hz': 1e6},
+                  env=env)
+    assert processes_with(marker) == []
+    assert 'physics_rate_hz' in (tmp_path / 'sim_plant.log').read_text()
+
+
+def test_ctrl_c_stops_every_process_and_keeps_the_bag(tmp_path):
+    marker, env = marked_env()
+    runner = subprocess.Popen(
+        [sys.executable, '-m', 'jethr2_control.trials.takeoff_trial', '--out', str(tmp_path),
+         '--duration', '60', '--pacing', 'realtime'], env=env,
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    log = tmp_path / 'tvc_controller.log'
+    wait_until(lambda: log.exists() and 'airborne' in log.read_text(), 60, 'liftoff')
+    runner.send_signal(signal.SIGINT)
+    assert runner.wait(30) == 130
+    assert processes_with(marker) == []
+    with AnyReader([tmp_path / 'bag']) as reader:
+        assert {c.topic: c.msgcount for c in reader.connections}['/imu/data'] > 100
