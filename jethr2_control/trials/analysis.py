@@ -91,13 +91,19 @@ def takeoff_time(trial):
     return float(fans.t[above[0]]) if len(above) else None
 
 
+def _reference(series, takeoff_t):
+    """The value at the first sample after the takeoff stamp: what came before may be
+    missing from a bag (published before the recorder matched), what came after is not."""
+    index = np.searchsorted(series.t, takeoff_t, side='right')
+    return series.values[min(index, len(series.t) - 1)]
+
+
 def liftoff_time(trial, takeoff_t):
     if len(trial.height.t):
-        before = trial.height.t <= takeoff_t
-        ground = trial.height.values[before][-1] if before.any() else trial.height.values[0]
+        ground = float(_reference(trial.height, takeoff_t))
         after = np.nonzero((trial.height.t >= takeoff_t)
                            & (trial.height.values > ground + LIFTOFF_HEIGHT_M))[0]
-        return (float(trial.height.t[after[0]]) if len(after) else None), float(ground)
+        return (float(trial.height.t[after[0]]) if len(after) else None), ground
     cfg = defaults(CONTROLLER_PARAMETERS)
     detector = LiftoffDetector(cfg['liftoff_accel_margin_m_s2'], cfg['liftoff_confirm_samples'])
     for t, force in zip(trial.imu_vertical_force.t, trial.imu_vertical_force.values):
@@ -139,7 +145,7 @@ def compute_metrics(trial, duration_s=None):
         metrics['height_at_liftoff_plus_2s_m'] = None if at_2s is None else at_2s - ground
         metrics['max_height_m'] = float(trial.height.values.max() - ground)
     att = trial.attitude
-    yaw0 = _value_at(Series(att.t, att.values[:, 2]), takeoff_t)
+    yaw0 = _reference(att, takeoff_t)[2]
     after = att.t >= lift_t
     angles = {'roll': att.values[after, 0], 'pitch': att.values[after, 1],
               'yaw': np.array([wrap_angle(y - yaw0) for y in att.values[after, 2]])}
