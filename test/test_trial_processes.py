@@ -57,6 +57,8 @@ def test_pitch_yaw_trial_flies_records_and_reproduces(tmp_path):
         if topic not in contract.LATCHED_TOPICS:
             assert counts[f'/{topic}'] >= 3.0 * 250, topic  # every sample of 3 s at 250 Hz
     again, _ = run_trial('pitch_yaw', 3.0, tmp_path / 'b', seed=0, env=env)
+    for run in (again, metrics):
+        del run['real_time_factor']  # wall-clock speed, the one thing that may differ
     assert again == metrics  # lockstep and a fixed seed: the same trial
 
 

@@ -173,6 +173,8 @@ def run_trial(condition='pitch_yaw', duration_s=3.0, out_dir=None, seed=0, pacin
         raise TrialError(f'{bag} exists already; choose another --out')
     out.mkdir(parents=True, exist_ok=True)
     env = ros_environment(env)
+    # The runner's own participant lives under the same network settings as its children.
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = env['ROS_AUTOMATIC_DISCOVERY_RANGE']
     processes = Processes(out, env)
     client = None
     try:
@@ -203,8 +205,10 @@ def run_trial(condition='pitch_yaw', duration_s=3.0, out_dir=None, seed=0, pacin
             raise TrialError(f'takeoff refused: {answer.message}')
         end_ns = client.sim_time_ns + int(duration_s * 1e9)
         client.call(client.pause, SetBool.Request(data=False), processes)
+        flight_start = time.monotonic()
         client.wait_for(lambda: client.sim_time_ns >= end_ns, 30.0 + 20.0 * duration_s,
                         f'{duration_s} s of sim time', processes)
+        real_time_factor = duration_s / (time.monotonic() - flight_start)
         client.call(client.pause, SetBool.Request(data=True), processes)
         client.wait_for(client.recorder_caught_up(), 10.0, 'the recorder to catch up',
                         processes)
@@ -215,7 +219,7 @@ def run_trial(condition='pitch_yaw', duration_s=3.0, out_dir=None, seed=0, pacin
             client.close()
     metrics = compute_metrics(load_trial(bag), duration_s)
     metrics.update(condition=condition, seed=seed, pacing=pacing, posture=posture,
-                   duration_s=duration_s)
+                   duration_s=duration_s, real_time_factor=round(real_time_factor, 3))
     (out / 'metrics.json').write_text(json.dumps(metrics, indent=2) + '\n')
     return metrics, bag
 
