@@ -9,7 +9,7 @@ from jethr2_control.controller import TvcController
 from jethr2_control.robot_model import RobotModel, load_postures
 from jethr2_control.takeoff import GRAVITY
 from jethr2_msgs_py import resources
-from jethr2_msgs_py.convert import ImuSample
+from jethr2_msgs_py.samples import ImuSample
 from jethr2_msgs_py.rotations import quaternion_from_euler
 
 SAMPLES = 20000

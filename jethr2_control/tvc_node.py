@@ -17,7 +17,7 @@ from std_srvs.srv import SetBool, Trigger
 from jethr2_control.controller import PARAMETERS, TvcController
 from jethr2_control.robot_model import RobotModel, load_postures
 from jethr2_control.takeoff import Phase
-from jethr2_msgs_py import contract, resources
+from jethr2_msgs_py import contract, qos, resources
 from jethr2_msgs_py.convert import fan_thrusts_msg, imu_from_msg, joint_state_msg
 from jethr2_msgs_py.ros_node import declare_parameters, diagnostic_array, run_node
 
@@ -37,18 +37,18 @@ class TvcControllerNode(Node):
         self._last_phase = None
 
         self.joint_pub = self.create_publisher(
-            JointState, contract.TOPIC_JOINT_COMMANDS, contract.QOS_COMMANDS)
+            JointState, contract.TOPIC_JOINT_COMMANDS, qos.COMMANDS)
         self.fan_pub = self.create_publisher(
-            JointState, contract.TOPIC_FAN_COMMANDS, contract.QOS_COMMANDS)
+            JointState, contract.TOPIC_FAN_COMMANDS, qos.COMMANDS)
         self.diagnostics_pub = self.create_publisher(
             DiagnosticArray, contract.TOPIC_DIAGNOSTICS, 10)
         self.create_subscription(
-            Imu, contract.TOPIC_IMU, self.on_imu, contract.QOS_SENSOR_SUBSCRIBE)
+            Imu, contract.TOPIC_IMU, self.on_imu, qos.SENSOR_SUBSCRIBE)
         self.create_subscription(
             JointState, contract.TOPIC_JOINT_STATES, self.on_joint_states,
-            contract.QOS_SENSOR_SUBSCRIBE)
+            qos.SENSOR_SUBSCRIBE)
         self.create_subscription(
-            Bool, contract.TOPIC_EMERGENCY_STOP, self.on_emergency_stop, contract.QOS_LATCHED)
+            Bool, contract.TOPIC_EMERGENCY_STOP, self.on_emergency_stop, qos.LATCHED)
         self.create_service(SetBool, contract.SERVICE_ARM, self.on_arm)
         self.create_service(Trigger, contract.SERVICE_TAKEOFF, self.on_takeoff)
         self.create_service(Trigger, contract.SERVICE_LAND, self.on_land)

@@ -4,16 +4,9 @@ Frames follow REP-103: bodies are x forward, y left, z up (FLU); the world is EN
 The paper puts the left foot at -y; here the left foot is at +y. Its force equations
 (1)-(3) hold as printed once the left foot is taken at +y (see jethr2_control.model).
 
-Topics are relative names so that a namespace can be pushed onto every node.
+Topics are relative names so that a namespace can be pushed onto every node. Plain
+Python (no rclpy), so that pure logic may import it; QoS profiles are in qos.py.
 """
-from rclpy.qos import (
-    DurabilityPolicy,
-    HistoryPolicy,
-    QoSProfile,
-    ReliabilityPolicy,
-    qos_profile_sensor_data,
-)
-
 LEGS = ('left', 'right')
 LEG_JOINTS = ('hip_roll', 'hip_yaw', 'hip_pitch', 'knee', 'ankle_pitch')
 JOINT_NAMES = tuple(f'{leg}_{joint}' for leg in LEGS for joint in LEG_JOINTS)
@@ -42,22 +35,6 @@ SERVICE_ARM = 'arm'
 SERVICE_TAKEOFF = 'takeoff'
 SERVICE_LAND = 'land'
 SERVICE_PAUSE = 'pause'
-
-# Publishers are reliable: that serves reliable and best-effort subscribers alike. The
-# deep history lets a reliable reader (the recorder) lag briefly without losing samples.
-QOS_PUBLISH = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE)
-# Consumers of high-rate sensor streams prefer the newest sample over a blocked queue.
-QOS_SENSOR_SUBSCRIBE = qos_profile_sensor_data
-# Commands must not be lost: lockstep simulation waits for them.
-QOS_COMMANDS = QOS_PUBLISH
-# A late joiner must still learn that the robot is e-stopped.
-QOS_LATCHED = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL)
-# The recorder must see every message the publishers send.
-QOS_RECORD = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=200, reliability=ReliabilityPolicy.RELIABLE)
 
 # Every topic of the contract with its message type, as recorded in trial bags.
 RECORDED_TOPICS = {

@@ -4,7 +4,6 @@ Domain values are plain Python/numpy data (nanosecond stamps, dicts of name -> v
 so that the control and physics code never handles messages.
 """
 import math
-from dataclasses import dataclass
 
 import numpy as np
 from builtin_interfaces.msg import Time
@@ -13,39 +12,8 @@ from nav_msgs.msg import Odometry
 from sensor_msgs.msg import Imu, JointState
 
 from jethr2_msgs_py import contract
+from jethr2_msgs_py.samples import CommandError, ImuSample
 from jethr2_msgs_py.rotations import rotation_matrix
-
-NOT_REPORTED = (-1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-"""REP-145 covariance of a field that the sensor does not report."""
-
-
-class CommandError(ValueError):
-    """A command message that must not reach the actuators; the text says why."""
-
-
-@dataclass
-class ImuSample:
-    """One IMU sample in the sensor frame (FLU), REP-145 units."""
-
-    stamp_ns: int
-    orientation: tuple  # quaternion (x, y, z, w) of the sensor in the world (ENU)
-    angular_velocity: tuple  # rad/s
-    linear_acceleration: tuple  # specific force, m/s^2, gravity included
-    orientation_covariance: tuple = NOT_REPORTED
-    angular_velocity_covariance: tuple = NOT_REPORTED
-    linear_acceleration_covariance: tuple = NOT_REPORTED
-
-
-@dataclass
-class BodyState:
-    """Ground-truth pose and twist of base_link in the world frame."""
-
-    stamp_ns: int
-    position: tuple
-    orientation: tuple
-    linear_velocity: tuple  # world frame
-    angular_velocity: tuple  # world frame
-
 
 def time_from_ns(stamp_ns):
     return Time(sec=int(stamp_ns // 1_000_000_000), nanosec=int(stamp_ns % 1_000_000_000))

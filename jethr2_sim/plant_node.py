@@ -25,11 +25,12 @@ from std_srvs.srv import SetBool
 
 from jethr2_control.params import ParamSpec
 from jethr2_control.robot_model import load_postures
-from jethr2_msgs_py import contract, resources
+from jethr2_msgs_py import contract, qos, resources
 from jethr2_msgs_py.convert import (
-    CommandError, fan_thrusts_msg, imu_to_msg, joint_state_msg, named_values, ns_from_time,
+    fan_thrusts_msg, imu_to_msg, joint_state_msg, named_values, ns_from_time,
     odometry_msg, time_from_ns)
 from jethr2_msgs_py.ros_node import declare_parameters, diagnostic_array, run_node
+from jethr2_msgs_py.samples import CommandError
 from jethr2_sim.physics import PLANT_PARAMETERS, JetHR2Physics, plant_config
 
 NODE_PARAMETERS = (
@@ -73,9 +74,9 @@ class SimPlantNode(Node):
         self._sent_wall_ns = 0
         self._next_wall_ns = 0
 
-        pub = contract.QOS_PUBLISH
+        pub = qos.PUBLISH
         # Latched, so a late joiner learns the sim time even while the plant is paused.
-        self.clock_pub = self.create_publisher(ClockMsg, contract.TOPIC_CLOCK, contract.QOS_LATCHED)
+        self.clock_pub = self.create_publisher(ClockMsg, contract.TOPIC_CLOCK, qos.LATCHED)
         self.imu_pub = self.create_publisher(Imu, contract.TOPIC_IMU, pub)
         self.joint_pub = self.create_publisher(JointState, contract.TOPIC_JOINT_STATES, pub)
         self.fan_pub = self.create_publisher(JointState, contract.TOPIC_FAN_STATES, pub)
@@ -83,11 +84,11 @@ class SimPlantNode(Node):
         self.diagnostics_pub = self.create_publisher(
             DiagnosticArray, contract.TOPIC_DIAGNOSTICS, 10)
         self.create_subscription(JointState, contract.TOPIC_JOINT_COMMANDS,
-                                 self.on_joint_commands, contract.QOS_COMMANDS)
+                                 self.on_joint_commands, qos.COMMANDS)
         self.create_subscription(JointState, contract.TOPIC_FAN_COMMANDS,
-                                 self.on_fan_commands, contract.QOS_COMMANDS)
+                                 self.on_fan_commands, qos.COMMANDS)
         self.create_subscription(Bool, contract.TOPIC_EMERGENCY_STOP, self.on_emergency_stop,
-                                 contract.QOS_LATCHED)
+                                 qos.LATCHED)
         self.create_service(SetBool, contract.SERVICE_PAUSE, self.on_pause)
         self.create_timer(POLL_PERIOD_S, self.on_poll, clock=self._wall)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics, clock=self._wall)

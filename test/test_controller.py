@@ -7,7 +7,7 @@ from jethr2_control.controller import TvcController
 from jethr2_control.robot_model import foot_pitch
 from jethr2_control.takeoff import GRAVITY, GroundClearance, LiftoffDetector, Phase, ThrustProfile
 from jethr2_msgs_py import contract
-from jethr2_msgs_py.convert import ImuSample
+from jethr2_msgs_py.samples import ImuSample
 from jethr2_msgs_py.rotations import quaternion_from_euler
 
 PERIOD_NS = 4_000_000

@@ -14,7 +14,7 @@ from std_srvs.srv import SetBool, Trigger
 from jethr2_control.takeoff import Phase
 from jethr2_control.trials.recorder import TrialRecorderNode
 from jethr2_control.tvc_node import TvcControllerNode
-from jethr2_msgs_py import contract
+from jethr2_msgs_py import contract, qos
 from jethr2_msgs_py.convert import fan_thrusts_msg, joint_state_msg
 from jethr2_sim.plant_node import SimPlantNode
 
@@ -36,8 +36,8 @@ def tester(ros_context, spinner):
 
 def test_plant_rejects_bad_commands_and_applies_good_ones(plant, tester, spinner, postures):
     joints = tester.create_publisher(JointState, contract.TOPIC_JOINT_COMMANDS,
-                                     contract.QOS_COMMANDS)
-    fans = tester.create_publisher(JointState, contract.TOPIC_FAN_COMMANDS, contract.QOS_COMMANDS)
+                                     qos.COMMANDS)
+    fans = tester.create_publisher(JointState, contract.TOPIC_FAN_COMMANDS, qos.COMMANDS)
     spinner.until(lambda: joints.get_subscription_count() and fans.get_subscription_count(),
                   what='the plant to subscribe')
     before = dict(plant.physics.joint_targets)
@@ -97,8 +97,8 @@ def test_emergency_stop_reaches_controller_and_plant(ros_context, spinner, teste
     zero_thrust = []
     tester.create_subscription(
         JointState, contract.TOPIC_FAN_COMMANDS,
-        lambda m: zero_thrust.append(not any(m.effort)), contract.QOS_COMMANDS)
-    stop = tester.create_publisher(Bool, contract.TOPIC_EMERGENCY_STOP, contract.QOS_LATCHED)
+        lambda m: zero_thrust.append(not any(m.effort)), qos.COMMANDS)
+    stop = tester.create_publisher(Bool, contract.TOPIC_EMERGENCY_STOP, qos.LATCHED)
     stop.publish(Bool(data=True))
     spinner.until(lambda: controller.controller.status.phase == Phase.EMERGENCY_STOP
                   and plant.emergency_stop, what='the e-stop')

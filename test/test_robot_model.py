@@ -91,3 +91,12 @@ def test_ankle_reaches_the_foot_range_of_table3(name, robot_model, postures):
     low, high = robot_model.limits('left_ankle_pitch')
     foot_low, foot_high = posture.foot_pitch_range
     assert leg_sum + low <= foot_low + 1e-6 and leg_sum + high >= foot_high - 1e-6
+
+
+def test_standing_straight_the_robot_is_830_mm_tall_with_480_mm_legs(robot_model):
+    straight = {}
+    sole = robot_model.position('left_foot', straight)[2] - 0.13  # foot box bottom
+    waist_top = 0.03 + 0.12 / 2  # base_link collision box top
+    assert waist_top - sole == pytest.approx(0.83, abs=0.015)
+    leg = robot_model.position('left_thigh', straight) - robot_model.position('left_foot', straight)
+    assert np.linalg.norm(leg) == pytest.approx(0.48, abs=1e-6)

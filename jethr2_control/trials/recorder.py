@@ -14,7 +14,7 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
 from jethr2_control.params import ParamSpec
-from jethr2_msgs_py import contract
+from jethr2_msgs_py import contract, qos
 from jethr2_msgs_py.ros_node import declare_parameters, diagnostic_array, run_node
 
 STORAGE = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
@@ -77,7 +77,7 @@ class TrialRecorderNode(Node):
             self._recorded[topic] = self.create_subscription(
                 message_class(type_name), topic,
                 lambda data, t=topic, c=connection: self.on_message(t, c, data),
-                contract.QOS_LATCHED if latched else contract.QOS_RECORD, raw=True)
+                qos.LATCHED if latched else qos.RECORD, raw=True)
 
     def on_message(self, topic, connection, data):
         counts = self.counts[topic]

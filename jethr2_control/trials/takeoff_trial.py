@@ -26,7 +26,7 @@ from std_srvs.srv import SetBool, Trigger
 
 from jethr2_control.controller import CONDITIONS
 from jethr2_control.trials.analysis import compute_metrics, load_trial
-from jethr2_msgs_py import contract
+from jethr2_msgs_py import contract, qos
 from jethr2_msgs_py.convert import ns_from_time
 
 STARTUP_TIMEOUT_S = 60.0
@@ -106,7 +106,7 @@ class TrialClient:
         self.sim_time_ns = None
         self.recorder_reports = []
         self.node.create_subscription(Clock, contract.TOPIC_CLOCK, self._on_clock,
-                                      contract.QOS_LATCHED)
+                                      qos.LATCHED)
         self.node.create_subscription(DiagnosticArray, contract.TOPIC_DIAGNOSTICS,
                                       self._on_diagnostics, 50)
         self.arm = self.node.create_client(SetBool, contract.SERVICE_ARM)

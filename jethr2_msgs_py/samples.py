@@ -1,0 +1,33 @@
+"""Domain values exchanged with the pure logic: plain dataclasses, no messages, no rclpy."""
+from dataclasses import dataclass
+
+NOT_REPORTED = (-1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+"""REP-145 covariance of a field that the sensor does not report."""
+
+
+class CommandError(ValueError):
+    """A command message that must not reach the actuators; the text says why."""
+
+
+@dataclass
+class ImuSample:
+    """One IMU sample in the sensor frame (FLU), REP-145 units."""
+
+    stamp_ns: int
+    orientation: tuple  # quaternion (x, y, z, w) of the sensor in the world (ENU)
+    angular_velocity: tuple  # rad/s
+    linear_acceleration: tuple  # specific force, m/s^2, gravity included
+    orientation_covariance: tuple = NOT_REPORTED
+    angular_velocity_covariance: tuple = NOT_REPORTED
+    linear_acceleration_covariance: tuple = NOT_REPORTED
+
+
+@dataclass
+class BodyState:
+    """Ground-truth pose and twist of base_link in the world frame."""
+
+    stamp_ns: int
+    position: tuple
+    orientation: tuple
+    linear_velocity: tuple  # world frame
+    angular_velocity: tuple  # world frame
