@@ -1,0 +1,173 @@
+"""The paper's simplified force model (eqs. 1-3) and the pitch-torque bounds of Fig. 5.
+
+Frames and signs, REP-103 (body x forward, y left, z up; world ENU):
+- body pitch theta > 0 turns the nose down; Rot(y, theta) takes body vectors to the world;
+- a foot pitched by theta_f tilts its thrust f to f (sin theta_f, 0, cos theta_f) in the body;
+- the left foot fan sits at (p_fx, +L_f/2, p_fz), the right one at (p_fx, -L_f/2, p_fz); the
+  waist fans at (+-L/2, 0, 0); the CoM at (x_c, 0, z_c) in base_link.
+Torques about the CoM are r x F with these positions. Worked out, they are the paper's
+eqs. (2)-(3) as printed once the left foot is taken at +y (the paper's Table 2 puts it at
+-y, which would flip the signs of its roll and yaw rows): pitch torque
+  T_y1 = f_B (L/2 + x_c) - f_F (L/2 - x_c)            (waist fans)
+  T_y2 = (f_L cos theta_L + f_R cos theta_R)(x_c - p_fx)  (foot fans, vertical part)
+  T_y3 = -(f_L sin theta_L + f_R sin theta_R)(z_c - p_fz) (foot fans, horizontal part)
+and T_y > 0 is nose-down. Rotating about y leaves the y component alone, so body pitch
+changes the pitch torque not at all, only the world-vertical force (eq. 1).
+"""
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from jethr2_msgs_py import contract
+
+GRAVITY = 9.81
+MAX_FAN_THRUST_N = 50.0
+METHODS = ('dt', 'tvc')
+
+
+@dataclass(frozen=True)
+class ForceModelParameters:
+    mass: float  # kg
+    waist_fan_spacing: float  # L, m
+    foot_fan_spacing: float  # L_f, m
+    com: tuple  # (x_c, z_c) in base_link, m
+    foot_fan: tuple  # (p_fx, p_fz) in base_link, m
+    foot_pitch_range: tuple  # rad
+
+    @classmethod
+    def from_robot(cls, model, posture, waist_fan_spacing=None):
+        """Parameters of a posture, read from the URDF (robot_model.RobotModel)."""
+        joints = posture.joint_positions
+        com = model.center_of_mass(joints)
+        left = model.position(contract.LEFT_FOOT_FAN, joints)
+        right = model.position(contract.RIGHT_FOOT_FAN, joints)
+        front = model.position(contract.WAIST_FRONT_FAN, joints)
+        rear = model.position(contract.WAIST_REAR_FAN, joints)
+        return cls(
+            mass=model.total_mass,
+            waist_fan_spacing=(waist_fan_spacing if waist_fan_spacing is not None
+                               else float(np.linalg.norm(front - rear))),
+            foot_fan_spacing=float(left[1] - right[1]),
+            com=(float(com[0]), float(com[2])), foot_fan=(float(left[0]), float(left[2])),
+            foot_pitch_range=posture.foot_pitch_range)
+
+
+def _rot_y(theta):
+    c, s = math.cos(theta), math.sin(theta)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def net_wrench(params, f_front, f_rear, f_left, f_right, theta_left, theta_right, body_pitch):
+    """Eqs. (1)-(2): net force (gravity included) and torque about the CoM, world frame."""
+    x_c, z_c = params.com
+    p_fx, p_fz = params.foot_fan
+    L, L_f = params.waist_fan_spacing, params.foot_fan_spacing
+    vertical_feet = f_left * math.cos(theta_left) + f_right * math.cos(theta_right)
+    horizontal_feet = f_left * math.sin(theta_left) + f_right * math.sin(theta_right)
+    force_body = np.array([horizontal_feet, 0.0, f_front + f_rear + vertical_feet])
+    torque_body = np.array([
+        0.5 * L_f * (f_left * math.cos(theta_left) - f_right * math.cos(theta_right)),
+        pitch_torque(params, f_front, f_rear, f_left, f_right, theta_left, theta_right),
+        0.5 * L_f * (f_right * math.sin(theta_right) - f_left * math.sin(theta_left)),
+    ])
+    rotation = _rot_y(body_pitch)
+    return rotation @ force_body - np.array([0.0, 0.0, params.mass * GRAVITY]), rotation @ torque_body
+
+
+def pitch_torque(params, f_front, f_rear, f_left, f_right, theta_left, theta_right):
+    """T_y1 + T_y2 + T_y3 of eq. (3), N m, + nose down."""
+    x_c, z_c = params.com
+    p_fx, p_fz = params.foot_fan
+    half = params.waist_fan_spacing / 2
+    t1 = f_rear * (half + x_c) - f_front * (half - x_c)
+    t2 = (f_left * math.cos(theta_left) + f_right * math.cos(theta_right)) * (x_c - p_fx)
+    t3 = -(f_left * math.sin(theta_left) + f_right * math.sin(theta_right)) * (z_c - p_fz)
+    return t1 + t2 + t3
+
+
+def _linear_program_range(cost, lift, need, upper):
+    """(min, max) of cost . x over {0 <= x <= upper, lift . x >= need}, exactly, or None
+    when nothing is feasible. The optimum of a linear program lies at a vertex: a box
+    corner, or a point of lift . x = need with all but one variable at a bound."""
+    n = len(cost)
+    values = []
+    for corner in range(2 ** n):
+        x = [upper if corner >> i & 1 else 0.0 for i in range(n)]
+        if np.dot(lift, x) >= need - 1e-9:
+            values.append(np.dot(cost, x))
+    for free in range(n):
+        if abs(lift[free]) < 1e-12:
+            continue
+        others = [i for i in range(n) if i != free]
+        for corner in range(2 ** (n - 1)):
+            x = [0.0] * n
+            for bit, i in enumerate(others):
+                x[i] = upper if corner >> bit & 1 else 0.0
+            x[free] = (need - np.dot(lift, x)) / lift[free]
+            if -1e-9 <= x[free] <= upper + 1e-9:
+                values.append(np.dot(cost, x))
+    return (min(values), max(values)) if values else None
+
+
+def _dt_range(params, body_pitch):
+    """Thrust difference: foot angles 0; front, rear and (equal) foot thrusts free."""
+    x_c, _ = params.com
+    p_fx, _ = params.foot_fan
+    half = params.waist_fan_spacing / 2
+    cost = [-(half - x_c), half + x_c, 2 * (x_c - p_fx)]  # f_front, f_rear, f_foot
+    c = math.cos(body_pitch)
+    return _linear_program_range(cost, [c, c, 2 * c], params.mass * GRAVITY, MAX_FAN_THRUST_N)
+
+
+def _tvc_range_at(params, body_pitch, foot_pitch):
+    """Thrust vectoring at one common foot pitch: front = rear and the feet's thrusts free."""
+    x_c, z_c = params.com
+    p_fx, p_fz = params.foot_fan
+    cost = [2 * x_c, 2 * math.cos(foot_pitch) * (x_c - p_fx)
+            - 2 * math.sin(foot_pitch) * (z_c - p_fz)]  # f_waist, f_foot
+    # world-vertical part of the body force: -sin(pitch) F_x + cos(pitch) F_z
+    lift = [2 * math.cos(body_pitch), 2 * math.cos(body_pitch + foot_pitch)]
+    return _linear_program_range(cost, lift, params.mass * GRAVITY, MAX_FAN_THRUST_N)
+
+
+GRID_STEP_RAD = math.radians(0.05)
+
+
+def _refine(objective, lower, upper, best):
+    """Golden-section search for a maximum of objective near best, within one grid step."""
+    a, b = max(lower, best - GRID_STEP_RAD), min(upper, best + GRID_STEP_RAD)
+    ratio = (math.sqrt(5) - 1) / 2
+    for _ in range(40):
+        c, d = b - ratio * (b - a), a + ratio * (b - a)
+        if objective(c) >= objective(d):
+            b = d
+        else:
+            a = c
+    return max(objective(best), objective((a + b) / 2))
+
+
+def pitch_torque_bounds(params, method, body_pitch):
+    """(tau_min, tau_max) in N m about the CoM, or None when the constraints admit no
+    thrust (e.g. too steep for the fans to hold the weight)."""
+    if method == 'dt':
+        return _dt_range(params, body_pitch)
+    if method != 'tvc':
+        raise ValueError(f'method must be one of {METHODS}, not {method!r}')
+    low, high = params.foot_pitch_range
+    grid = np.arange(low, high + GRID_STEP_RAD / 2, GRID_STEP_RAD)
+    ranges = [_tvc_range_at(params, body_pitch, phi) for phi in grid]
+    feasible = [(phi, r) for phi, r in zip(grid, ranges) if r is not None]
+    if not feasible:
+        return None
+
+    def upper_at(phi):
+        r = _tvc_range_at(params, body_pitch, phi)
+        return r[1] if r else -math.inf
+
+    def lower_at(phi):
+        r = _tvc_range_at(params, body_pitch, phi)
+        return -r[0] if r else -math.inf
+    best_max = max(feasible, key=lambda item: item[1][1])[0]
+    best_min = min(feasible, key=lambda item: item[1][0])[0]
+    return -_refine(lower_at, low, high, best_min), _refine(upper_at, low, high, best_max)

@@ -1,0 +1,107 @@
+"""torque_bounds: the pitch-torque bounds of thrust difference (dt) and thrust vectoring
+(tvc) about the CoM for a takeoff posture and body pitch (paper, Fig. 5 and Table 3).
+
+  torque_bounds --posture P1 --method tvc --pitch-deg 5 [--waist-fan-spacing M] [--json]
+  torque_bounds --plot fig5.png [--waist-fan-spacing M]
+"""
+import argparse
+import json
+import math
+import sys
+
+import numpy as np
+
+from jethr2_control.model import METHODS, ForceModelParameters, pitch_torque_bounds
+from jethr2_control.robot_model import RobotModel, load_postures
+from jethr2_msgs_py import resources
+
+POSTURES = ('P1', 'P2', 'P3')
+PLOT_PITCH_DEG = np.arange(-30, 31, 2.5)
+
+
+def parameters(posture, waist_fan_spacing=None):
+    postures, _ = load_postures(resources.config_path('postures.yaml'))
+    model = RobotModel.from_file(resources.urdf_path())
+    return ForceModelParameters.from_robot(model, postures[posture], waist_fan_spacing)
+
+
+def bounds_table(waist_fan_spacing=None):
+    """{posture: {method: [(pitch_deg, tau_min, tau_max), ...]}} over the plot's pitches."""
+    table = {}
+    for posture in POSTURES:
+        params = parameters(posture, waist_fan_spacing)
+        table[posture] = {method: [(deg, *pitch_torque_bounds(params, method, math.radians(deg)))
+                                   for deg in PLOT_PITCH_DEG] for method in METHODS}
+    return table
+
+
+def plot(path, table):
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    figure, axes = plt.subplots(1, len(table), figsize=(13, 4.2), sharey=True)
+    for ax, (posture, methods) in zip(axes, table.items()):
+        for method, colour in zip(METHODS, ('tab:orange', 'tab:blue')):
+            pitch, low, high = np.array(methods[method]).T
+            ax.fill_between(pitch, low, high, alpha=0.25, color=colour)
+            ax.plot(pitch, high, color=colour, label=f'{method.upper()} max')
+            ax.plot(pitch, low, '--', color=colour, label=f'{method.upper()} min')
+        ax.set_title(f'{posture}')
+        ax.set_xlabel('body pitch [deg] (+ nose down)')
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel('pitch torque about the CoM [N m] (+ nose down)')
+    axes[0].legend(loc='lower left', fontsize=8)
+    figure.suptitle('Pitch-torque bounds, vertical thrust >= Mg (paper Fig. 5)')
+    figure.tight_layout()
+    figure.savefig(path, dpi=120)
+    plt.close(figure)
+
+
+def ratio_lines(table):
+    """The bounds of both methods and their ratio; a ratio of minima only where DT can
+    make a nose-up torque at all (its minimum below zero)."""
+    lines = ['posture  pitch[deg]        DT [N m]           TVC [N m]   TVC/DT max  TVC/DT min']
+    for posture, methods in table.items():
+        for (deg, dt_min, dt_max), (_, tvc_min, tvc_max) in zip(methods['dt'], methods['tvc']):
+            if deg in (-30, -15, 0, 15, 30):
+                ratio_min = f'{tvc_min / dt_min:10.2f}' if dt_min < 0 else '         -'
+                lines.append(f'{posture:7}  {deg:10.1f}  {dt_min:6.2f} .. {dt_max:5.2f}  '
+                             f'{tvc_min:7.2f} .. {tvc_max:5.2f}  {tvc_max / dt_max:10.2f}  '
+                             f'{ratio_min}')
+    return lines
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--posture', choices=POSTURES, default='P1')
+    parser.add_argument('--method', choices=METHODS, default='tvc')
+    parser.add_argument('--pitch-deg', type=float, default=0.0)
+    parser.add_argument('--waist-fan-spacing', type=float, metavar='M',
+                        help='L in m (default: the URDF waist-fan spacing)')
+    parser.add_argument('--json', action='store_true', help='print {"tau_min", "tau_max"}')
+    parser.add_argument('--plot', metavar='FILE.png', help='draw Fig. 5 and print TVC/DT ratios')
+    args = parser.parse_args(argv)
+    if args.waist_fan_spacing is not None and not 0 < args.waist_fan_spacing < 5:
+        parser.error('--waist-fan-spacing must be between 0 and 5 m')
+    if args.plot:
+        table = bounds_table(args.waist_fan_spacing)
+        plot(args.plot, table)
+        print('\n'.join(ratio_lines(table)))
+        print(f'figure: {args.plot}')
+        return 0
+    bounds = pitch_torque_bounds(parameters(args.posture, args.waist_fan_spacing), args.method,
+                                 math.radians(args.pitch_deg))
+    if bounds is None:
+        print(f'no thrust holds the weight at {args.pitch_deg} deg', file=sys.stderr)
+        return 1
+    tau_min, tau_max = (round(v, 2) for v in bounds)
+    if args.json:
+        print(json.dumps({'tau_min': tau_min, 'tau_max': tau_max}))
+    else:
+        print(f'{args.posture} {args.method} at {args.pitch_deg} deg: '
+              f'{tau_min} ... {tau_max} N m')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
