@@ -11,6 +11,7 @@ EXECUTABLES = {
     'trial_recorder': 'jethr2_control.trials.recorder:main',
     'takeoff_trial': 'jethr2_control.trials.takeoff_trial:main',
     'torque_bounds': 'jethr2_control.torque_bounds:main',
+    'bag_recover': 'jethr2_control.trials.segmented_bag:main',
 }
 
 setup(

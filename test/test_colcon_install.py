@@ -12,7 +12,7 @@ import rclpy
 
 REPO = Path(__file__).resolve().parents[1]
 NODES = {'tvc_controller': [], 'sim_plant': [], 'trial_recorder': ['-p', 'output:={tmp}/bag']}
-TOOLS = {'takeoff_trial': ['--help'], 'torque_bounds': ['--help']}
+TOOLS = {'takeoff_trial': ['--help'], 'torque_bounds': ['--help'], 'bag_recover': ['--help']}
 
 
 @pytest.fixture(scope='module')

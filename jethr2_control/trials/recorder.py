@@ -2,7 +2,9 @@
 
 Subscriptions are raw: the CDR bytes that arrive are the bytes written, with no
 deserialise/serialise on the way. Topic types come from the contract, or from the graph
-for topics outside it (recorded from when they first appear).
+for topics outside it (recorded from when they first appear). The bag is written in
+segments of segment_duration_s (jethr2_control.trials.segmented_bag): killed, the
+recorder loses at most the open segment; SIGINT/SIGTERM close the bag completely.
 """
 import importlib
 from pathlib import Path
@@ -10,19 +12,19 @@ from pathlib import Path
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rosbags.rosbag2 import StoragePlugin, Writer
-from rosbags.typesys import Stores, get_typestore
 
 from jethr2_control.params import ParamSpec
+from jethr2_control.trials.segmented_bag import STORAGE, SegmentedBagWriter
 from jethr2_msgs_py import contract, qos
 from jethr2_msgs_py.ros_node import declare_parameters, diagnostic_array, run_node
 
-STORAGE = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
 PARAMETERS = (
     ParamSpec('output', '', 'bag directory to create; it must not exist yet'),
     ParamSpec('topics', list(contract.RECORDED_TOPICS), 'topics to record (relative names are '
               'resolved in the node namespace)'),
     ParamSpec('storage', 'mcap', 'storage plugin', choices=tuple(STORAGE)),
+    ParamSpec('segment_duration_s', 0.5, 'wall time after which the open storage file is '
+              'closed and listed in metadata.yaml: what a kill can lose [s]', 0.1, 600.0),
 )
 DISCOVERY_PERIOD_S = 0.5
 DIAGNOSTICS_PERIOD_S = 0.5
@@ -44,9 +46,7 @@ class TrialRecorderNode(Node):
         if self.path.exists():
             raise ValueError(f'{self.path} exists already; the recorder never overwrites a bag')
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.typestore = get_typestore(Stores.ROS2_JAZZY)
-        self.writer = Writer(self.path, version=9, storage_plugin=STORAGE[values['storage']])
-        self.writer.open()
+        self.writer = SegmentedBagWriter(self.path, values['storage'])
         self.wanted = {}
         for topic in values['topics']:
             resolved = self.resolve_topic_name(topic)
@@ -60,6 +60,7 @@ class TrialRecorderNode(Node):
         self.subscribe_known()
         self.create_timer(DISCOVERY_PERIOD_S, self.subscribe_known, clock=self._wall)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics, clock=self._wall)
+        self.create_timer(values['segment_duration_s'], self.writer.rotate, clock=self._wall)
         self.get_logger().info(f'recording {len(self.wanted)} topics to {self.path}')
 
     def subscribe_known(self):
@@ -71,19 +72,18 @@ class TrialRecorderNode(Node):
                 type_name = graph[topic][0]
             if type_name is None:
                 continue
-            connection = self.writer.add_connection(topic, type_name, typestore=self.typestore)
+            self.writer.add_topic(topic, type_name)
             self.counts[topic] = {'received': 0, 'written': 0, 'dropped': 0}
             latched = topic.lstrip('/') in contract.LATCHED_TOPICS
             self._recorded[topic] = self.create_subscription(
-                message_class(type_name), topic,
-                lambda data, t=topic, c=connection: self.on_message(t, c, data),
+                message_class(type_name), topic, lambda data, t=topic: self.on_message(t, data),
                 qos.LATCHED if latched else qos.RECORD, raw=True)
 
-    def on_message(self, topic, connection, data):
+    def on_message(self, topic, data):
         counts = self.counts[topic]
         counts['received'] += 1
         try:
-            self.writer.write(connection, self.get_clock().now().nanoseconds, data)
+            self.writer.write(topic, self.get_clock().now().nanoseconds, data)
             counts['written'] += 1
         except Exception as error:  # a full disk must not end the recording of the rest
             counts['dropped'] += 1
