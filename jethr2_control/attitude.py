@@ -16,6 +16,24 @@ from dataclasses import dataclass
 from jethr2_msgs_py.rotations import wrap_angle
 
 
+class LowPass:
+    """First-order low-pass filter with cut-off cutoff_hz (0 = pass-through)."""
+
+    def __init__(self, cutoff_hz):
+        self.cutoff_hz = cutoff_hz
+        self.value = None
+
+    def reset(self):
+        self.value = None
+
+    def update(self, x, dt):
+        if self.value is None or self.cutoff_hz <= 0.0:
+            self.value = x
+        else:
+            self.value += (1.0 - math.exp(-2.0 * math.pi * self.cutoff_hz * dt)) * (x - self.value)
+        return self.value
+
+
 class Pid:
     """PID with the derivative taken from a measured rate (no derivative kick) and a
     clamped integral (anti-windup)."""
@@ -51,19 +69,25 @@ class TvcAttitudeLaw:
     """Body attitude -> foot pitch angles."""
 
     def __init__(self, pitch_gains, yaw_gains, integral_limit, max_common, max_differential,
-                 foot_range):
+                 foot_range, rate_filter_hz=0.0):
         self.pitch = Pid(*pitch_gains, integral_limit)
         self.yaw = Pid(*yaw_gains, integral_limit)
+        # The D terms see the body rate through a low-pass: unfiltered, the ankles' own
+        # reaction torque on the body closes a fast loop that chatters the feet.
+        self.pitch_rate = LowPass(rate_filter_hz)
+        self.yaw_rate = LowPass(rate_filter_hz)
         self.max_common = max_common
         self.max_differential = max_differential
         self.foot_range = foot_range
 
     def reset(self):
-        self.pitch.reset()
-        self.yaw.reset()
+        for part in (self.pitch, self.yaw, self.pitch_rate, self.yaw_rate):
+            part.reset()
 
     def update(self, pitch_error, pitch_rate, yaw_error, yaw_rate, dt,
                pitch_enabled=True, yaw_enabled=True):
+        pitch_rate = self.pitch_rate.update(pitch_rate, dt)
+        yaw_rate = self.yaw_rate.update(yaw_rate, dt)
         common = 0.0
         if pitch_enabled:
             common = clamp(self.pitch.update(pitch_error, pitch_rate, dt),

@@ -39,6 +39,8 @@ PARAMETERS = (
     ParamSpec('yaw_kd', 0.3, 'differential foot pitch per yaw rate [rad/(rad/s)]', 0.0, 5.0),
     ParamSpec('yaw_ki', 0.0, 'differential foot pitch per integrated yaw error [rad/(rad s)]',
               0.0, 20.0),
+    ParamSpec('rate_filter_hz', 15.0, 'cut-off of the low-pass on the body rates of the D '
+              'terms [Hz]; 0 = unfiltered', 0.0, 125.0),
     ParamSpec('integral_limit_deg', 10.0, 'largest foot pitch the I terms may contribute [deg]',
               0.0, 45.0),
     ParamSpec('pitch_setpoint_deg', 0.0, 'body pitch held in the air [deg], + nose down',
@@ -105,7 +107,7 @@ class TvcController:
             (cfg['pitch_kp'], cfg['pitch_ki'], cfg['pitch_kd']),
             (cfg['yaw_kp'], cfg['yaw_ki'], cfg['yaw_kd']),
             rad(cfg['integral_limit_deg']), rad(cfg['max_common_foot_pitch_deg']),
-            rad(cfg['max_differential_foot_pitch_deg']), foot_range)
+            rad(cfg['max_differential_foot_pitch_deg']), foot_range, cfg['rate_filter_hz'])
         self.profile = ThrustProfile(cfg['takeoff_thrust_n'], cfg['thrust_ramp_time_s'])
         self.liftoff = LiftoffDetector(cfg['liftoff_accel_margin_m_s2'],
                                        cfg['liftoff_confirm_samples'])

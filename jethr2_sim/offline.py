@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from jethr2_control.controller import CONDITIONS, TvcController
-from jethr2_control.robot_model import RobotModel, load_postures
+from jethr2_control.robot_model import RobotModel, foot_pitch, load_postures
 from jethr2_msgs_py import resources
 from jethr2_msgs_py.rotations import euler_from_quaternion, wrap_angle
 from jethr2_sim.physics import JetHR2Physics, PlantConfig
@@ -20,6 +20,8 @@ class OfflineTrial:
     roll: np.ndarray  # deg
     pitch: np.ndarray  # deg
     yaw: np.ndarray  # deg, relative to the start
+    foot_left: np.ndarray  # deg, commanded foot pitch in base_link
+    foot_right: np.ndarray
     liftoff_t: float  # s since takeoff, ground truth (None: never)
     controller: TvcController
 
@@ -49,11 +51,14 @@ def fly(condition='pitch_yaw', duration_s=3.0, seed=0, posture='P1', plant=None,
         t0, z0 = start.stamp_ns, start.position[2]
         yaw0 = euler_from_quaternion(start.orientation)[2]
         rows, liftoff_t = [], None
+        feet = (0.0, 0.0)
         while physics.time_ns - t0 < duration_s * 1e9:
             commands = controller.update(sample, sample.stamp_ns)
             if commands is not None:
                 physics.set_joint_targets(commands.joint_positions)
                 physics.set_fan_commands(commands.fan_thrusts_n)
+                feet = tuple(math.degrees(foot_pitch(commands.joint_positions, leg))
+                             for leg in ('left', 'right'))
             sample = physics.step()
             body = physics.body_state()
             t = (body.stamp_ns - t0) * 1e-9
@@ -62,7 +67,7 @@ def fly(condition='pitch_yaw', duration_s=3.0, seed=0, posture='P1', plant=None,
             if liftoff_t is None and height > 0.01:
                 liftoff_t = t
             rows.append((t, height, math.degrees(roll), math.degrees(pitch),
-                         math.degrees(wrap_angle(yaw - yaw0))))
+                         math.degrees(wrap_angle(yaw - yaw0)), *feet))
     finally:
         physics.close()
     columns = np.array(rows).T

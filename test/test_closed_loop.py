@@ -15,3 +15,14 @@ def test_both_loops_fly_stably(seed):
     assert trial.height[within_2s].max() >= 1.0
     assert np.abs(trial.pitch[after]).max() <= 5.0
     assert np.abs(trial.yaw[after]).max() <= 10.0
+    # the feet move smoothly: no chatter from the D terms (the ankle turns 3.3 deg/sample)
+    for foot in (trial.foot_left, trial.foot_right):
+        assert np.std(np.diff(foot[after])) < 1.0
+
+
+@pytest.mark.parametrize('condition, angle, at_least_deg', [
+    ('off', 'pitch', 25.0), ('pitch_only', 'yaw', 40.0)])
+def test_without_a_loop_the_paper_s_dive_and_spin_appear(condition, angle, at_least_deg):
+    trial = fly(condition, duration_s=2.5, seed=0)
+    window = trial.after_liftoff() & (trial.t <= trial.liftoff_t + 1.5)
+    assert np.abs(getattr(trial, angle)[window]).max() >= at_least_deg

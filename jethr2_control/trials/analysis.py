@@ -20,6 +20,8 @@ from jethr2_msgs_py import contract
 from jethr2_msgs_py.rotations import euler_from_quaternion, rotation_matrix, wrap_angle
 
 LIFTOFF_HEIGHT_M = 0.01  # ground-truth climb that counts as liftoff
+PHENOMENA_WINDOW_S = 1.5  # the paper's dive and spin show within this after liftoff
+ANGLES = ('roll', 'pitch', 'yaw')
 
 
 @dataclass
@@ -144,14 +146,31 @@ def compute_metrics(trial, duration_s=None):
         at_2s = _value_at(trial.height, lift_t + 2.0)
         metrics['height_at_liftoff_plus_2s_m'] = None if at_2s is None else at_2s - ground
         metrics['max_height_m'] = float(trial.height.values.max() - ground)
+    t, degrees = attitude_after_liftoff(trial, takeoff_t, lift_t)
+    for name, values in zip(ANGLES, degrees):
+        metrics[f'{name}_min_deg'] = float(values.min())
+        metrics[f'{name}_max_deg'] = float(values.max())
+        metrics[f'{name}_final_deg'] = float(values[-1])
+    window = t <= PHENOMENA_WINDOW_S
+    metrics['pitch_max_within_1_5s_deg'] = float(degrees[1][window].max())
+    metrics['yaw_abs_max_within_1_5s_deg'] = float(np.abs(degrees[2][window]).max())
+    return metrics
+
+
+def attitude_after_liftoff(trial, takeoff_t, lift_t):
+    """(t since liftoff [s], (roll, pitch, yaw) [deg]) from liftoff on; yaw relative to
+    the yaw at takeoff, unwrapped so that a spin reads as a spin."""
     att = trial.attitude
     yaw0 = _reference(att, takeoff_t)[2]
     after = att.t >= lift_t
-    angles = {'roll': att.values[after, 0], 'pitch': att.values[after, 1],
-              'yaw': np.array([wrap_angle(y - yaw0) for y in att.values[after, 2]])}
-    for name, values in angles.items():
-        degrees = np.degrees(values)
-        metrics[f'{name}_min_deg'] = float(degrees.min())
-        metrics[f'{name}_max_deg'] = float(degrees.max())
-        metrics[f'{name}_final_deg'] = float(degrees[-1])
-    return metrics
+    yaw = np.unwrap([wrap_angle(y - yaw0) for y in att.values[after, 2]])
+    return att.t[after] - lift_t, tuple(
+        np.degrees(v) for v in (att.values[after, 0], att.values[after, 1], yaw))
+
+
+def liftoff_and_takeoff(trial):
+    """(takeoff stamp, liftoff stamp) or Nones."""
+    takeoff_t = takeoff_time(trial)
+    if takeoff_t is None:
+        return None, None
+    return takeoff_t, liftoff_time(trial, takeoff_t)[0]
