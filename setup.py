@@ -12,6 +12,8 @@ EXECUTABLES = {
     'takeoff_trial': 'jethr2_control.trials.takeoff_trial:main',
     'torque_bounds': 'jethr2_control.torque_bounds:main',
     'bag_recover': 'jethr2_control.trials.segmented_bag:main',
+    'analyze_trial': 'jethr2_control.trials.analyze_trial:main',
+    'paper_experiment': 'jethr2_control.trials.paper_experiment:main',
 }
 
 setup(

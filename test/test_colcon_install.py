@@ -12,7 +12,8 @@ import rclpy
 
 REPO = Path(__file__).resolve().parents[1]
 NODES = {'tvc_controller': [], 'sim_plant': [], 'trial_recorder': ['-p', 'output:={tmp}/bag']}
-TOOLS = {'takeoff_trial': ['--help'], 'torque_bounds': ['--help'], 'bag_recover': ['--help']}
+TOOLS = {name: ['--help'] for name in (
+    'takeoff_trial', 'torque_bounds', 'bag_recover', 'analyze_trial', 'paper_experiment')}
 
 
 @pytest.fixture(scope='module')

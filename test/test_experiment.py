@@ -1,0 +1,98 @@
+"""paper_experiment end to end (one repetition per condition), the figures redrawn from the
+bags alone, and analyze_trial on a sim bag and on a hardware-like bag without ground truth."""
+import csv
+import json
+
+import pytest
+from rosbags.highlevel import AnyReader
+from rosbags.rosbag2 import Writer
+from rosbags.typesys import Stores, get_typestore
+
+from jethr2_control.trials import analyze_trial, paper_experiment
+from jethr2_msgs_py import contract
+
+
+@pytest.fixture(scope='module')
+def experiment(tmp_path_factory):
+    out = tmp_path_factory.mktemp('experiment')
+    code = paper_experiment.main(['--repetitions', '1', '--out', str(out), '--seed', '7'])
+    return out, code
+
+
+def rows(out):
+    with open(out / 'metrics.csv') as f:
+        return {r['condition']: r for r in csv.DictReader(f)}
+
+
+def test_the_paper_s_phenomena_appear(experiment):
+    out, code = experiment
+    assert code == 0
+    table = rows(out)
+    assert float(table['off']['pitch_max_within_1_5s_deg']) >= 25.0  # dives
+    assert float(table['pitch_only']['yaw_abs_max_within_1_5s_deg']) >= 40.0  # spins
+    stable = table['pitch_yaw']
+    assert float(stable['height_at_liftoff_plus_2s_m']) >= 1.0
+    assert max(abs(float(stable['pitch_min_deg'])), abs(float(stable['pitch_max_deg']))) <= 5.0
+    assert max(abs(float(stable['yaw_min_deg'])), abs(float(stable['yaw_max_deg']))) <= 10.0
+    assert all(r['reproduces_paper'] == 'True' for r in table.values())
+    for condition in ('pitch_yaw', 'pitch_only', 'off'):
+        assert (out / f'{condition}_1' / 'bag' / 'metadata.yaml').is_file()
+    assert '3 trials' in (out / 'report.md').read_text()
+
+
+def test_figures_and_tables_come_from_the_bags(experiment):
+    out, _ = experiment
+    before = (out / 'metrics.csv').read_text()
+    for name in ('fig9_attitude.png', 'fig10_feet.png', 'metrics.csv', 'report.md'):
+        (out / name).unlink()
+    assert paper_experiment.main(['--out', str(out), '--reanalyze']) == 0
+    assert (out / 'metrics.csv').read_text() == before
+    assert (out / 'fig9_attitude.png').stat().st_size > 20_000
+    assert (out / 'fig10_feet.png').stat().st_size > 20_000
+
+
+def test_analyze_trial_prints_metrics_and_draws(experiment, tmp_path, capsys):
+    out, _ = experiment
+    assert analyze_trial.main([str(out / 'pitch_yaw_1' / 'bag'), '--out', str(tmp_path),
+                               '--duration', '3']) == 0
+    metrics = json.loads(capsys.readouterr().out)
+    assert metrics['attitude_source'] == 'ground_truth'
+    assert metrics['height_at_liftoff_plus_2s_m'] >= 1.0
+    assert (tmp_path / 'bag_attitude.png').is_file() and (tmp_path / 'bag_feet.png').is_file()
+
+
+def test_hardware_bag_without_ground_truth(experiment, tmp_path, capsys):
+    """The same trial with ground_truth/odom left out, as a robot's bag would be."""
+    out, _ = experiment
+    source = out / 'pitch_yaw_1' / 'bag'
+    typestore = get_typestore(Stores.ROS2_JAZZY)
+    hardware = tmp_path / 'hardware'
+    writer = Writer(hardware, version=9)
+    writer.open()
+    try:
+        with AnyReader([source], default_typestore=typestore) as reader:
+            connections = {}
+            for c in reader.connections:
+                if not c.topic.endswith(contract.TOPIC_GROUND_TRUTH):
+                    connections[c.id] = writer.add_connection(c.topic, c.msgtype,
+                                                              typestore=typestore)
+            for c, t, raw in reader.messages():
+                if c.id in connections:
+                    writer.write(connections[c.id], t, raw)
+    finally:
+        writer.close()
+    assert analyze_trial.main([str(hardware), '--out', str(tmp_path)]) == 0
+    metrics = json.loads(capsys.readouterr().out)
+    assert metrics['attitude_source'] == 'imu'
+    assert metrics['height_at_liftoff_plus_2s_m'] is None and metrics['max_height_m'] is None
+    sim = json.loads((out / 'pitch_yaw_1' / 'metrics.json').read_text())
+    # the IMU sees the climb start; ground truth counts 1 cm of climb, which at ~1.4 m/s^2
+    # takes ~0.12 s more
+    assert sim['liftoff_time_s'] - 0.2 <= metrics['liftoff_time_s'] <= sim['liftoff_time_s']
+    assert abs(metrics['pitch_max_deg'] - sim['pitch_max_deg']) < 1.0
+
+
+def test_analyze_trial_reports_an_unreadable_bag(tmp_path, capsys):
+    (tmp_path / 'nothing').mkdir()
+    assert analyze_trial.main([str(tmp_path / 'nothing')]) == 1
+    assert 'cannot read' in capsys.readouterr().err
