@@ -1,0 +1,80 @@
+"""Recorder throughput: the segmented bag writer alone, and trial_recorder end to end
+(raw subscription -> bag) with a publisher on the same executor.
+
+Run: ./tasks bench (or python bench/bench_recorder.py)."""
+import os
+import tempfile
+import time
+from pathlib import Path
+
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+
+import rclpy  # noqa: E402
+from rclpy.context import Context  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+from rclpy.serialization import serialize_message  # noqa: E402
+from sensor_msgs.msg import Imu  # noqa: E402
+
+from jethr2_control.trials.recorder import TrialRecorderNode  # noqa: E402
+from jethr2_control.trials.segmented_bag import SegmentedBagWriter  # noqa: E402
+from jethr2_msgs_py import contract, qos  # noqa: E402
+
+MESSAGES = 20000
+SEGMENT_MESSAGES = 1250  # 0.5 s of the five 250 Hz topics of a trial
+IN_FLIGHT = 50  # well inside the publishers' history depth (qos.PUBLISH)
+
+
+def writer_alone(folder):
+    writer = SegmentedBagWriter(Path(folder) / 'alone')
+    writer.add_topic('/imu/data', 'sensor_msgs/msg/Imu')
+    data = serialize_message(Imu())
+    start = time.perf_counter()
+    for k in range(MESSAGES):
+        writer.write('/imu/data', k * 4_000_000, data)
+        if k % SEGMENT_MESSAGES == SEGMENT_MESSAGES - 1:
+            writer.rotate()
+    writer.close()
+    rate = MESSAGES / (time.perf_counter() - start)
+    print(f'segmented bag writer: {rate:.0f} Imu messages/s (a segment every '
+          f'{SEGMENT_MESSAGES} messages)')
+
+
+def recorder_node(folder):
+    context = Context()
+    rclpy.init(context=context)
+    recorder = TrialRecorderNode(context=context, parameter_overrides=[
+        Parameter('output', value=str(Path(folder) / 'node')),
+        Parameter('topics', value=[contract.TOPIC_IMU])])
+    source = rclpy.create_node('source', context=context)
+    publisher = source.create_publisher(Imu, contract.TOPIC_IMU, qos.PUBLISH)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(recorder)
+    executor.add_node(source)
+    while publisher.get_subscription_count() < 1:
+        executor.spin_once(timeout_sec=0.05)
+    topic = recorder.resolve_topic_name(contract.TOPIC_IMU)
+    counts = recorder.counts[topic]
+    msg = Imu()
+    start = time.perf_counter()
+    for sent in range(1, MESSAGES + 1):
+        publisher.publish(msg)
+        # at most IN_FLIGHT unwritten: the rate the recorder sustains without loss
+        while sent - counts['written'] > IN_FLIGHT:
+            executor.spin_once(timeout_sec=0.01)
+    while counts['written'] < MESSAGES and time.perf_counter() - start < 60:
+        executor.spin_once(timeout_sec=0.01)
+    elapsed = time.perf_counter() - start
+    print(f'trial_recorder end to end: {counts["written"] / elapsed:.0f} messages/s '
+          f'({counts["written"]} of {MESSAGES} written, {counts["dropped"]} dropped; publisher '
+          f'and recorder share one executor and core)')
+    executor.shutdown()
+    recorder.destroy_node()
+    source.destroy_node()
+    context.try_shutdown()
+
+
+if __name__ == '__main__':
+    with tempfile.TemporaryDirectory() as folder:
+        writer_alone(folder)
+        recorder_node(folder)
