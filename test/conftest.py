@@ -41,6 +41,7 @@ class Spinner:
         deadline = time.monotonic() + timeout_s
         while not condition():
             if time.monotonic() > deadline:
+                what = what() if callable(what) else what  # a callable describes the state then
                 raise AssertionError(f'timed out after {timeout_s} s waiting for {what}')
             self.executor.spin_once(timeout_sec=0.01)
 

@@ -11,7 +11,8 @@ import pytest
 import rclpy
 
 REPO = Path(__file__).resolve().parents[1]
-NODES = {'tvc_controller': [], 'sim_plant': [], 'trial_recorder': ['-p', 'output:={tmp}/bag']}
+NODES = {'tvc_controller': [], 'sim_plant': [], 'trial_recorder': ['-p', 'output:={tmp}/bag'],
+         'imu_driver': ['-p', 'port:={tmp}/no-such-port']}
 TOOLS = {name: ['--help'] for name in (
     'takeoff_trial', 'torque_bounds', 'bag_recover', 'analyze_trial', 'paper_experiment')}
 

@@ -1,0 +1,297 @@
+"""The ASENSING INS550 "BD DB 0B" fused-output frame: parsing, encoding, conversion.
+
+Layout (little-endian), as read by the open drivers of the INS550D/INS570D family; see
+shared/reference/ins550-serial.md. 58-byte frames (INS550D) end with an XOR checksum at 57;
+63-byte frames (INS570D) add the GPS week at 58 and the checksum at 62. Polled fields
+rotate, one type per frame, and are cached.
+
+Frames of the INS are FRD (body) and NED (world); ROS wants FLU and ENU (REP-103): body
+vectors map (x, -y, -z), and q_ENU<-FLU = T_ned->enu * q_NED<-FRD * T_flu->frd
+(roll' = roll, pitch' = -pitch, yaw' = pi/2 - heading).
+"""
+import math
+import struct
+from dataclasses import dataclass, field
+
+from jethr2_msgs_py.rotations import quaternion_from_euler, wrap_angle
+from jethr2_msgs_py.samples import NOT_REPORTED, ImuSample
+
+HEADER = b'\xbd\xdb\x0b'
+FRAME_LENGTHS = (58, 63)
+MAX_BUFFER = 4096  # bytes kept while looking for a frame
+G = 9.80665  # standard gravity: the INS reports specific force in g
+
+ANGLE_SCALE = 360.0 / 32768  # deg per LSB
+GYRO_SCALE = 300.0 / 32768  # deg/s
+ACCEL_SCALE = 12.0 / 32768  # g
+VELOCITY_SCALE = 100.0 / 32768  # m/s
+TIME_SCALE_S = 0.25e-3  # GPS time of week LSB
+
+_BODY = struct.Struct('<3x9h2iI3hB6x3hIB')  # bytes 0..56
+_WEEK = struct.Struct('<I')
+
+POLL_POSITION_SIGMA, POLL_VELOCITY_SIGMA, POLL_ATTITUDE_SIGMA = 0, 1, 2
+POLL_TEMPERATURE, POLL_SOLUTION = 22, 32
+STATUS_BITS = ('position', 'velocity', 'attitude', 'heading')
+
+
+@dataclass
+class Ins550Frame:
+    roll_deg: float
+    pitch_deg: float
+    heading_deg: float  # clockwise from north
+    gyro_deg_s: tuple  # FRD
+    accel_g: tuple  # FRD, specific force
+    latitude_deg: float
+    longitude_deg: float
+    altitude_m: float
+    velocity_ned_m_s: tuple
+    status: int
+    poll_data: tuple
+    time_of_week_s: float
+    poll_type: int
+    gps_week: int = None
+    length: int = 58
+
+
+def xor(data):
+    checksum = 0
+    for byte in data:
+        checksum ^= byte
+    return checksum
+
+
+def decode(frame):
+    """Ins550Frame of one complete frame (checksum already verified)."""
+    (roll, pitch, heading, gx, gy, gz, ax, ay, az, lat, lon, alt, vn, ve, vd, status,
+     d1, d2, d3, tow, poll) = _BODY.unpack_from(frame)
+    return Ins550Frame(
+        roll_deg=roll * ANGLE_SCALE, pitch_deg=pitch * ANGLE_SCALE,
+        heading_deg=heading * ANGLE_SCALE,
+        gyro_deg_s=(gx * GYRO_SCALE, gy * GYRO_SCALE, gz * GYRO_SCALE),
+        accel_g=(ax * ACCEL_SCALE, ay * ACCEL_SCALE, az * ACCEL_SCALE),
+        latitude_deg=lat * 1e-7, longitude_deg=lon * 1e-7, altitude_m=alt * 1e-3,
+        velocity_ned_m_s=(vn * VELOCITY_SCALE, ve * VELOCITY_SCALE, vd * VELOCITY_SCALE),
+        status=status, poll_data=(d1, d2, d3), time_of_week_s=tow * TIME_SCALE_S,
+        poll_type=poll, gps_week=_WEEK.unpack_from(frame, 58)[0] if len(frame) == 63 else None,
+        length=len(frame))
+
+
+def _quantise(value, scale, bits=16):
+    limit = 2 ** (bits - 1) - 1
+    return max(-limit - 1, min(limit, round(value / scale)))
+
+
+def encode(frame):
+    """Bytes of an Ins550Frame (the emulator's side of the codec)."""
+    body = _BODY.pack(
+        _quantise(wrap_deg(frame.roll_deg), ANGLE_SCALE),
+        _quantise(wrap_deg(frame.pitch_deg), ANGLE_SCALE),
+        _quantise(wrap_deg(frame.heading_deg), ANGLE_SCALE),
+        *(_quantise(v, GYRO_SCALE) for v in frame.gyro_deg_s),
+        *(_quantise(v, ACCEL_SCALE) for v in frame.accel_g),
+        round(frame.latitude_deg * 1e7), round(frame.longitude_deg * 1e7),
+        round(frame.altitude_m * 1e3),
+        *(_quantise(v, VELOCITY_SCALE) for v in frame.velocity_ned_m_s),
+        frame.status, *frame.poll_data, round(frame.time_of_week_s / TIME_SCALE_S) % 2**32,
+        frame.poll_type)
+    data = HEADER + body[3:]
+    data += bytes([xor(data)])  # byte 57: the 58-byte frame's checksum, in both layouts
+    if frame.length == 63:
+        data += _WEEK.pack(frame.gps_week or 0)
+        data += bytes([xor(data)])
+    return data
+
+
+def wrap_deg(angle):
+    """Degrees in [-180, 180): what an int16 of 360/32768 deg can hold."""
+    return (angle + 180.0) % 360.0 - 180.0
+
+
+class FrameParser:
+    """Finds frames in a byte stream. On a bad checksum it drops one byte and rescans;
+    a partial header at the end of the buffer is kept; the buffer is capped.
+
+    Auto-detection (frame_length 0): a 63-byte frame also carries the 58-byte checksum at
+    byte 57, so the longer length is tried first, and the parser locks onto a length once
+    a frame is confirmed by its checksum and the header that follows it."""
+
+    UNLOCK_AFTER_FAILURES = 10
+
+    def __init__(self, frame_length=0):
+        if frame_length not in (0, *FRAME_LENGTHS):
+            raise ValueError(f'frame_length must be 0 (auto), 58 or 63, not {frame_length}')
+        self.frame_length = frame_length
+        self.locked_length = frame_length or None
+        self.buffer = bytearray()
+        self.frames = 0
+        self.checksum_failures = 0
+        self.bytes_discarded = 0
+        self._failures_in_a_row = 0
+
+    def feed(self, data):
+        """Complete, checksum-valid frames (bytes) found in the stream so far."""
+        self.buffer += data
+        found = []
+        buffer = self.buffer
+        while True:
+            start = buffer.find(HEADER)
+            if start < 0:
+                keep = next((k for k in (2, 1) if buffer.endswith(HEADER[:k])), 0)
+                self._discard(len(buffer) - keep)
+                break
+            self._discard(start)
+            length = self._frame_length_at_start()
+            if length is None:
+                break
+            if length:
+                found.append(bytes(buffer[:length]))
+                self.frames += 1
+                self._failures_in_a_row = 0
+                del buffer[:length]
+            else:
+                self.checksum_failures += 1
+                self._failures_in_a_row += 1
+                if not self.frame_length and self._failures_in_a_row >= self.UNLOCK_AFTER_FAILURES:
+                    self.locked_length = None  # the device may have changed its format
+                self._discard(1)
+        if len(buffer) > MAX_BUFFER:
+            self._discard(len(buffer) - MAX_BUFFER)
+        return found
+
+    def _valid(self, length):
+        return (len(self.buffer) >= length
+                and xor(memoryview(self.buffer)[:length - 1]) == self.buffer[length - 1])
+
+    def _frame_length_at_start(self):
+        """Length of the valid frame at the buffer's start, 0 if there is none, None to
+        wait for more bytes."""
+        if self.locked_length:
+            if len(self.buffer) < self.locked_length:
+                return None
+            return self.locked_length if self._valid(self.locked_length) else 0
+        longest = max(FRAME_LENGTHS)
+        decided = len(self.buffer) >= longest + len(HEADER)
+        for length in sorted(FRAME_LENGTHS, reverse=True):
+            if self._valid(length):
+                if self.buffer[length:length + len(HEADER)] == HEADER:
+                    self.locked_length = length
+                    return length
+                # valid, but only the next header tells a 58-byte frame from the start
+                # of a 63-byte one: wait for it, unless the bytes are all there already
+                return length if decided else None
+        return 0 if len(self.buffer) >= longest else None
+
+    def _discard(self, count):
+        if count > 0:
+            del self.buffer[:count]
+            self.bytes_discarded += count
+
+
+@dataclass
+class PolledFields:
+    """The latest value of each rotating polled field; None until reported."""
+
+    position_sigma_m: tuple = None
+    velocity_sigma_m_s: tuple = None
+    attitude_sigma_deg: tuple = None  # roll, pitch, yaw
+    temperature_c: float = None
+    solution: dict = field(default=None)
+
+    def update(self, frame):
+        d1, d2, d3 = frame.poll_data
+        sigma = tuple(math.exp(d / 100.0) for d in frame.poll_data)
+        if frame.poll_type == POLL_POSITION_SIGMA:
+            self.position_sigma_m = sigma
+        elif frame.poll_type == POLL_VELOCITY_SIGMA:
+            self.velocity_sigma_m_s = sigma
+        elif frame.poll_type == POLL_ATTITUDE_SIGMA:
+            self.attitude_sigma_deg = sigma
+        elif frame.poll_type == POLL_TEMPERATURE:
+            self.temperature_c = d1 * 200.0 / 32768
+        elif frame.poll_type == POLL_SOLUTION:
+            self.solution = {'position_type': d1, 'satellites': d2, 'heading_type': d3}
+
+
+def status_flags(status):
+    return {name: bool(status >> bit & 1) for bit, name in enumerate(STATUS_BITS)}
+
+
+def orientation_enu_flu(frame):
+    """Quaternion (x, y, z, w) of FLU in ENU from the INS's roll, pitch, heading (ZYX)."""
+    return quaternion_from_euler(math.radians(frame.roll_deg), -math.radians(frame.pitch_deg),
+                                 wrap_angle(math.pi / 2 - math.radians(frame.heading_deg)))
+
+
+def _diagonal(stddev):
+    """Row-major 3x3 covariance with the given standard deviations on the diagonal."""
+    return (stddev[0] ** 2, 0.0, 0.0, 0.0, stddev[1] ** 2, 0.0, 0.0, 0.0, stddev[2] ** 2)
+
+
+def to_imu_sample(frame, stamp_ns, polled, orientation_stddev=0.0, angular_velocity_stddev=0.0,
+                  linear_acceleration_stddev=0.0):
+    """REP-145 ImuSample (FLU, ENU, rad, rad/s, m/s^2). A stddev override > 0 wins; the
+    orientation covariance otherwise comes from the INS's attitude sigma once reported;
+    what is not reported gets covariance[0] = -1."""
+    gx, gy, gz = (math.radians(v) for v in frame.gyro_deg_s)
+    ax, ay, az = (v * G for v in frame.accel_g)
+    if orientation_stddev > 0:
+        orientation_cov = _diagonal((orientation_stddev,) * 3)
+    elif polled.attitude_sigma_deg is not None:
+        orientation_cov = _diagonal(tuple(math.radians(s) for s in polled.attitude_sigma_deg))
+    else:
+        orientation_cov = NOT_REPORTED
+    return ImuSample(
+        stamp_ns=stamp_ns,
+        orientation=tuple(orientation_enu_flu(frame)),
+        angular_velocity=(gx, -gy, -gz),
+        linear_acceleration=(ax, -ay, -az),
+        orientation_covariance=orientation_cov,
+        angular_velocity_covariance=(_diagonal((angular_velocity_stddev,) * 3)
+                                     if angular_velocity_stddev > 0 else NOT_REPORTED),
+        linear_acceleration_covariance=(_diagonal((linear_acceleration_stddev,) * 3)
+                                        if linear_acceleration_stddev > 0 else NOT_REPORTED),
+    )
+
+
+class DeviceClock:
+    """Maps the INS's 0.25 ms time of week to host time.
+
+    offset = host receive time - device time, low-pass filtered with a bounded slew, so
+    that the stamps keep the device's even spacing while following slow drift (and not
+    the bursts of a stalled host or USB adapter). A device clock that goes back (reset,
+    weekly wrap) or disagrees with the host by more than jump_ns resets the filter, as
+    does reset() on a reconnect. Stamps never go backwards."""
+
+    def __init__(self, gain=0.01, max_slew_ns=10_000, jump_ns=1_000_000_000):
+        self.gain = gain
+        self.max_slew_ns = max_slew_ns
+        self.jump_ns = jump_ns
+        self.offset_ns = None
+        self.last_device_ns = None
+        self.last_stamp_ns = None
+        self.resets = 0
+
+    def reset(self):
+        self.offset_ns = None
+        self.last_device_ns = None
+
+    def stamp(self, device_s, host_ns):
+        device_ns = round(device_s * 1e9)
+        raw = host_ns - device_ns
+        if (self.offset_ns is None or device_ns <= self.last_device_ns
+                or abs(raw - self.offset_ns) > self.jump_ns):
+            if self.offset_ns is not None:
+                self.resets += 1
+            self.offset_ns = raw
+        else:
+            step = self.gain * (raw - self.offset_ns)
+            self.offset_ns += max(-self.max_slew_ns, min(self.max_slew_ns, step))
+        self.last_device_ns = device_ns
+        return self.monotonic(device_ns + round(self.offset_ns))
+
+    def monotonic(self, stamp_ns):
+        if self.last_stamp_ns is not None and stamp_ns <= self.last_stamp_ns:
+            stamp_ns = self.last_stamp_ns + 1
+        self.last_stamp_ns = stamp_ns
+        return stamp_ns

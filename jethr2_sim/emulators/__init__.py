@@ -1,0 +1,1 @@
+"""Emulators of Jet-HR2's devices, speaking their real wire protocols."""

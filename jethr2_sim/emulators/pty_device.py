@@ -1,0 +1,72 @@
+"""A serial device's end of a pseudo-terminal, reachable at a stable path.
+
+The host opens `link` (a symlink to the pty's slave, as udev gives /dev/ttyUSB0), so the
+device can be unplugged (the host then reads EIO) and plugged again under the same name.
+Writes never block: like a UART without flow control, bytes the host does not read in
+time are dropped and counted.
+"""
+import errno
+import os
+import tty
+from pathlib import Path
+
+
+class PtyDevice:
+    def __init__(self, link):
+        self.link = Path(link)
+        self.master = None
+        self._slave = None
+        self.bytes_dropped = 0
+        self.plug()
+
+    @property
+    def plugged(self):
+        return self.master is not None
+
+    def plug(self):
+        if self.plugged:
+            return
+        master, slave = os.openpty()
+        tty.setraw(slave)  # no echo, no line discipline: bytes pass as they are
+        os.set_blocking(master, False)
+        temporary = self.link.with_name(self.link.name + '.new')
+        temporary.unlink(missing_ok=True)
+        temporary.symlink_to(os.ttyname(slave))
+        temporary.replace(self.link)
+        # the device keeps the slave open too, so the pty lives while the host reconnects
+        self.master, self._slave = master, slave
+
+    def unplug(self):
+        if not self.plugged:
+            return
+        self.link.unlink(missing_ok=True)
+        for fd in (self.master, self._slave):
+            os.close(fd)
+        self.master = self._slave = None
+
+    def write(self, data):
+        if not self.plugged:
+            self.bytes_dropped += len(data)
+            return 0
+        try:
+            written = os.write(self.master, data)
+        except OSError as error:
+            if error.errno not in (errno.EAGAIN, errno.EIO):
+                raise
+            written = 0
+        self.bytes_dropped += len(data) - written
+        return written
+
+    def read(self, size=4096):
+        """What the host sent, without blocking (b'' when nothing)."""
+        if not self.plugged:
+            return b''
+        try:
+            return os.read(self.master, size)
+        except OSError as error:
+            if error.errno in (errno.EAGAIN, errno.EIO):
+                return b''
+            raise
+
+    def close(self):
+        self.unplug()

@@ -1,0 +1,149 @@
+"""imu_driver against the INS550 emulator on real pseudo-terminals: corrupt frames and
+garbage, an unplugged and replugged device, and 60 s at 250 Hz with the driver as a
+process of its own."""
+import math
+import os
+import signal
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import Imu
+
+from jethr2_hw.ins550 import protocol
+from jethr2_hw.ins550.node import ImuDriverNode
+from jethr2_msgs_py import contract, qos
+from jethr2_msgs_py.convert import ns_from_time
+from jethr2_sim.emulators.ins550 import Ins550Emulator, InsState
+from jethr2_sim.emulators.pty_device import PtyDevice
+
+INDEX_LSB = protocol.ACCEL_SCALE * protocol.G  # one accel LSB in m/s^2
+
+
+def numbered(t):
+    """A trajectory that carries the frame index in accel x (FRD x = FLU x)."""
+    k = round(t * 250)
+    return InsState(roll_deg=5.0, heading_deg=30.0, gyro_deg_s=(1.0, 2.0, 3.0),
+                    accel_g=(((k % 20000) - 10000) * protocol.ACCEL_SCALE, 0.0, -1.0))
+
+
+def published_by_driver(listener):
+    frames = [int(kv.value) for status in listener.diagnostics for kv in status.values
+              if kv.key == 'frames']
+    return max(frames, default=0)
+
+
+def frame_index(msg):
+    return round(msg.linear_acceleration.x / INDEX_LSB) + 10000
+
+
+class Listener:
+    def __init__(self, node):
+        self.imu, self.diagnostics = [], []
+        node.create_subscription(Imu, contract.TOPIC_IMU, self.imu.append, qos.RECORD)
+        node.create_subscription(DiagnosticArray, contract.TOPIC_DIAGNOSTICS,
+                                 lambda m: self.diagnostics.extend(m.status), 50)
+
+
+@pytest.fixture
+def device(tmp_path):
+    device = PtyDevice(tmp_path / 'ins550')
+    yield device
+    device.close()
+
+
+def driver(context, port, **values):
+    return ImuDriverNode(context=context, parameter_overrides=[
+        Parameter('port', value=str(port)),
+        *(Parameter(k, value=v) for k, v in values.items())])
+
+
+def test_corrupt_frames_are_dropped_and_every_valid_one_published(
+        ros_context, spinner, device):
+    node = spinner.add(driver(ros_context, device.link))
+    listener = Listener(spinner.add(Node('listener', context=ros_context)))
+    spinner.until(lambda: node.link.connected, 10.0, 'the driver to open the pty')
+    emulator = Ins550Emulator(device, numbered, seed=3, corrupt_fraction=0.01,
+                              garbage_fraction=0.02, drop_byte_fraction=0.005)
+    emulator.start(frames=1500)
+    spinner.until(lambda: emulator.index == 1500, 30.0, 'the emulator to finish')
+    valid = set(emulator.sent_valid)
+    spinner.until(lambda: {frame_index(m) for m in listener.imu} >= valid, 10.0,
+                  'every valid frame')
+    received = [frame_index(m) for m in listener.imu]
+    assert len(emulator.sent_corrupt) >= 10 and emulator.garbage_bytes > 0
+    assert set(received) == valid and len(received) == len(valid)  # no corrupt one, no dup
+    assert node.parser.checksum_failures >= len(emulator.sent_corrupt)
+    assert node.parser.bytes_discarded >= emulator.garbage_bytes
+    msg = listener.imu[-1]
+    assert msg.header.frame_id == 'imu_link'
+    assert msg.linear_acceleration.z == pytest.approx(protocol.G, abs=0.01)
+    assert msg.angular_velocity.y == pytest.approx(-math.radians(2.0), abs=1e-3)  # FRD -> FLU
+
+
+def test_unplugged_device_is_an_error_then_the_driver_reconnects(ros_context, spinner, device):
+    node = spinner.add(driver(ros_context, device.link, reconnect_period=0.1))
+    listener = Listener(spinner.add(Node('listener', context=ros_context)))
+    spinner.until(lambda: node.link.connected, 10.0, 'the driver to open the pty')
+    emulator = Ins550Emulator(device, numbered)
+    emulator.start()
+    try:
+        spinner.until(lambda: len(listener.imu) > 100, 10.0, 'frames')
+        spinner.until(lambda: any(s.level == DiagnosticStatus.OK for s in listener.diagnostics),
+                      5.0, 'diagnostics OK')
+        device.unplug()
+        spinner.until(lambda: not node.link.connected, 5.0, 'the driver to notice')
+        listener.diagnostics.clear()
+        spinner.until(lambda: any(s.level == DiagnosticStatus.ERROR for s in listener.diagnostics),
+                      5.0, 'diagnostics ERROR')
+        before = len(listener.imu)
+        device.plug()
+        spinner.until(lambda: len(listener.imu) > before + 100, 10.0, 'frames after replugging')
+        assert node.link.reconnects == 1
+    finally:
+        emulator.stop()
+    stamps = [ns_from_time(m.header.stamp) for m in listener.imu]
+    assert all(b > a for a, b in zip(stamps, stamps[1:]))
+
+
+def test_no_frame_at_all_reports_why(ros_context, spinner, tmp_path):
+    node = spinner.add(driver(ros_context, tmp_path / 'absent', reconnect_period=0.1))
+    listener = Listener(spinner.add(Node('listener', context=ros_context)))
+    spinner.until(lambda: listener.diagnostics, 5.0, 'diagnostics')
+    status = listener.diagnostics[-1]
+    assert status.level == DiagnosticStatus.ERROR and 'cannot open' in status.message
+    assert not node.link.connected
+
+
+def test_sixty_seconds_at_250_hz_from_a_driver_process(ros_context, spinner, device):
+    process = subprocess.Popen(
+        [sys.executable, '-m', 'jethr2_hw.ins550.node', '--ros-args',
+         '-p', f'port:={device.link}', '-p', 'time_source:=device'],
+        env=os.environ, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    try:
+        listener = Listener(spinner.add(Node('listener', context=ros_context)))
+        probe = spinner.executor.get_nodes()[0]
+        spinner.until(lambda: probe.count_publishers(contract.TOPIC_IMU) >= 1, 30.0,
+                      'the driver process')
+        # the driver reads what the pty buffered before it opened; start from a clean slate
+        emulator = Ins550Emulator(device, numbered)
+        emulator.start(frames=60 * 250)
+        spinner.until(lambda: emulator.index == 60 * 250, 90.0, 'the emulator to finish')
+        # what the driver published, by its own count: the listener may miss the first
+        # few while DDS discovery completes the match from the publisher's side
+        spinner.until(lambda: published_by_driver(listener) >= 0.999 * len(emulator.sent_valid),
+                      10.0, lambda: f'99.9 % of the frames: {published_by_driver(listener)} of '
+                      f'{len(emulator.sent_valid)} intact ones')
+    finally:
+        process.send_signal(signal.SIGINT)
+        process.communicate(timeout=30)
+    assert process.returncode == 0
+    assert len(emulator.sent_valid) >= 0.999 * 60 * 250  # the pty kept up
+    assert len(listener.imu) >= 0.99 * 60 * 250
+    stamps = np.array([ns_from_time(m.header.stamp) for m in listener.imu])
+    spacing_ms = np.diff(stamps) * 1e-6
+    assert np.abs(spacing_ms - 4.0).max() < 0.1

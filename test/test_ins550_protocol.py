@@ -1,0 +1,218 @@
+"""INS550 codec: frame sync, checksums, scales, polled fields, the FRD/NED -> FLU/ENU
+conversion (checked against rotation matrices built independently), the device clock,
+and a fuzz test of the parser on arbitrary bytes."""
+import math
+import struct
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from jethr2_hw.ins550 import protocol
+from jethr2_msgs_py.rotations import rotation_matrix
+
+ANGLE_Q = math.radians(protocol.ANGLE_SCALE)  # one LSB of the angles, in rad
+
+
+def frame(**fields):
+    base = dict(roll_deg=0.0, pitch_deg=0.0, heading_deg=0.0, gyro_deg_s=(0, 0, 0),
+                accel_g=(0, 0, -1.0), latitude_deg=23.0, longitude_deg=113.0, altitude_m=10.0,
+                velocity_ned_m_s=(0, 0, 0), status=15, poll_data=(0, 0, 0),
+                time_of_week_s=100.0, poll_type=22)
+    base.update(fields)
+    return protocol.Ins550Frame(**base)
+
+
+def parse_one(data, length=0):
+    parser = protocol.FrameParser(length)
+    frames = parser.feed(data + protocol.HEADER)  # a following header confirms the length
+    assert len(frames) == 1
+    return protocol.decode(frames[0])
+
+
+def test_layout_offsets_and_scales_of_the_reference():
+    raw = bytearray(58)
+    raw[0:3] = protocol.HEADER
+    struct.pack_into('<h', raw, 3, 8192)  # roll 90 deg
+    struct.pack_into('<h', raw, 9, -16384)  # gyro x -150 deg/s
+    struct.pack_into('<h', raw, 19, -2731)  # accel z about -1 g
+    struct.pack_into('<i', raw, 21, 230463000)  # latitude 23.0463 deg
+    struct.pack_into('<i', raw, 29, 12345)  # altitude 12.345 m
+    struct.pack_into('<h', raw, 33, 3277)  # v north ~10 m/s
+    raw[39] = 0b0101
+    struct.pack_into('<hhh', raw, 46, 7, 8, 9)
+    struct.pack_into('<I', raw, 52, 400000)  # 100 s in 0.25 ms
+    raw[56] = 2
+    raw[57] = protocol.xor(raw[:57])
+    decoded = parse_one(bytes(raw))
+    assert decoded.roll_deg == pytest.approx(90.0)
+    assert decoded.gyro_deg_s[0] == pytest.approx(-150.0)
+    assert decoded.accel_g[2] == pytest.approx(-1.0, abs=1e-3)
+    assert decoded.latitude_deg == pytest.approx(23.0463)
+    assert decoded.altitude_m == pytest.approx(12.345)
+    assert decoded.velocity_ned_m_s[0] == pytest.approx(10.0, abs=0.01)
+    assert protocol.status_flags(decoded.status) == {
+        'position': True, 'velocity': False, 'attitude': True, 'heading': False}
+    assert decoded.poll_data == (7, 8, 9) and decoded.poll_type == 2
+    assert decoded.time_of_week_s == pytest.approx(100.0)
+
+
+@pytest.mark.parametrize('length', [58, 63])
+def test_both_frame_lengths_round_trip_fixed_and_detected(length):
+    original = frame(roll_deg=12.3, heading_deg=-45.0, gps_week=2400, length=length)
+    data = protocol.encode(original)
+    assert len(data) == length and data[:3] == protocol.HEADER
+    for fixed in (0, length):
+        decoded = parse_one(data, fixed)
+        assert decoded.length == length
+        assert decoded.roll_deg == pytest.approx(12.3, abs=protocol.ANGLE_SCALE)
+    assert parse_one(data).gps_week == (2400 if length == 63 else None)
+
+
+def rep103_expected(roll_deg, pitch_deg, heading_deg):
+    """R_ENU<-FLU built from matrices: R_NED<-FRD = Rz(heading) Ry(pitch) Rx(roll)."""
+    r, p, y = (math.radians(a) for a in (roll_deg, pitch_deg, heading_deg))
+    rx = np.array([[1, 0, 0], [0, math.cos(r), -math.sin(r)], [0, math.sin(r), math.cos(r)]])
+    ry = np.array([[math.cos(p), 0, math.sin(p)], [0, 1, 0], [-math.sin(p), 0, math.cos(p)]])
+    rz = np.array([[math.cos(y), -math.sin(y), 0], [math.sin(y), math.cos(y), 0], [0, 0, 1]])
+    ned_to_enu = np.array([[0, 1, 0], [1, 0, 0], [0, 0, -1]])
+    flu_to_frd = np.diag([1, -1, -1])
+    return ned_to_enu @ (rz @ ry @ rx) @ flu_to_frd
+
+
+ATTITUDES = [  # roll, pitch, heading (deg)
+    (0, 0, 0), (0, 0, 90), (0, 0, 180), (0, 0, -90), (0, 80, 30), (0, -80, -120),
+    (30, 0, 45), (-30, 10, 200), (15, -25, -170), (-5, 45, 90),
+]
+
+
+@pytest.mark.parametrize('roll, pitch, heading', ATTITUDES)
+def test_conversion_table_to_rep103(roll, pitch, heading):
+    gyro = (10.0, -20.0, 30.0)  # deg/s, FRD
+    accel = (0.1, -0.2, -0.97)  # g, FRD
+    f = parse_one(protocol.encode(frame(roll_deg=roll, pitch_deg=pitch, heading_deg=heading,
+                                        gyro_deg_s=gyro, accel_g=accel)))
+    sample = protocol.to_imu_sample(f, 0, protocol.PolledFields())
+    got = rotation_matrix(sample.orientation)
+    assert np.abs(got - rep103_expected(roll, pitch, heading)).max() < 3 * ANGLE_Q
+    w_tol = math.radians(protocol.GYRO_SCALE)
+    assert sample.angular_velocity == pytest.approx(
+        [math.radians(10), math.radians(20), math.radians(-30)], abs=w_tol)
+    a_tol = protocol.ACCEL_SCALE * protocol.G
+    assert sample.linear_acceleration == pytest.approx(
+        [0.1 * protocol.G, 0.2 * protocol.G, 0.97 * protocol.G], abs=a_tol)
+
+
+def test_level_at_rest_and_heading_east():
+    f = parse_one(protocol.encode(frame(heading_deg=90.0)))
+    sample = protocol.to_imu_sample(f, 0, protocol.PolledFields())
+    assert sample.linear_acceleration[2] == pytest.approx(9.81, abs=0.01)  # +g up, REP-145
+    x, y, z, w = sample.orientation
+    assert 2 * math.atan2(z, w) == pytest.approx(0.0, abs=ANGLE_Q)  # east is ENU yaw 0
+    north = protocol.to_imu_sample(parse_one(protocol.encode(frame(heading_deg=0.0))), 0,
+                                   protocol.PolledFields())
+    assert rotation_matrix(north.orientation) @ [1, 0, 0] == pytest.approx([0, 1, 0], abs=1e-3)
+
+
+def test_covariances_from_sigma_overrides_or_not_reported():
+    polled = protocol.PolledFields()
+    f = parse_one(protocol.encode(frame()))
+    sample = protocol.to_imu_sample(f, 0, polled)
+    for cov in (sample.orientation_covariance, sample.angular_velocity_covariance,
+                sample.linear_acceleration_covariance):
+        assert cov[0] == -1.0
+    polled.update(frame(poll_type=protocol.POLL_ATTITUDE_SIGMA,
+                        poll_data=(round(100 * math.log(0.5)),) * 3))
+    assert polled.attitude_sigma_deg == pytest.approx((0.5,) * 3, rel=0.01)
+    sample = protocol.to_imu_sample(f, 0, polled, angular_velocity_stddev=0.01)
+    assert sample.orientation_covariance[0] == pytest.approx(math.radians(0.5) ** 2, rel=0.02)
+    assert sample.angular_velocity_covariance[4] == pytest.approx(1e-4)
+    assert sample.linear_acceleration_covariance[0] == -1.0
+
+
+def test_polled_temperature_and_solution():
+    polled = protocol.PolledFields()
+    polled.update(frame(poll_type=protocol.POLL_TEMPERATURE, poll_data=(round(35 * 32768 / 200), 0, 0)))
+    polled.update(frame(poll_type=protocol.POLL_SOLUTION, poll_data=(4, 14, 4)))
+    assert polled.temperature_c == pytest.approx(35.0, abs=0.01)
+    assert polled.solution == {'position_type': 4, 'satellites': 14, 'heading_type': 4}
+
+
+def test_parser_resyncs_after_corruption_and_keeps_partial_headers():
+    good = [protocol.encode(frame(time_of_week_s=100 + k * 0.004)) for k in range(4)]
+    bad = bytearray(good[1])
+    bad[20] ^= 0x10
+    stream = b'\x00\xbd\x11' + good[0] + bytes(bad) + good[2] + good[3] + b'\xbd\xdb'
+    parser = protocol.FrameParser(58)
+    out = []
+    for i in range(0, len(stream), 5):
+        out += parser.feed(stream[i:i + 5])
+    assert [protocol.decode(f).time_of_week_s for f in out] == pytest.approx([100, 100.008, 100.012])
+    assert parser.checksum_failures == 1
+    assert parser.bytes_discarded == 3 + 58
+    assert bytes(parser.buffer) == b'\xbd\xdb'
+
+
+def test_parser_buffer_is_capped():
+    parser = protocol.FrameParser()
+    parser.feed(protocol.HEADER + bytes(100))
+    parser.feed(b'\x01' * 10000)
+    assert len(parser.buffer) <= protocol.MAX_BUFFER
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.binary(max_size=300), max_size=20), st.sampled_from([0, 58, 63]))
+def test_fuzz_parser_never_raises_and_only_yields_valid_frames(chunks, length):
+    parser = protocol.FrameParser(length)
+    fed = framed = 0
+    for chunk in chunks:
+        fed += len(chunk)
+        for f in parser.feed(chunk):
+            assert f[:3] == protocol.HEADER and len(f) in protocol.FRAME_LENGTHS
+            assert protocol.xor(f[:-1]) == f[-1]
+            protocol.decode(f)
+            framed += len(f)
+    # every byte is in a frame, counted as discarded, or still buffered
+    assert framed + parser.bytes_discarded + len(parser.buffer) == fed
+    assert len(parser.buffer) <= protocol.MAX_BUFFER
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.lists(st.sampled_from(['good', 'flip', 'garbage', 'drop']), min_size=1, max_size=30))
+def test_fuzz_every_intact_frame_comes_out(events):
+    stream, expected = b'', []
+    for k, event in enumerate(events):
+        data = bytearray(protocol.encode(frame(time_of_week_s=100 + k * 0.004)))
+        if event == 'flip':
+            data[30] ^= 0x04
+        elif event == 'drop':
+            del data[40]
+        elif event == 'garbage':
+            stream += bytes(range(1, 30))
+        if event in ('good', 'garbage'):
+            expected.append(100 + k * 0.004)
+        stream += bytes(data)
+    parser = protocol.FrameParser(58)
+    out = parser.feed(stream + protocol.HEADER)
+    assert [protocol.decode(f).time_of_week_s for f in out] == pytest.approx(expected)
+
+
+def test_device_clock_keeps_device_spacing_under_host_jitter():
+    clock = protocol.DeviceClock()
+    rng = np.random.default_rng(0)
+    stamps = [clock.stamp(100 + k * 0.004, 5_000_000_000 + k * 4_000_000
+                          + int(rng.exponential(2e6))) for k in range(5000)]
+    spacing = np.diff(stamps) * 1e-6
+    assert np.abs(spacing[100:] - 4.0).max() < 0.1  # ms
+    assert (np.diff(stamps) > 0).all()
+
+
+def test_device_clock_resets_on_jumps_and_never_goes_back():
+    clock = protocol.DeviceClock()
+    a = clock.stamp(100.0, 10_000_000_000)
+    b = clock.stamp(100.004, 10_004_000_000)
+    c = clock.stamp(5.0, 10_008_000_000)  # the INS restarted its clock
+    assert clock.resets == 1 and a < b < c
+    d = clock.stamp(5.004, 9_000_000_000)  # host time stepped back: still monotonic
+    assert d > c
