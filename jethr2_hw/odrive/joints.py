@@ -1,0 +1,61 @@
+"""Joint angles at the joint (rad) <-> motor turns on the bus, per config/joints.yaml."""
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import yaml
+
+
+@dataclass(frozen=True)
+class JointAxis:
+    name: str
+    node_id: int
+    gear_ratio: float  # motor turns per joint turn
+    direction: int
+    zero_offset_turns: float
+    limits: tuple  # rad
+    encoder_cpr: int
+
+    def to_motor_turns(self, angle_rad):
+        return self.zero_offset_turns + self.direction * self.gear_ratio * angle_rad / (2 * math.pi)
+
+    def to_joint_angle(self, motor_turns):
+        return self.direction * (motor_turns - self.zero_offset_turns) * 2 * math.pi / self.gear_ratio
+
+    def to_joint_velocity(self, motor_turns_s):
+        return self.direction * motor_turns_s * 2 * math.pi / self.gear_ratio
+
+    def to_joint_torque(self, motor_torque_nm):
+        return self.direction * motor_torque_nm * self.gear_ratio
+
+    def within_limits(self, angle_rad):
+        return self.limits[0] <= angle_rad <= self.limits[1]
+
+
+def load_joint_axes(path, known_joints):
+    """{joint name: JointAxis}; raises ValueError with the reason for a bad file."""
+    data = yaml.safe_load(Path(path).read_text())
+    axes = {}
+    for name, spec in (data.get('joints') or {}).items():
+        if name not in known_joints:
+            raise ValueError(f'{path}: unknown joint {name!r}')
+        try:
+            axis = JointAxis(
+                name=name, node_id=int(spec['node_id']), gear_ratio=float(spec['gear_ratio']),
+                direction=int(spec['direction']),
+                zero_offset_turns=float(spec.get('zero_offset_turns', 0.0)),
+                limits=tuple(math.radians(v) for v in spec['limits_deg']),
+                encoder_cpr=int(spec.get('encoder_cpr', 16384)))
+        except (KeyError, TypeError, ValueError) as error:
+            raise ValueError(f'{path}: joint {name}: {error!r}') from error
+        if not 0 <= axis.node_id <= 63:
+            raise ValueError(f'{path}: {name}: node_id {axis.node_id} is outside 0..63')
+        if axis.gear_ratio <= 0 or axis.direction not in (-1, 1):
+            raise ValueError(f'{path}: {name}: gear_ratio must be > 0 and direction +-1')
+        if not axis.limits[0] < axis.limits[1]:
+            raise ValueError(f'{path}: {name}: limits_deg must be [lower, upper]')
+        axes[name] = axis
+    ids = [a.node_id for a in axes.values()]
+    if len(set(ids)) != len(ids):
+        raise ValueError(f'{path}: two joints share a node_id')
+    return axes

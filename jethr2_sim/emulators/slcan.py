@@ -1,0 +1,108 @@
+"""The device side of an slcan (LAWICEL) USB-CAN adapter on a pseudo-terminal.
+
+python-can's `slcan` interface on the host talks to it as to a CANable: `S8`/`O`/`C`
+commands, frames as `tIIILDD..` (data) and `rIIIL` (remote) lines ended by CR. The device
+offers send()/recv() like a python-can bus, so an emulator written for a `virtual` bus
+runs behind it unchanged.
+"""
+import select
+import time
+
+import can
+
+from jethr2_sim.emulators.pty_device import PtyDevice
+
+OK, ERROR = b'\r', b'\a'
+BITRATES = {'S0': 10_000, 'S1': 20_000, 'S2': 50_000, 'S3': 100_000, 'S4': 125_000,
+            'S5': 250_000, 'S6': 500_000, 'S7': 800_000, 'S8': 1_000_000}
+
+
+def encode_line(msg):
+    if msg.is_extended_id:
+        head = f'{"R" if msg.is_remote_frame else "T"}{msg.arbitration_id:08X}{msg.dlc:d}'
+    else:
+        head = f'{"r" if msg.is_remote_frame else "t"}{msg.arbitration_id:03X}{msg.dlc:d}'
+    body = '' if msg.is_remote_frame else bytes(msg.data).hex().upper()
+    return (head + body).encode() + OK
+
+
+def decode_line(line):
+    """can.Message of a frame line, None for a command, ValueError for garbage."""
+    kind = line[:1]
+    if kind in 'tr':
+        arbitration, dlc, extended = int(line[1:4], 16), int(line[4]), False
+        data = line[5:5 + 2 * dlc]
+    elif kind in 'TR':
+        arbitration, dlc, extended = int(line[1:9], 16), int(line[9]), True
+        data = line[10:10 + 2 * dlc]
+    else:
+        return None
+    remote = kind in 'rR'
+    return can.Message(arbitration_id=arbitration, is_extended_id=extended, is_remote_frame=remote,
+                       dlc=dlc, data=b'' if remote else bytes.fromhex(data))
+
+
+class SlcanDevice:
+    def __init__(self, link):
+        self.pty = PtyDevice(link)
+        self.is_open = False
+        self.bitrate = None
+        self._buffer = bytearray()
+        self._pending = []
+        self.bad_lines = 0
+
+    def send(self, msg):
+        if self.is_open:
+            self.pty.write(encode_line(msg))
+
+    def recv(self, timeout=None):
+        """The next frame from the host, or None after timeout seconds."""
+        deadline = None if timeout is None else time.monotonic() + timeout
+        while not self._pending:
+            remaining = None if deadline is None else max(0.0, deadline - time.monotonic())
+            if not self.pty.plugged:
+                time.sleep(remaining if remaining is not None else 0.1)
+                return None
+            ready, _, _ = select.select([self.pty.master], [], [], remaining)
+            if ready:
+                self._take(self.pty.read(65536))
+            if not self._pending and deadline is not None and time.monotonic() >= deadline:
+                return None
+        return self._pending.pop(0)
+
+    def _take(self, data):
+        self._buffer += data
+        while True:
+            end = self._buffer.find(OK)
+            if end < 0:
+                if len(self._buffer) > 4096:
+                    self._buffer.clear()
+                return
+            line = self._buffer[:end].decode(errors='replace')
+            del self._buffer[:end + 1]
+            self._command(line)
+
+    def _command(self, line):
+        if line in ('O', 'L'):
+            self.is_open = True
+        elif line == 'C':
+            self.is_open = False
+        elif line in BITRATES:
+            self.bitrate = BITRATES[line]
+        elif line and line[0] in 'tTrR':
+            try:
+                msg = decode_line(line)
+            except ValueError:
+                self.bad_lines += 1
+                self.pty.write(ERROR)
+                return
+            if self.is_open:
+                self._pending.append(msg)
+            return  # frames are not acknowledged, to keep the line lean
+        elif line:
+            self.pty.write(ERROR if line[0] not in 'VvNFZ' else line[0].encode() + b'0' + OK)
+            return
+        self.pty.write(OK)
+
+    def shutdown(self):
+        self.pty.close()

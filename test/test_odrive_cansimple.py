@@ -1,0 +1,109 @@
+"""CAN Simple 0.5.x codec: golden vectors, scaling and clamping, firmware differences,
+error names, the joint mapping of config/joints.yaml and the bus-load arithmetic."""
+import math
+import struct
+
+import pytest
+
+from jethr2_hw.odrive import cansimple as cs
+from jethr2_hw.odrive.joints import JointAxis, load_joint_axes
+from jethr2_msgs_py import contract, resources
+
+
+def test_golden_set_input_pos():
+    arbitration, data, rtr = cs.set_input_pos(3, 1.25, 0.5, -0.1)
+    assert arbitration == 0x06C and not rtr
+    assert data == bytes.fromhex('0000a03ff4019cff')
+
+
+def test_feed_forwards_clamp_instead_of_wrapping():
+    _, data, _ = cs.set_input_pos(0, 0.0, 40.0, -40.0)  # 40000 would wrap to -25536
+    assert struct.unpack('<fhh', data)[1:] == (32767, -32768)
+
+
+@pytest.mark.parametrize('frame, expected_id, expected_data', [
+    (cs.set_axis_requested_state(5, cs.AxisState.CLOSED_LOOP_CONTROL), 5 << 5 | 0x07,
+     struct.pack('<i', 8)),
+    (cs.set_controller_modes(1, cs.ControlMode.POSITION, cs.InputMode.PASSTHROUGH), 0x2B,
+     struct.pack('<ii', 3, 1)),
+    (cs.set_input_vel(2, 1.5, 0.25), 0x4D, struct.pack('<ff', 1.5, 0.25)),
+    (cs.set_input_torque(2, -0.5), 0x4E, struct.pack('<f', -0.5)),
+    (cs.set_limits(9, 40.0, 20.0), 9 << 5 | 0x0F, struct.pack('<ff', 40.0, 20.0)),
+    (cs.set_axis_node_id(0, 7), 0x06, struct.pack('<I', 7)),
+    (cs.estop(4), 4 << 5 | 0x02, b''), (cs.reboot(4), 4 << 5 | 0x16, b''),
+    (cs.clear_errors(6), 6 << 5 | 0x18, b''),
+])
+def test_host_commands(frame, expected_id, expected_data):
+    assert frame == (expected_id, expected_data, False)
+
+
+def test_requests_are_rtr_and_controller_error_needs_056():
+    assert cs.get_request(2, cs.Cmd.GET_ENCODER_COUNT) == (2 << 5 | 0x0A, b'', True)
+    with pytest.raises(ValueError, match='0.5.6'):
+        cs.get_request(2, cs.Cmd.GET_CONTROLLER_ERROR, '0.5.5')
+    with pytest.raises(ValueError):
+        cs.get_request(2, cs.Cmd.SET_INPUT_POS)
+    with pytest.raises(ValueError):
+        cs.arbitration_id(64, cs.Cmd.HEARTBEAT)
+
+
+def test_heartbeat_flags_exist_on_056_only():
+    hb = cs.Heartbeat(0x40, 1, motor_error_flag=True, trajectory_done=True)
+    _, data, _ = cs.encode_heartbeat(3, hb, '0.5.6')
+    assert cs.decode_heartbeat(data, '0.5.6') == hb
+    _, old, _ = cs.encode_heartbeat(3, hb, '0.5.5')
+    assert cs.decode_heartbeat(old, '0.5.5') == cs.Heartbeat(0x40, 1)
+
+
+def test_replies_round_trip():
+    _, data, _ = cs.encode_encoder_estimates(1, -3.5, 0.25)
+    assert cs.decode_encoder_estimates(data) == (-3.5, 0.25)
+    assert cs.decode_encoder_count(cs.encode_encoder_count(1, -20000, 12768)[1]) == (-20000, 12768)
+    assert cs.decode_motor_error(cs.encode_motor_error(1, 0x1000)[1]) == 0x1000
+    assert cs.decode_bus_voltage_current(cs.encode_bus_voltage_current(1, 24.0, 1.5)[1]) == (24.0, 1.5)
+    assert cs.decode_bus_voltage_current(
+        cs.encode_bus_voltage_current(1, 24.0, 1.5, '0.5.5')[1]) == (24.0, None)
+
+
+def test_error_bits_by_name():
+    assert cs.error_names(0x40 | 0x800, cs.AXIS_ERRORS) == ['MOTOR_FAILED', 'WATCHDOG_TIMER_EXPIRED']
+    assert cs.error_names(0x1008, cs.MOTOR_ERRORS) == ['DRV_FAULT', 'CURRENT_LIMIT_VIOLATION']
+    assert cs.error_names(0x10000000, cs.MOTOR_ERRORS) == ['0x10000000']
+
+
+def test_bus_load_of_ten_axes_at_250_hz_matches_the_reference():
+    traffic = {8: 10 * 2 * 250}  # encoder estimates + Set_Input_Pos
+    assert cs.frame_bits(8, 'none') == 111 and cs.frame_bits(8, 'worst') == 135
+    assert cs.bus_load(traffic, 1_000_000, 'typical') == pytest.approx(0.625)
+    assert cs.bus_load(traffic, 1_000_000, 'worst') == pytest.approx(0.675)
+    with_heartbeats = {8: 10 * 2 * 250 + 10 * 10}
+    assert cs.bus_load(with_heartbeats, 1_000_000, 'worst') == pytest.approx(0.69, abs=0.005)
+
+
+def test_joint_mapping_gear_sign_offset():
+    axis = JointAxis('left_knee', 3, 50.0, -1, 2.0, (-1.9, 1.9), 16384)
+    assert axis.to_motor_turns(math.pi / 2) == pytest.approx(2.0 - 12.5)
+    assert axis.to_joint_angle(axis.to_motor_turns(0.7)) == pytest.approx(0.7)
+    assert axis.to_joint_velocity(-50.0) == pytest.approx(2 * math.pi)
+
+
+def test_joints_file_matches_the_robot(robot_model):
+    axes = load_joint_axes(resources.config_path('joints.yaml'), contract.JOINT_NAMES)
+    assert set(axes) == set(contract.JOINT_NAMES)
+    assert len({a.node_id for a in axes.values()}) == 10
+    for name, axis in axes.items():
+        ratio = 9 * 50 / 28 if name.endswith('ankle_pitch') else 50.0
+        assert axis.gear_ratio == pytest.approx(ratio, rel=1e-4)
+        low, high = robot_model.limits(name)
+        assert low - 1e-6 <= axis.limits[0] < axis.limits[1] <= high + 1e-6
+
+
+def test_bad_joints_files_are_refused(tmp_path):
+    bad = tmp_path / 'joints.yaml'
+    bad.write_text('joints:\n  left_elbow: {node_id: 1, gear_ratio: 1, direction: 1, limits_deg: [0, 1]}\n')
+    with pytest.raises(ValueError, match='unknown joint'):
+        load_joint_axes(bad, contract.JOINT_NAMES)
+    bad.write_text('joints:\n  left_knee: {node_id: 1, gear_ratio: 1, direction: 1, limits_deg: [0, 1]}\n'
+                   '  right_knee: {node_id: 1, gear_ratio: 1, direction: 1, limits_deg: [0, 1]}\n')
+    with pytest.raises(ValueError, match='share a node_id'):
+        load_joint_axes(bad, contract.JOINT_NAMES)
