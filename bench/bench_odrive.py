@@ -1,0 +1,101 @@
+"""ODrive figures: codec frames/s; odrive_bridge's CPU with 10 axes at 250 Hz (bridge as a
+process, emulated axes behind slcan on a pty); and the bus load the bridge computes for
+that traffic at 1 Mbit/s. Run: ./tasks bench (or python bench/bench_odrive.py)."""
+import math
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+
+import rclpy  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from rclpy.context import Context  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from std_srvs.srv import SetBool  # noqa: E402
+
+from jethr2_hw.odrive import cansimple as cs  # noqa: E402
+from jethr2_msgs_py import contract, qos  # noqa: E402
+from jethr2_msgs_py.convert import joint_state_msg  # noqa: E402
+from jethr2_sim.emulators.odrive import OdriveEmulator  # noqa: E402
+from jethr2_sim.emulators.slcan import SlcanDevice  # noqa: E402
+
+FRAMES = 100000
+RUN_S = 10.0
+
+
+def codec():
+    start = time.perf_counter()
+    for k in range(FRAMES):
+        _, data, _ = cs.set_input_pos(k % 10, k * 1e-3, 0.5, -0.1)
+        cs.decode_set_input_pos(data)
+    rate = FRAMES / (time.perf_counter() - start)
+    print(f'CAN Simple codec: {rate:.0f} Set_Input_Pos frames/s encoded and decoded')
+
+
+def cpu_seconds(pid):
+    fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
+def bridge_at_250_hz():
+    folder = tempfile.mkdtemp()
+    device = SlcanDevice(Path(folder) / 'can0')
+    emulator = OdriveEmulator(device, range(10))
+    emulator.start()
+    bridge = subprocess.Popen(
+        [sys.executable, '-m', 'jethr2_hw.odrive.node', '--ros-args', '-p', 'can_interface:=slcan',
+         '-p', f'can_channel:={device.pty.link}'], stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL)
+    context = Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node('bench', context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    loads = []
+    node.create_subscription(DiagnosticArray, contract.TOPIC_DIAGNOSTICS, lambda m: loads.extend(
+        {kv.key: kv.value for kv in s.values} for s in m.status if s.name == 'odrive_bridge: bus'), 10)
+    commands = node.create_publisher(JointState, contract.TOPIC_JOINT_COMMANDS, qos.COMMANDS)
+    enable = node.create_client(SetBool, 'enable')
+    try:
+        while not enable.service_is_ready():
+            executor.spin_once(timeout_sec=0.1)
+        future = enable.call_async(SetBool.Request(data=True))
+        while not future.done():
+            executor.spin_once(timeout_sec=0.05)
+        cpu_before, start = cpu_seconds(bridge.pid), time.monotonic()
+        next_send, loads_before = start, len(loads)
+        while (t := time.monotonic() - start) < RUN_S:
+            if time.monotonic() >= next_send:
+                angles = {name: 0.2 * math.sin(t) for name in contract.JOINT_NAMES}
+                commands.publish(joint_state_msg(0, angles.keys(), position=angles.values()))
+                next_send += 1 / 250
+            executor.spin_once(timeout_sec=0)
+        cpu = (cpu_seconds(bridge.pid) - cpu_before) / (time.monotonic() - start)
+        load = loads[-1] if len(loads) > loads_before else {}
+    finally:
+        bridge.send_signal(signal.SIGINT)
+        bridge.wait(30)
+        executor.shutdown()
+        node.destroy_node()
+        context.try_shutdown()
+        emulator.stop()
+        device.shutdown()
+    print(f'odrive_bridge, 10 axes at 250 Hz over slcan: {100 * cpu:.0f} % of a core '
+          f'(python-can slcan reads byte by byte; socketcan on the robot costs less)')
+    print(f'bus load the bridge computes at 1 Mbit/s: {load.get("bus_load_typical_pct")} % typical, '
+          f'{load.get("bus_load_worst_pct")} % worst case, {load.get("frames_per_s")} frames/s')
+    traffic = {8: 10 * 2 * 250 + 10 * 10}
+    print(f'reference arithmetic for 5000 + 100 frames/s: '
+          f'{100 * cs.bus_load(traffic, 1e6, "typical"):.1f} % typical, '
+          f'{100 * cs.bus_load(traffic, 1e6, "worst"):.1f} % worst case')
+
+
+if __name__ == '__main__':
+    codec()
+    bridge_at_250_hz()
