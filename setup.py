@@ -10,6 +10,7 @@ EXECUTABLES = {
     'sim_plant': 'jethr2_sim.plant_node:main',
     'imu_driver': 'jethr2_hw.ins550.node:main',
     'odrive_bridge': 'jethr2_hw.odrive.node:main',
+    'fan_bridge': 'jethr2_hw.fans.node:main',
     'trial_recorder': 'jethr2_control.trials.recorder:main',
     'takeoff_trial': 'jethr2_control.trials.takeoff_trial:main',
     'torque_bounds': 'jethr2_control.torque_bounds:main',

@@ -39,8 +39,9 @@ class SerialLink:
                 self._serial.write(data)
                 return True
             except (serial.SerialException, OSError) as error:
-                self._lost(error)
-                return False
+                failure = error
+        self._lost(failure)  # outside the lock: closing takes it again
+        return False
 
     def _run(self):
         opened_before = False

@@ -12,7 +12,9 @@ import rclpy
 
 REPO = Path(__file__).resolve().parents[1]
 NODES = {'tvc_controller': [], 'sim_plant': [], 'trial_recorder': ['-p', 'output:={tmp}/bag'],
-         'imu_driver': ['-p', 'port:={tmp}/no-such-port']}
+         'imu_driver': ['-p', 'port:={tmp}/no-such-port'],
+         'odrive_bridge': ['-p', 'can_interface:=virtual', '-p', 'can_channel:=colcon-test'],
+         'fan_bridge': ['-p', 'port:={tmp}/no-such-port']}
 TOOLS = {name: ['--help'] for name in (
     'takeoff_trial', 'torque_bounds', 'bag_recover', 'analyze_trial', 'paper_experiment')}
 

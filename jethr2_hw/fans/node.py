@@ -1,0 +1,186 @@
+"""fan_bridge: thrust commands to the four ducted-fan ESCs through a Pololu Maestro.
+
+The safety logic is jethr2_hw.fans.safety.FanSafety; this node wires it: fan_commands and
+emergency_stop in, the arm service, an output timer that writes the pulses (and
+fan_states: thrust actually commanded after every limit), diagnostics. An e-stop is
+written out at once, not at the next period; on exit every channel gets the minimum pulse.
+"""
+import threading
+
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from sensor_msgs.msg import BatteryState, JointState
+from std_msgs.msg import Bool
+from std_srvs.srv import SetBool
+
+from jethr2_control.params import ParamSpec
+from jethr2_hw.fans.maestro import MaestroBackend
+from jethr2_hw.fans.safety import FanPhase, FanSafety
+from jethr2_hw.fans.thrust_curve import load_curves
+from jethr2_hw.serial_link import SerialLink
+from jethr2_msgs_py import contract, qos, resources
+from jethr2_msgs_py.convert import fan_thrusts_msg, named_values, time_from_ns
+from jethr2_msgs_py.ros_node import declare_parameters, diagnostic_array, run_node
+from jethr2_msgs_py.samples import CommandError
+
+PARAMETERS = (
+    ParamSpec('port', '/dev/ttyACM0', 'serial port of the Maestro (its command port)'),
+    ParamSpec('baud', 115200, 'baud rate (the Maestro USB command port ignores it)',
+              choices=(9600, 57600, 115200, 230400)),
+    ParamSpec('channels', [0, 1, 2, 3],
+              f'Maestro channel of each fan, in the order {", ".join(contract.FAN_NAMES)}'),
+    ParamSpec('maestro_protocol', 'compact', 'Maestro serial protocol',
+              choices=('compact', 'pololu')),
+    ParamSpec('maestro_device', 12, 'device number of the Pololu protocol', 0, 127),
+    ParamSpec('calibration_file', 'fans.yaml', 'thrust vs pulse tables: a path or a name in '
+              'config/'),
+    ParamSpec('pwm_min_us', 1000.0, 'minimum (idle) pulse: disarmed, e-stop, exit [us]',
+              800.0, 1500.0),
+    ParamSpec('pwm_max_us', 2000.0, 'no pulse above this ever leaves the node [us]',
+              1500.0, 2200.0),
+    ParamSpec('command_timeout', 0.2, 'no fan_commands for this long starts the ramp-down [s]',
+              0.02, 5.0),
+    ParamSpec('failsafe_ramp_n_per_s', 40.0, 'thrust ramp-down rate after a timeout [N/s]',
+              1.0, 1000.0),
+    ParamSpec('slew_limit_n_per_s', 200.0, 'fastest change of a fan thrust when armed [N/s]',
+              1.0, 10000.0),
+    ParamSpec('output_rate_hz', 100.0, 'pulse updates per second', 10.0, 500.0),
+    ParamSpec('voltage_compensation', False, 'compensate thrust for the fan battery voltage '
+              '(sensor_msgs/BatteryState on fan_battery)'),
+    ParamSpec('reconnect_period', 0.5, 'seconds between attempts to reopen a lost port',
+              0.05, 60.0),
+)
+DIAGNOSTICS_PERIOD_S = 1.0
+
+
+class FanBridgeNode(Node):
+    def __init__(self, **node_options):
+        super().__init__('fan_bridge', **node_options)
+        self.values = declare_parameters(self, PARAMETERS)
+        channels = list(self.values['channels'])
+        if len(channels) != len(contract.FAN_NAMES) or len(set(channels)) != len(channels):
+            raise ValueError(f'channels needs {len(contract.FAN_NAMES)} distinct channels')
+        curves = load_curves(resources.config_path(self.values['calibration_file']),
+                             contract.FAN_NAMES)
+        self.safety = FanSafety(curves, self.values['pwm_min_us'], self.values['pwm_max_us'],
+                                self.values['command_timeout'],
+                                self.values['failsafe_ramp_n_per_s'],
+                                self.values['slew_limit_n_per_s'])
+        self.rejected = 0
+        self.output = {}
+        # the serial link's thread reports a lost or replugged device: one at a time
+        self.lock = threading.RLock()
+        self._wall = Clock(clock_type=ClockType.STEADY_TIME)
+        self._last_phase = None
+        self.link = SerialLink(self.values['port'], self.values['baud'], lambda data: None,
+                               self.on_link_state, self.values['reconnect_period'])
+        self.backend = MaestroBackend(self.link, zip(contract.FAN_NAMES, channels),
+                                      self.values['maestro_protocol'],
+                                      self.values['maestro_device'])
+        self.state_pub = self.create_publisher(JointState, contract.TOPIC_FAN_STATES, qos.PUBLISH)
+        self.diagnostics_pub = self.create_publisher(
+            DiagnosticArray, contract.TOPIC_DIAGNOSTICS, 10)
+        self.create_subscription(JointState, contract.TOPIC_FAN_COMMANDS, self.on_fan_commands,
+                                 qos.COMMANDS)
+        self.create_subscription(Bool, contract.TOPIC_EMERGENCY_STOP, self.on_emergency_stop,
+                                 qos.LATCHED)
+        if self.values['voltage_compensation']:
+            self.create_subscription(BatteryState, 'fan_battery', self.on_battery,
+                                     qos.SENSOR_SUBSCRIBE)
+        self.create_service(SetBool, contract.SERVICE_ARM, self.on_arm)
+        self.create_timer(1.0 / self.values['output_rate_hz'], self.write_output, clock=self._wall)
+        self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics, clock=self._wall)
+        self.link.start()
+
+    def _now(self):
+        return self._wall.now().nanoseconds * 1e-9
+
+    def destroy_node(self):
+        """Every channel to the minimum pulse before the port closes."""
+        self.backend.write({fan: pulse for fan, (_, pulse) in self.safety.idle().items()})
+        self.link.stop()
+        self.get_logger().info('every channel set to the minimum pulse')
+        super().destroy_node()
+
+    # -- inputs ------------------------------------------------------------------------------
+    def on_link_state(self, connected, message):
+        if connected:
+            self.get_logger().info(message)
+            self.write_output()  # a replugged Maestro starts with no pulses: idle at once
+        else:
+            with self.lock:
+                self.safety.device_lost(message)
+            self.get_logger().error(f'{message}; disarmed')
+
+    def on_fan_commands(self, msg):
+        try:
+            with self.lock:
+                self.safety.command(named_values(msg, 'effort', contract.FAN_NAMES), self._now())
+        except CommandError as error:
+            self.rejected += 1
+            self.get_logger().error(f'fan_commands rejected: {error}', throttle_duration_sec=1.0)
+
+    def on_emergency_stop(self, msg):
+        with self.lock:
+            self.safety.set_emergency_stop(msg.data)
+        if msg.data:
+            self.write_output()  # within this callback, not one output period later
+            self.get_logger().warn('emergency stop: minimum pulse on every fan, latched')
+        else:
+            self.get_logger().info('emergency stop released: disarm, then arm, to fly again')
+
+    def on_battery(self, msg):
+        self.safety.battery_voltage_v = msg.voltage if msg.voltage > 0 else None
+
+    def on_arm(self, request, response):
+        with self.lock:
+            response.success, response.message = self.safety.arm(request.data, self._now())
+        if response.success:
+            self.get_logger().info(f'arm: {response.message}')
+        else:
+            self.get_logger().warn(f'arm refused: {response.message}')
+        return response
+
+    # -- output ------------------------------------------------------------------------------
+    def write_output(self):
+        with self.lock:
+            self.output = self.safety.step(self._now())
+            self.backend.write({fan: pulse for fan, (_, pulse) in self.output.items()})
+        stamp = self.get_clock().now().nanoseconds
+        self.state_pub.publish(fan_thrusts_msg(
+            stamp, {fan: thrust for fan, (thrust, _) in self.output.items()}))
+        phase = (self.safety.phase, self.safety.reason)
+        if phase != self._last_phase:
+            self._last_phase = phase
+            if self.safety.phase in (FanPhase.EMERGENCY_STOP, FanPhase.TIMEOUT_RAMP):
+                self.get_logger().warn(f'{self.safety.phase.value}: {self.safety.reason}')
+            else:
+                self.get_logger().info(f'{self.safety.phase.value}: {self.safety.reason}')
+
+    def publish_diagnostics(self):
+        phase = self.safety.phase
+        if not self.link.connected:
+            level, message = 'ERROR', self.link.last_error or 'not connected'
+        elif phase in (FanPhase.EMERGENCY_STOP, FanPhase.TIMEOUT_RAMP):
+            level, message = 'ERROR' if phase == FanPhase.EMERGENCY_STOP else 'WARN', self.safety.reason
+        else:
+            level, message = 'OK', self.safety.reason
+        values = {'phase': phase.value, 'port': self.values['port'],
+                  'backend': self.backend.name, 'rejected_commands': self.rejected,
+                  'reconnects': self.link.reconnects,
+                  'battery_voltage_v': self.safety.battery_voltage_v or 'not compensated'}
+        for fan, (thrust, pulse) in self.output.items():
+            values[f'{fan}_thrust_n'] = f'{thrust:.2f}'
+            values[f'{fan}_pulse_us'] = f'{pulse:.1f}'
+        self.diagnostics_pub.publish(diagnostic_array(
+            time_from_ns(self.get_clock().now().nanoseconds),
+            [('fan_bridge', self.values['port'], level, message, values)]))
+
+
+def main(args=None):
+    run_node(FanBridgeNode, args)
+
+
+if __name__ == '__main__':
+    main()
