@@ -62,7 +62,7 @@ def net_wrench(params, f_front, f_rear, f_left, f_right, theta_left, theta_right
     """Eqs. (1)-(2): net force (gravity included) and torque about the CoM, world frame."""
     x_c, z_c = params.com
     p_fx, p_fz = params.foot_fan
-    L, L_f = params.waist_fan_spacing, params.foot_fan_spacing
+    L_f = params.foot_fan_spacing
     vertical_feet = f_left * math.cos(theta_left) + f_right * math.cos(theta_right)
     horizontal_feet = f_left * math.sin(theta_left) + f_right * math.sin(theta_right)
     force_body = np.array([horizontal_feet, 0.0, f_front + f_rear + vertical_feet])

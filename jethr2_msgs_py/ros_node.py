@@ -80,6 +80,8 @@ def run_node(node_factory, args=None):
     # rclpy's own SIGINT handler would invalidate the context before destroy_node runs;
     # as a plain KeyboardInterrupt the node still logs and reaches its devices there.
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    # Explicit, since a process started in the background inherits SIGINT ignored.
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     signal.signal(signal.SIGTERM, _terminate)
     node = None
     try:

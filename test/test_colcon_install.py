@@ -2,13 +2,13 @@
 resolved the way `ros2 run jethr2_control <exe>` resolves it: the ament index over
 AMENT_PREFIX_PATH gives the prefix, the executable is <prefix>/lib/jethr2_control/<exe>."""
 import os
-import signal
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 import rclpy
+from processes import stop
 
 REPO = Path(__file__).resolve().parents[1]
 NODES = {'tvc_controller': [], 'sim_plant': [], 'trial_recorder': ['-p', 'output:={tmp}/bag'],
@@ -81,6 +81,5 @@ def test_nodes_resolve_start_and_stop(install, node, ros_context, spinner, tmp_p
                       60.0, f'{node} in the graph')
         assert process.poll() is None, process.stdout.read()
     finally:
-        process.send_signal(signal.SIGINT)
-        output = process.communicate(timeout=30)[0]
+        output = stop(process)
     assert process.returncode == 0, output

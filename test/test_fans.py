@@ -3,7 +3,6 @@ over any sequence of commands, times and e-stops), and the node through a Maestr
 emulator on a real pseudo-terminal."""
 import math
 import os
-import signal
 import subprocess
 import sys
 import time
@@ -26,6 +25,7 @@ from jethr2_msgs_py.convert import fan_thrusts_msg
 from jethr2_msgs_py.samples import CommandError
 from jethr2_sim.emulators.maestro import MaestroEmulator
 from jethr2_sim.emulators.pty_device import PtyDevice
+from processes import stop
 
 CURVES = load_curves(resources.config_path('fans.yaml'), contract.FAN_NAMES)
 FANS = contract.FAN_NAMES
@@ -306,7 +306,6 @@ def test_a_bridge_process_leaves_every_channel_at_the_minimum_on_exit(rig):
             send(commands, 20.0)
             spinner.executor.spin_once(timeout_sec=0.01)
     finally:
-        process.send_signal(signal.SIGINT)
-        output = process.communicate(timeout=30)[0].decode()
+        output = stop(process)
     assert process.returncode == 0, output
     assert all(emulator.pulse_us(c) == 1000.0 for c in range(4)), output

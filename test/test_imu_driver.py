@@ -3,7 +3,6 @@ garbage, an unplugged and replugged device, and 60 s at 250 Hz with the driver a
 process of its own."""
 import math
 import os
-import signal
 import subprocess
 import sys
 
@@ -20,6 +19,7 @@ from jethr2_msgs_py import contract, qos
 from jethr2_msgs_py.convert import ns_from_time
 from jethr2_sim.emulators.ins550 import Ins550Emulator, InsState
 from jethr2_sim.emulators.pty_device import PtyDevice
+from processes import stop
 
 INDEX_LSB = protocol.ACCEL_SCALE * protocol.G  # one accel LSB in m/s^2
 
@@ -139,8 +139,7 @@ def test_sixty_seconds_at_250_hz_from_a_driver_process(ros_context, spinner, dev
                       10.0, lambda: f'99.9 % of the frames: {published_by_driver(listener)} of '
                       f'{len(emulator.sent_valid)} intact ones')
     finally:
-        process.send_signal(signal.SIGINT)
-        process.communicate(timeout=30)
+        stop(process)
     assert process.returncode == 0
     assert len(emulator.sent_valid) >= 0.999 * 60 * 250  # the pty kept up
     assert len(listener.imu) >= 0.99 * 60 * 250

@@ -3,7 +3,6 @@ emulated axes: 10 axes at 250 Hz for 10 s, gear ratio, sign and offset, a motor 
 name, re-arming, a stale axis, and every axis IDLE after the bridge stops."""
 import math
 import os
-import signal
 import subprocess
 import sys
 import time
@@ -22,6 +21,7 @@ from jethr2_msgs_py.convert import joint_state_msg
 from jethr2_sim.emulators.odrive import OdriveEmulator
 from jethr2_sim.emulators.slcan import SlcanDevice
 from test_odrive_bridge import joints_file
+from processes import stop
 
 RATE_HZ = 250
 RUN_S = 10.0
@@ -42,9 +42,7 @@ def rig(tmp_path, spinner, ros_context):
         env=os.environ, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
     node = spinner.add(Node('tester', context=ros_context))
     yield axes, emulator, bridge, node
-    if bridge.poll() is None:
-        bridge.kill()
-        bridge.communicate()
+    stop(bridge)
     emulator.stop()
     device.shutdown()
 
@@ -108,7 +106,6 @@ def test_ten_axes_at_250_hz_over_slcan(rig, spinner):
     emulator.silence(axes['right_hip_roll'].node_id, False)
 
     # stopped, the bridge leaves every axis IDLE
-    bridge.send_signal(signal.SIGINT)
-    output = bridge.communicate(timeout=30)[0].decode()
+    output = stop(bridge)
     assert bridge.returncode == 0, output
     assert set(emulator.states().values()) == {AxisState.IDLE}

@@ -18,6 +18,7 @@ from sensor_msgs.msg import Imu
 from jethr2_control.trials import segmented_bag
 from jethr2_msgs_py import contract, qos
 from jethr2_msgs_py.convert import time_from_ns
+from processes import stop
 
 RATE_HZ = 250
 
@@ -107,8 +108,7 @@ def test_clean_stop_closes_every_message_into_the_bag(tmp_path, spinner, ros_con
         spinner.executor.spin_once(timeout_sec=0)
         time.sleep(1 / RATE_HZ)  # a 250 Hz stream
     spinner.until(lambda: '300' in received, 10.0, 'the recorder to report 300 received')
-    recorder.send_signal(signal.SIGTERM)
-    output = recorder.communicate(timeout=30)[0].decode()
+    output = stop(recorder, signal.SIGTERM)
     assert recorder.returncode == 0, output
     assert recorded_stamps(bag) == set(range(300))
     assert '300 received, 300 written, 0 dropped' in output

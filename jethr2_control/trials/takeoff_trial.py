@@ -240,6 +240,7 @@ def main(argv=None):
     args = parser.parse_args(argv)
     if args.duration <= 0:
         parser.error('--duration must be positive')
+    signal.signal(signal.SIGINT, signal.default_int_handler)  # even when started in the background
     signal.signal(signal.SIGTERM, _terminate)
     try:
         metrics, bag = run_trial(args.condition, args.duration, args.out, args.seed,

@@ -5,7 +5,6 @@ the port is reopened by itself after the device vanishes. Stamps: `device` maps 
 0.25 ms clock to ROS time (filtered offset, reset on jumps); `host` uses the receive time.
 Either way they never go backwards.
 """
-import math
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import TwistWithCovarianceStamped

@@ -13,7 +13,7 @@ import time
 from dataclasses import dataclass
 
 from jethr2_hw.ins550 import protocol
-from jethr2_sim.emulators.pty_device import PtyDevice
+from jethr2_sim.emulators.pty_device import PtyDevice, serve
 
 POLL_CYCLE = (protocol.POLL_POSITION_SIGMA, protocol.POLL_VELOCITY_SIGMA,
               protocol.POLL_ATTITUDE_SIGMA, protocol.POLL_TEMPERATURE, protocol.POLL_SOLUTION)
@@ -141,13 +141,7 @@ def main(argv=None):
     device = PtyDevice(args.link)
     emulator = Ins550Emulator(device, frame_length=args.frame_length, seed=args.seed,
                               corrupt_fraction=args.corrupt, garbage_fraction=args.garbage)
-    print(f'INS550 emulator at {args.link}', flush=True)
-    try:
-        emulator.run()
-    except KeyboardInterrupt:
-        pass
-    finally:
-        device.close()
+    serve(emulator.run, device.close, f'INS550 emulator at {args.link}')
 
 
 if __name__ == '__main__':

@@ -10,7 +10,7 @@ import threading
 import time
 
 from jethr2_hw.fans import maestro
-from jethr2_sim.emulators.pty_device import PtyDevice
+from jethr2_sim.emulators.pty_device import PtyDevice, serve
 
 CHANNELS = 24
 
@@ -98,13 +98,7 @@ def main(argv=None):
     args = parser.parse_args(argv)
     device = PtyDevice(args.link)
     emulator = MaestroEmulator(device)
-    print(f'Maestro emulator at {args.link}', flush=True)
-    try:
-        emulator.run()
-    except KeyboardInterrupt:
-        pass
-    finally:
-        device.close()
+    serve(emulator.run, device.close, f'Maestro emulator at {args.link}')
 
 
 if __name__ == '__main__':

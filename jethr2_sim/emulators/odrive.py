@@ -15,6 +15,7 @@ import can
 
 from jethr2_hw.odrive import cansimple as cs
 from jethr2_hw.odrive.cansimple import AxisState, Cmd
+from jethr2_sim.emulators.pty_device import serve
 from jethr2_sim.emulators.slcan import SlcanDevice
 
 
@@ -217,13 +218,8 @@ def main(argv=None):
     device = SlcanDevice(args.slcan)
     emulator = OdriveEmulator(device, parse_nodes(args.nodes), args.firmware,
                               watchdog_timeout_s=args.watchdog)
-    print(f'ODrive emulator: nodes {args.nodes} behind slcan at {args.slcan}', flush=True)
-    try:
-        emulator.run()
-    except KeyboardInterrupt:
-        pass
-    finally:
-        device.shutdown()
+    serve(emulator.run, device.shutdown,
+          f'ODrive emulator: nodes {args.nodes} behind slcan at {args.slcan}')
 
 
 if __name__ == '__main__':

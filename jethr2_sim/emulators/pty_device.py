@@ -7,6 +7,7 @@ time are dropped and counted.
 """
 import errno
 import os
+import signal
 import tty
 from pathlib import Path
 
@@ -70,3 +71,17 @@ class PtyDevice:
 
     def close(self):
         self.unplug()
+
+
+def serve(run, release, banner):
+    """The command-line life of an emulator: say where it is, run until Ctrl-C or SIGTERM,
+    and release its device (the host then sees it vanish)."""
+    for number in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(number, signal.default_int_handler)
+    print(banner, flush=True)
+    try:
+        run()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        release()
