@@ -34,6 +34,8 @@ TOPIC_DIAGNOSTICS = 'diagnostics'
 TOPIC_CLOCK = '/clock'
 
 SERVICE_ARM = 'arm'
+SERVICE_FAN_BRIDGE_ARM = '~/arm'  # private: tvc_controller's arm lives beside it
+SERVICE_ODRIVE_ENABLE = 'enable'
 SERVICE_TAKEOFF = 'takeoff'
 SERVICE_LAND = 'land'
 SERVICE_PAUSE = 'pause'

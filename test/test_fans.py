@@ -205,7 +205,7 @@ def start_bridge(rig, **values):
     tester = spinner.add(Node('tester', context=context))
     commands = tester.create_publisher(JointState, contract.TOPIC_FAN_COMMANDS, qos.COMMANDS)
     estop = tester.create_publisher(Bool, contract.TOPIC_EMERGENCY_STOP, qos.LATCHED)
-    arm = tester.create_client(SetBool, contract.SERVICE_ARM)
+    arm = tester.create_client(SetBool, '/fan_bridge/arm')
     spinner.until(lambda: all(emulator.pulse_us(c) == 1000.0 for c in (4, 5, 6, 7)), 10.0,
                   'the idle pulse on every fan channel')
     return bridge, commands, estop, arm
@@ -298,7 +298,7 @@ def test_a_bridge_process_leaves_every_channel_at_the_minimum_on_exit(rig):
     try:
         tester = spinner.add(Node('tester', context=context))
         commands = tester.create_publisher(JointState, contract.TOPIC_FAN_COMMANDS, qos.COMMANDS)
-        arm = tester.create_client(SetBool, contract.SERVICE_ARM)
+        arm = tester.create_client(SetBool, '/fan_bridge/arm')
         spinner.until(arm.service_is_ready, 30.0, 'the bridge process')
         arm_and_fly((device, emulator, spinner, context), commands, arm, 20.0, first_channel=0)
         # fan_commands keep coming at the moment of the signal

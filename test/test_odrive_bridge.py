@@ -144,7 +144,7 @@ def test_motor_error_is_named_then_enable_rearms(harness):
         return any(s.name == 'odrive_bridge: right_knee' and s.level == DiagnosticStatus.ERROR
                    and 'CURRENT_LIMIT_VIOLATION' in s.message for s in harness.diagnostics)
     harness.spinner.until(named, 0.3, 'the motor error by name within 3 heartbeat periods')
-    assert not harness.bridge.status['right_knee'].commanding
+    assert not harness.bridge._commanded('right_knee')
     answer = harness.enable()
     assert answer.success, answer.message
     assert harness.axis('right_knee').state == AxisState.CLOSED_LOOP_CONTROL
@@ -157,9 +157,16 @@ def test_a_silent_axis_is_stale_and_not_commanded(harness):
     harness.spinner.until(lambda: any(
         s.name == 'odrive_bridge: left_hip_yaw' and 'stale' in s.message
         for s in harness.diagnostics), 2.0, 'the stale report')
-    assert not harness.bridge.status['left_hip_yaw'].commanding
+    assert not harness.bridge._commanded('left_hip_yaw')
     answer = harness.enable()
     assert not answer.success and 'left_hip_yaw (stale)' in answer.message
+    # heard again, and enabled before: commanded again, without a new enable
+    harness.emulator.silence(harness.axes['left_hip_yaw'].node_id, False)
+    harness.spinner.until(lambda: harness.bridge._commanded('left_hip_yaw'), 2.0,
+                          'the axis commanded again')
+    harness.command({'left_hip_yaw': 0.4})
+    harness.spinner.until(lambda: abs(harness.latest().get('left_hip_yaw', 9) - 0.4) < 1e-3, 5.0,
+                          'the axis to follow again')
 
 
 def test_executor_keeps_serving_while_enable_waits(harness):

@@ -88,7 +88,8 @@ class FanBridgeNode(Node):
         if self.values['voltage_compensation']:
             self.create_subscription(BatteryState, 'fan_battery', self.on_battery,
                                      qos.SENSOR_SUBSCRIBE)
-        self.create_service(SetBool, contract.SERVICE_ARM, self.on_arm)
+        # ~/arm (/fan_bridge/arm): the controller's arm is /arm, in the same namespace
+        self.create_service(SetBool, contract.SERVICE_FAN_BRIDGE_ARM, self.on_arm)
         self.create_timer(1.0 / self.values['output_rate_hz'], self.write_output, clock=self._wall)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics, clock=self._wall)
         self.link.start()

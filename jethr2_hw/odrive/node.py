@@ -66,7 +66,8 @@ class AxisStatus:
         self.estimate_s = None
         self.seen_closed_loop = False
         self.motor_error = self.encoder_error = self.controller_error = 0
-        self.commanding = False
+        self.enabled = False  # by enable; dropped when the axis leaves closed loop
+        self.reported_stale = False
         self.setpoint_turns = None
         self.sent_s = 0.0
 
@@ -105,7 +106,7 @@ class OdriveBridgeNode(Node):
         self.create_subscription(Bool, contract.TOPIC_EMERGENCY_STOP, self.on_emergency_stop,
                                  qos.LATCHED)
         # enable awaits the axes: in a group of its own it holds back no other callback
-        self.create_service(SetBool, 'enable', self.on_enable,
+        self.create_service(SetBool, contract.SERVICE_ODRIVE_ENABLE, self.on_enable,
                             callback_group=MutuallyExclusiveCallbackGroup())
         self._waits = ReentrantCallbackGroup()
         self.create_timer(1.0 / self.values['publish_rate_hz'], self.publish_joint_states,
@@ -168,8 +169,8 @@ class OdriveBridgeNode(Node):
                 status.heartbeat, status.heartbeat_s = hb, now
                 if hb.state == AxisState.CLOSED_LOOP_CONTROL:
                     status.seen_closed_loop = True
-                elif status.commanding and hb.state == AxisState.IDLE:
-                    status.commanding = False  # it dropped out (an error): stop commanding
+                elif status.enabled and hb.state == AxisState.IDLE:
+                    status.enabled = False  # it dropped out (an error, a reboot): re-enable
                 if hb.axis_error or hb.motor_error_flag or hb.encoder_error_flag:
                     requests += [Cmd.GET_MOTOR_ERROR, Cmd.GET_ENCODER_ERROR]
                 elif not hb.axis_error:
@@ -211,7 +212,7 @@ class OdriveBridgeNode(Node):
             axis, status = self.axes[name], self.status[name]
             turns = axis.to_motor_turns(angle)
             with self.lock:
-                if not status.commanding:
+                if not self._commanded(name):
                     continue
                 status.setpoint_turns, status.sent_s = turns, time.monotonic()
             self._send(cs.set_input_pos(axis.node_id, turns))
@@ -222,7 +223,7 @@ class OdriveBridgeNode(Node):
                 self._send(cs.estop(axis.node_id))
             with self.lock:
                 for status in self.status.values():
-                    status.commanding = False
+                    status.enabled = False
             self.get_logger().warn('emergency stop: Estop sent to every axis')
         elif not msg.data and self.emergency_stop:
             self.get_logger().info('emergency stop released: call enable to re-arm')
@@ -232,13 +233,16 @@ class OdriveBridgeNode(Node):
         if not request.data:
             for name, axis in self.axes.items():
                 with self.lock:
-                    self.status[name].commanding = False
+                    self.status[name].enabled = False
                 self._send(cs.set_axis_requested_state(axis.node_id, AxisState.IDLE))
             response.success, response.message = True, 'every axis set to IDLE'
             return response
         if self.emergency_stop:
             response.success, response.message = False, 'emergency stop is active'
             return response
+        # just after start-up no heartbeat has come yet: give the axes a moment to speak
+        await self._wait_until(lambda: all(self.status[n].heartbeat_s for n in self.axes),
+                               self.values['enable_timeout'] / 2)
         live = [name for name in self.axes if not self._stale(name)]
         for board in sorted({self.axes[n].node_id // 2 for n in live}):
             node = next(self.axes[n].node_id for n in live if self.axes[n].node_id // 2 == board)
@@ -265,7 +269,7 @@ class OdriveBridgeNode(Node):
             status = self.status[name]
             if name in live and closed_loop(name):
                 with self.lock:
-                    status.commanding = True
+                    status.enabled = True
                 continue
             reason = 'stale' if name not in live else (
                 ', '.join(status.errors()) or
@@ -304,6 +308,10 @@ class OdriveBridgeNode(Node):
         return (status.heartbeat_s is None
                 or now - status.heartbeat_s > self.values['heartbeat_timeout'])
 
+    def _commanded(self, name, now=None):
+        """Enabled and heard from: a stale axis is not commanded, until it speaks again."""
+        return self.status[name].enabled and not self._stale(name, now)
+
     def publish_joint_states(self):
         now = time.monotonic()
         names, positions, velocities, newest = [], [], [], None
@@ -326,12 +334,16 @@ class OdriveBridgeNode(Node):
         for name, axis in self.axes.items():
             status = self.status[name]
             with self.lock:
-                if self._stale(name, now) and status.commanding:
-                    status.commanding = False
+                stale = self._stale(name, now)
+                if stale != status.reported_stale and status.heartbeat_s is not None:
+                    status.reported_stale = stale
                     self._urgent = True
-                    self.get_logger().error(f'{name} (node {axis.node_id}) is stale: no '
-                                            f'heartbeat; no longer commanded')
-                due = (status.commanding and status.setpoint_turns is not None
+                    if stale:
+                        self.get_logger().error(f'{name} (node {axis.node_id}) is stale: no '
+                                                f'heartbeat; not commanded while it lasts')
+                    else:
+                        self.get_logger().info(f'{name} (node {axis.node_id}) heard again')
+                due = (self._commanded(name, now) and status.setpoint_turns is not None
                        and now - status.sent_s > self.values['keepalive_period'])
                 if due:
                     status.sent_s = now
@@ -378,7 +390,7 @@ class OdriveBridgeNode(Node):
                           'errors': ', '.join(status.errors()) or 'none',
                           'heartbeat_age_s': (f'{now - status.heartbeat_s:.3f}'
                                               if status.heartbeat_s else 'never'),
-                          'commanded': status.commanding}
+                          'commanded': self._commanded(name, now)}
                 if status.position_turns is not None:
                     values['position_rad'] = f'{axis.to_joint_angle(status.position_turns):.4f}'
                 if self._stale(name, now):
