@@ -65,9 +65,15 @@ def bridge_at_250_hz():
     try:
         while not enable.service_is_ready():
             executor.spin_once(timeout_sec=0.1)
-        future = enable.call_async(SetBool.Request(data=True))
-        while not future.done():
-            executor.spin_once(timeout_sec=0.05)
+        deadline = time.monotonic() + 30.0
+        while True:  # the bridge answers "CAN bus not open" until slcan has opened (2 s)
+            future = enable.call_async(SetBool.Request(data=True))
+            while not future.done():
+                executor.spin_once(timeout_sec=0.05)
+            if future.result().success:
+                break
+            if time.monotonic() > deadline:
+                raise SystemExit(f'enable failed: {future.result().message}')
         cpu_before, start = cpu_seconds(bridge.pid), time.monotonic()
         next_send, loads_before = start, len(loads)
         while (t := time.monotonic() - start) < RUN_S:

@@ -153,6 +153,7 @@ def test_motor_error_is_named_then_enable_rearms(harness):
 def test_a_silent_axis_is_stale_and_not_commanded(harness):
     harness.wait_heartbeats()
     assert harness.enable().success
+    harness.diagnostics.clear()  # start-up reports, from before the first heartbeats
     harness.emulator.silence(harness.axes['left_hip_yaw'].node_id)
     harness.spinner.until(lambda: any(
         s.name == 'odrive_bridge: left_hip_yaw' and 'stale' in s.message

@@ -1,6 +1,7 @@
 """odrive_bridge as a process of its own, talking slcan over a pseudo-terminal to ten
 emulated axes: 10 axes at 250 Hz for 10 s, gear ratio, sign and offset, a motor error by
-name, re-arming, a stale axis, and every axis IDLE after the bridge stops."""
+name, re-arming, a stale axis, and every axis IDLE after the bridge stops; in process, the
+adapter pulled and plugged again."""
 import math
 import os
 import subprocess
@@ -11,11 +12,13 @@ import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool
 
 from jethr2_hw.odrive.cansimple import AxisState
 from jethr2_hw.odrive.joints import load_joint_axes
+from jethr2_hw.odrive.node import OdriveBridgeNode
 from jethr2_msgs_py import contract, qos
 from jethr2_msgs_py.convert import joint_state_msg
 from jethr2_sim.emulators.odrive import OdriveEmulator
@@ -115,3 +118,49 @@ def test_ten_axes_at_250_hz_over_slcan(rig, spinner):
     output = stop(bridge)
     assert bridge.returncode == 0, output
     assert set(emulator.states().values()) == {AxisState.IDLE}
+
+
+def test_a_vanished_adapter_is_reported_and_reopened(tmp_path, spinner, ros_context):
+    path = joints_file(tmp_path)
+    axes = load_joint_axes(path, contract.JOINT_NAMES)
+    device = SlcanDevice(tmp_path / 'can0')
+    emulator = OdriveEmulator(device, [a.node_id for a in axes.values()])
+    emulator.start()
+    try:
+        bridge = spinner.add(OdriveBridgeNode(context=ros_context, parameter_overrides=[
+            Parameter('can_interface', value='slcan'),
+            Parameter('can_channel', value=str(device.pty.link)),
+            Parameter('joints_file', value=str(path)), Parameter('reconnect_period', value=0.1)]))
+        node = spinner.add(Node('tester', context=ros_context))
+        bus_reports = []
+        node.create_subscription(DiagnosticArray, contract.TOPIC_DIAGNOSTICS, lambda m: bus_reports.extend(
+            s for s in m.status if s.name == 'odrive_bridge: bus'), 100)
+        enable = node.create_client(SetBool, contract.SERVICE_ODRIVE_ENABLE)
+        # python-can's slcan waits 2 s after opening the port
+        spinner.until(lambda: bridge.link.connected, 10.0, 'the bridge to open the adapter')
+        assert spinner.call(enable, SetBool.Request(data=True)).success
+
+        device.unplug()
+        spinner.until(lambda: any(s.level == DiagnosticStatus.ERROR and 'lost' in s.message
+                                  for s in bus_reports), 3.0, 'the lost bus in diagnostics')
+        spinner.until(lambda: all(bridge._stale(n) for n in axes), 3.0, 'every axis stale')
+        answer = spinner.call(enable, SetBool.Request(data=True))
+        assert not answer.success and 'CAN bus not open' in answer.message
+
+        device.plug()
+        spinner.until(lambda: bridge.link.connected and bridge.link.reconnects == 1, 5.0,
+                      'the bridge to reopen the adapter')
+        spinner.until(lambda: not any(bridge._stale(n) for n in axes), 3.0, 'heartbeats again')
+        answer = spinner.call(enable, SetBool.Request(data=True))
+        assert answer.success, answer.message
+        knee = axes['left_knee']
+        node.create_publisher(JointState, contract.TOPIC_JOINT_COMMANDS, qos.COMMANDS).publish(
+            joint_state_msg(0, ['left_knee'], position=[0.5]))
+        spinner.until(lambda: abs(emulator.axes[knee.node_id].input_pos
+                                  - knee.to_motor_turns(0.5)) < 1e-4, 3.0, 'commands through again')
+        bus_reports.clear()
+        spinner.until(lambda: any(s.level == DiagnosticStatus.OK for s in bus_reports), 3.0,
+                      'the bus OK in diagnostics')
+    finally:
+        emulator.stop()
+        device.shutdown()

@@ -46,7 +46,7 @@ class MaestroBackend:
     name = 'maestro'
 
     def __init__(self, link, channels, protocol='compact', device=DEFAULT_DEVICE):
-        self.link = link  # anything with write(bytes) -> bool (serial_link.SerialLink)
+        self.link = link  # anything with write(bytes) -> bool (links.SerialLink)
         self.channels = dict(channels)
         self.protocol = protocol
         self.device = device

@@ -18,7 +18,7 @@ from jethr2_control.params import ParamSpec
 from jethr2_hw.fans.maestro import MaestroBackend
 from jethr2_hw.fans.safety import FanPhase, FanSafety
 from jethr2_hw.fans.thrust_curve import load_curves
-from jethr2_hw.serial_link import SerialLink
+from jethr2_hw.links import SerialLink
 from jethr2_msgs_py import contract, qos, resources
 from jethr2_msgs_py.convert import fan_thrusts_msg, named_values, time_from_ns
 from jethr2_msgs_py.ros_node import declare_parameters, diagnostic_array, run_node

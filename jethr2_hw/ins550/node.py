@@ -13,7 +13,7 @@ from sensor_msgs.msg import Imu, NavSatFix, NavSatStatus
 
 from jethr2_control.params import ParamSpec
 from jethr2_hw.ins550 import protocol
-from jethr2_hw.serial_link import SerialLink
+from jethr2_hw.links import SerialLink
 from jethr2_msgs_py import contract, qos
 from jethr2_msgs_py.convert import imu_to_msg, time_from_ns
 from jethr2_msgs_py.ros_node import declare_parameters, diagnostic_array, run_node

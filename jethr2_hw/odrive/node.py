@@ -5,7 +5,8 @@ encoder estimates come back as joint_states. `enable` (std_srvs/SetBool) clears 
 and enters closed loop on every axis, answering which did not, without blocking the
 executor; false = IDLE. Stale axes (no heartbeat) are reported and no longer commanded;
 emergency_stop sends Estop to every axis (latched until released and re-enabled); on
-exit every axis is set to IDLE.
+exit every axis is set to IDLE. A lost CAN adapter is reported and reopened every
+reconnect_period; its axes are stale meanwhile.
 """
 import threading
 import time
@@ -23,6 +24,7 @@ from std_srvs.srv import SetBool
 from jethr2_control.params import ParamSpec
 from jethr2_hw.odrive import cansimple as cs
 from jethr2_hw.odrive.cansimple import AxisState, Cmd
+from jethr2_hw.links import CanLink
 from jethr2_hw.odrive.joints import load_joint_axes
 from jethr2_msgs_py import contract, qos, resources
 from jethr2_msgs_py.convert import joint_state_msg, named_values, time_from_ns
@@ -47,6 +49,8 @@ PARAMETERS = (
     ParamSpec('enable_timeout', 1.0, 'how long enable waits for closed loop [s]', 0.1, 30.0),
     ParamSpec('input_mode', 'passthrough', 'ODrive input mode for position setpoints',
               choices=('passthrough', 'pos_filter')),
+    ParamSpec('reconnect_period', 1.0, 'seconds between attempts to reopen a lost CAN bus',
+              0.05, 60.0),
 )
 INPUT_MODES = {'passthrough': cs.InputMode.PASSTHROUGH, 'pos_filter': cs.InputMode.POS_FILTER}
 DIAGNOSTICS_PERIOD_S = 1.0
@@ -96,7 +100,6 @@ class OdriveBridgeNode(Node):
         self._frames_window_s = time.monotonic()
         self._urgent = False
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
-        self.bus = self._open_bus()
         self.joint_pub = self.create_publisher(JointState, contract.TOPIC_JOINT_STATES,
                                                qos.PUBLISH)
         self.diagnostics_pub = self.create_publisher(
@@ -115,40 +118,44 @@ class OdriveBridgeNode(Node):
         self.create_timer(COUNT_POLL_S, self.poll_positions_before_closed_loop, clock=self._wall)
         self.create_timer(URGENT_CHECK_S, self.check_urgent, clock=self._wall)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics, clock=self._wall)
-        self.notifier = can.Notifier(self.bus, [self.on_frame])
-
-    def _open_bus(self):
         interface = self.values['can_interface']
+        # socketcan and virtual take no bitrate: the interface's own configuration sets it
         options = {} if interface in ('socketcan', 'virtual') else {
             'bitrate': self.values['can_bitrate']}
-        try:
-            return can.Bus(interface=interface, channel=self.values['can_channel'], **options)
-        except (can.CanError, OSError, ValueError) as error:
-            raise ValueError(f'cannot open CAN bus {interface}:{self.values["can_channel"]}: '
-                             f'{error}') from error
+        self.link = CanLink(interface, self.values['can_channel'], self.on_frame,
+                            self.on_link_state, self.values['reconnect_period'], **options)
+        self.link.start()
 
     def destroy_node(self):
         """Every axis to IDLE before the bus closes."""
         for axis in self.axes.values():
             self._send(cs.set_axis_requested_state(axis.node_id, AxisState.IDLE))
-        self.notifier.stop()
-        self.bus.shutdown()
+        self.link.stop()
         self.get_logger().info('every axis set to IDLE')
         super().destroy_node()
 
     # -- CAN ---------------------------------------------------------------------------------
+    def on_link_state(self, connected, message):
+        """The link's thread: the adapter is open, or lost (its axes turn stale)."""
+        self._urgent = True
+        if connected:
+            self.get_logger().info(message)
+        else:
+            self.get_logger().error(f'{message}; retrying every '
+                                    f'{self.values["reconnect_period"]} s')
+
     def _send(self, frame):
         arbitration, data, rtr = frame
         msg = can.Message(arbitration_id=arbitration, data=data, is_extended_id=False,
                           is_remote_frame=rtr)
-        try:
-            with self.lock:
-                self.bus.send(msg)
-                self.frames['tx'][len(data)] = self.frames['tx'].get(len(data), 0) + 1
-            return True
-        except can.CanError as error:
-            self.get_logger().error(f'CAN send failed: {error}', throttle_duration_sec=1.0)
+        if not self.link.write(msg):
+            if self.link.connected:  # a lost bus is reported once, by on_link_state
+                self.get_logger().error(f'CAN send failed: {self.link.last_send_error}',
+                                        throttle_duration_sec=1.0)
             return False
+        with self.lock:
+            self.frames['tx'][len(data)] = self.frames['tx'].get(len(data), 0) + 1
+        return True
 
     def on_frame(self, msg):
         """The CAN thread: decode and keep; no ROS calls beyond logging."""
@@ -243,6 +250,10 @@ class OdriveBridgeNode(Node):
         # just after start-up no heartbeat has come yet: give the axes a moment to speak
         await self._wait_until(lambda: all(self.status[n].heartbeat_s for n in self.axes),
                                self.values['enable_timeout'] / 2)
+        if not self.link.connected:
+            response.success = False
+            response.message = f'CAN bus not open: {self.link.last_error or "not yet"}'
+            return response
         live = [name for name in self.axes if not self._stale(name)]
         for board in sorted({self.axes[n].node_id // 2 for n in live}):
             node = next(self.axes[n].node_id for n in live if self.axes[n].node_id // 2 == board)
@@ -403,12 +414,17 @@ class OdriveBridgeNode(Node):
                                  message, values))
         typical, worst, rate = self.bus_load()
         frames_per_s = sum(rate.values())
-        statuses.append(('odrive_bridge: bus', self.values['can_channel'],
-                         'WARN' if worst > 0.8 else 'OK',
-                         f'bus load {100 * typical:.0f}-{100 * worst:.0f} %',
+        if not self.link.connected:
+            level, message = 'ERROR', self.link.last_error or 'not open yet'
+        else:
+            level = 'WARN' if worst > 0.8 else 'OK'
+            message = f'bus load {100 * typical:.0f}-{100 * worst:.0f} %'
+        statuses.append(('odrive_bridge: bus', self.values['can_channel'], level, message,
                          {'frames_per_s': f'{frames_per_s:.0f}',
                           'bus_load_typical_pct': f'{100 * typical:.1f}',
                           'bus_load_worst_pct': f'{100 * worst:.1f}',
+                          'reconnects': self.link.reconnects,
+                          'send_failures': self.link.send_failures,
                           'rejected_commands': self.rejected,
                           'emergency_stop': self.emergency_stop}))
         self.diagnostics_pub.publish(diagnostic_array(

@@ -104,5 +104,16 @@ class SlcanDevice:
             return
         self.pty.write(OK)
 
+    def unplug(self):
+        """The adapter vanishes (USB pulled): the host reads EIO; plugged again it is closed
+        until the host opens its channel."""
+        self.pty.unplug()
+        self.is_open = False
+        self._buffer.clear()
+        self._pending.clear()
+
+    def plug(self):
+        self.pty.plug()
+
     def shutdown(self):
         self.pty.close()

@@ -1,0 +1,156 @@
+"""Device links held open by a thread of their own: the thread reads in blocking mode and
+hands what it reads to a callback; when the device vanishes it says so and reopens it every
+reconnect_period until it is back. A serial port (pyserial) and a CAN bus (python-can)
+share that life; only how they open, read, write and close differs. No ROS here: the nodes
+give the links their callbacks."""
+import threading
+
+import can
+import serial
+
+
+class DeviceLink:
+    """The reconnecting thread; subclasses say how to open, read, write and close."""
+
+    errors = (OSError,)  # what a vanished device raises
+
+    def __init__(self, name, on_data, on_state, reconnect_period_s):
+        self.name = name
+        self.on_data = on_data  # called from the link's thread with what _read returned
+        self.on_state = on_state  # (connected: bool, message: str) -> None
+        self.reconnect_period_s = reconnect_period_s
+        self.connected = False
+        self.reconnects = 0
+        self.last_error = ''
+        self._device = None
+        self._write_lock = threading.Lock()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name=name, daemon=True)
+
+    def start(self):
+        self._thread.start()
+
+    def stop(self):
+        self._stop.set()
+        self._thread.join(timeout=5)
+        self._close()
+
+    def write(self, item):
+        """True if it went out; False while the device is away or refused it."""
+        with self._write_lock:
+            if self._device is None:
+                return False
+            try:
+                self._write(self._device, item)
+                return True
+            except self.errors as error:
+                failure = error
+        self._write_failed(failure)  # outside the lock: closing takes it again
+        return False
+
+    def _run(self):
+        opened_before = False
+        while not self._stop.is_set():
+            try:
+                device = self._open()
+            except self.errors as error:
+                self._report(False, f'cannot open {self.name}: {error}')
+                self._stop.wait(self.reconnect_period_s)
+                continue
+            with self._write_lock:
+                self._device = device
+            if opened_before:
+                self.reconnects += 1
+            opened_before = True
+            self._report(True, f'{self.name} open')
+            self._read_until_lost(device)
+
+    def _read_until_lost(self, device):
+        while not self._stop.is_set() and device is self._device:
+            try:
+                data = self._read(device)
+            except self.errors as error:
+                self._lost(error)
+                self._stop.wait(self.reconnect_period_s)
+                return
+            if data:
+                self.on_data(data)
+
+    def _write_failed(self, error):
+        self._lost(error)
+
+    def _lost(self, error):
+        self._close()
+        self._report(False, f'{self.name} lost: {error}')
+
+    def _close(self):
+        with self._write_lock:
+            device, self._device = self._device, None
+        if device is not None:
+            try:
+                self._shut(device)
+            except self.errors:
+                pass
+
+    def _report(self, connected, message):
+        changed = connected != self.connected or message != self.last_error
+        self.connected = connected
+        self.last_error = message
+        if changed:
+            self.on_state(connected, message)
+
+
+class SerialLink(DeviceLink):
+    """A serial port; on_data gets bytes."""
+
+    # TypeError: pyserial's read after a concurrent close
+    errors = (serial.SerialException, OSError, TypeError)
+
+    def __init__(self, port, baud, on_data, on_state, reconnect_period_s=1.0,
+                 read_timeout_s=0.05):
+        super().__init__(port, on_data, on_state, reconnect_period_s)
+        self.port, self.baud = port, baud
+        self.read_timeout_s = read_timeout_s
+
+    def _open(self):
+        return serial.Serial(self.port, self.baud, timeout=self.read_timeout_s)
+
+    def _read(self, port):
+        return port.read(max(1, port.in_waiting))
+
+    def _write(self, port, data):
+        port.write(data)
+
+    def _shut(self, port):
+        port.close()
+
+
+class CanLink(DeviceLink):
+    """A python-can bus; on_data gets one can.Message. A refused send (bus off, a full
+    transmit queue) is counted, not taken for a lost adapter: reading tells that."""
+
+    errors = (can.CanError, OSError, ValueError)
+
+    def __init__(self, interface, channel, on_data, on_state, reconnect_period_s=1.0,
+                 read_timeout_s=0.05, **bus_options):
+        super().__init__(f'{interface}:{channel}', on_data, on_state, reconnect_period_s)
+        self.interface, self.channel, self.bus_options = interface, channel, bus_options
+        self.read_timeout_s = read_timeout_s
+        self.send_failures = 0
+        self.last_send_error = ''
+
+    def _open(self):
+        return can.Bus(interface=self.interface, channel=self.channel, **self.bus_options)
+
+    def _read(self, bus):
+        return bus.recv(self.read_timeout_s)
+
+    def _write(self, bus, msg):
+        bus.send(msg)
+
+    def _write_failed(self, error):
+        self.send_failures += 1
+        self.last_send_error = str(error)
+
+    def _shut(self, bus):
+        bus.shutdown()
