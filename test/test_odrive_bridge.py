@@ -108,6 +108,24 @@ def test_enable_then_commands_come_back_with_gear_sign_and_offset(harness):
         knee.zero_offset_turns + knee.direction * 50 * 0.8 / (2 * math.pi), abs=1e-5)
 
 
+def test_effort_is_the_measured_iq_at_the_joint(harness):
+    harness.wait_heartbeats()
+    knee, ankle = harness.axes['left_knee'], harness.axes['right_ankle_pitch']
+    harness.axis('left_knee').iq_measured = 2.0
+    harness.axis('right_ankle_pitch').iq_measured = -1.5
+    expected = {'left_knee': knee.direction * 2.0 * knee.torque_constant_nm_per_a * 50.0,
+                'right_ankle_pitch': ankle.direction * -1.5 * ankle.torque_constant_nm_per_a
+                * 9 * 50 / 28}
+
+    def efforts():
+        msg = harness.states[-1] if harness.states else None
+        return dict(zip(msg.name, msg.effort)) if msg and len(msg.effort) == len(msg.name) else {}
+    harness.spinner.until(lambda: all(abs(efforts().get(j, math.nan) - v) < 1e-3
+                                      for j, v in expected.items()), 3.0,
+                          lambda: f'the efforts {expected}, got {efforts()}')
+    assert efforts()['left_hip_roll'] == 0.0
+
+
 def test_bad_commands_are_rejected_and_nothing_is_sent(harness):
     harness.wait_heartbeats()
     assert harness.enable().success

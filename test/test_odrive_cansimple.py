@@ -85,6 +85,9 @@ def test_joint_mapping_gear_sign_offset():
     assert axis.to_motor_turns(math.pi / 2) == pytest.approx(2.0 - 12.5)
     assert axis.to_joint_angle(axis.to_motor_turns(0.7)) == pytest.approx(0.7)
     assert axis.to_joint_velocity(-50.0) == pytest.approx(2 * math.pi)
+    assert math.isnan(axis.joint_torque_from_iq(3.0))  # no torque constant: unknown
+    knee = JointAxis('left_knee', 3, 50.0, -1, 2.0, (-1.9, 1.9), 16384, 0.0551)
+    assert knee.joint_torque_from_iq(3.0) == pytest.approx(-3.0 * 0.0551 * 50.0)
 
 
 def test_joints_file_matches_the_robot(robot_model):
@@ -96,6 +99,9 @@ def test_joints_file_matches_the_robot(robot_model):
         assert axis.gear_ratio == pytest.approx(ratio, rel=1e-4)
         low, high = robot_model.limits(name)
         assert low - 1e-6 <= axis.limits[0] < axis.limits[1] <= high + 1e-6
+        # 8.27 / KV: U8-Lite KV150 at hip and knee; the A80-9's motor taken as KV100
+        kv = 100 if name.endswith('ankle_pitch') else 150
+        assert axis.torque_constant_nm_per_a == pytest.approx(8.27 / kv, rel=0.01)
 
 
 def test_bad_joints_files_are_refused(tmp_path):

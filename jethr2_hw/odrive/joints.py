@@ -15,6 +15,7 @@ class JointAxis:
     zero_offset_turns: float
     limits: tuple  # rad
     encoder_cpr: int
+    torque_constant_nm_per_a: float = None  # motor torque per A of Iq; None: effort unknown
 
     def to_motor_turns(self, angle_rad):
         return self.zero_offset_turns + self.direction * self.gear_ratio * angle_rad / (2 * math.pi)
@@ -27,6 +28,12 @@ class JointAxis:
 
     def to_joint_torque(self, motor_torque_nm):
         return self.direction * motor_torque_nm * self.gear_ratio
+
+    def joint_torque_from_iq(self, iq_a):
+        """Joint torque [N m] from the measured Iq [A]; NaN without a torque constant."""
+        if self.torque_constant_nm_per_a is None:
+            return math.nan
+        return self.to_joint_torque(self.torque_constant_nm_per_a * iq_a)
 
     def within_limits(self, angle_rad):
         return self.limits[0] <= angle_rad <= self.limits[1]
@@ -45,13 +52,17 @@ def load_joint_axes(path, known_joints):
                 direction=int(spec['direction']),
                 zero_offset_turns=float(spec.get('zero_offset_turns', 0.0)),
                 limits=tuple(math.radians(v) for v in spec['limits_deg']),
-                encoder_cpr=int(spec.get('encoder_cpr', 16384)))
+                encoder_cpr=int(spec.get('encoder_cpr', 16384)),
+                torque_constant_nm_per_a=(None if spec.get('torque_constant_nm_per_a') is None
+                                          else float(spec['torque_constant_nm_per_a'])))
         except (KeyError, TypeError, ValueError) as error:
             raise ValueError(f'{path}: joint {name}: {error!r}') from error
         if not 0 <= axis.node_id <= 63:
             raise ValueError(f'{path}: {name}: node_id {axis.node_id} is outside 0..63')
         if axis.gear_ratio <= 0 or axis.direction not in (-1, 1):
             raise ValueError(f'{path}: {name}: gear_ratio must be > 0 and direction +-1')
+        if axis.torque_constant_nm_per_a is not None and axis.torque_constant_nm_per_a <= 0:
+            raise ValueError(f'{path}: {name}: torque_constant_nm_per_a must be > 0')
         if not axis.limits[0] < axis.limits[1]:
             raise ValueError(f'{path}: {name}: limits_deg must be [lower, upper]')
         axes[name] = axis

@@ -3,11 +3,12 @@
 joint_commands (rad at the joint) go out as Set_Input_Pos (motor turns); the cyclic
 encoder estimates come back as joint_states. `enable` (std_srvs/SetBool) clears errors
 and enters closed loop on every axis, answering which did not, without blocking the
-executor; false = IDLE. Stale axes (no heartbeat) are reported and no longer commanded;
+executor; false = IDLE. Effort comes from polled Get_Iq and each joint's torque constant. Stale axes (no heartbeat) are reported and no longer commanded;
 emergency_stop sends Estop to every axis (latched until released and re-enabled); on
 exit every axis is set to IDLE. A lost CAN adapter is reported and reopened every
 reconnect_period; its axes are stale meanwhile.
 """
+import math
 import threading
 import time
 
@@ -49,6 +50,8 @@ PARAMETERS = (
     ParamSpec('enable_timeout', 1.0, 'how long enable waits for closed loop [s]', 0.1, 30.0),
     ParamSpec('input_mode', 'passthrough', 'ODrive input mode for position setpoints',
               choices=('passthrough', 'pos_filter')),
+    ParamSpec('effort_rate_hz', 10.0, 'Get_Iq polls per second and axis for the effort in '
+              'joint_states; 0: no effort (each poll is 2 frames on the bus)', 0.0, 100.0),
     ParamSpec('reconnect_period', 1.0, 'seconds between attempts to reopen a lost CAN bus',
               0.05, 60.0),
 )
@@ -68,6 +71,7 @@ class AxisStatus:
         self.position_turns = None
         self.velocity_turns_s = 0.0
         self.estimate_s = None
+        self.iq_a = self.iq_s = None  # measured Iq [A] and when it came
         self.seen_closed_loop = False
         self.motor_error = self.encoder_error = self.controller_error = 0
         self.enabled = False  # by enable; dropped when the axis leaves closed loop
@@ -116,6 +120,8 @@ class OdriveBridgeNode(Node):
                           clock=self._wall)
         self.create_timer(self.values['keepalive_period'] / 2, self.keep_alive, clock=self._wall)
         self.create_timer(COUNT_POLL_S, self.poll_positions_before_closed_loop, clock=self._wall)
+        if self.values['effort_rate_hz'] > 0:
+            self.create_timer(1.0 / self.values['effort_rate_hz'], self.poll_iq, clock=self._wall)
         self.create_timer(URGENT_CHECK_S, self.check_urgent, clock=self._wall)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics, clock=self._wall)
         interface = self.values['can_interface']
@@ -192,6 +198,8 @@ class OdriveBridgeNode(Node):
                 shadow, _ = cs.decode_encoder_count(data)
                 status.position_turns, status.velocity_turns_s = shadow / self.axes[axis.name].encoder_cpr, 0.0
                 status.estimate_s = now
+            elif cmd == Cmd.GET_IQ and len(data) == 8:
+                status.iq_a, status.iq_s = cs.decode_iq(data)[1], now
             elif cmd == Cmd.GET_MOTOR_ERROR and len(data) == 8:
                 self._urgent |= status.motor_error != cs.decode_motor_error(data)
                 status.motor_error = cs.decode_motor_error(data)
@@ -324,8 +332,11 @@ class OdriveBridgeNode(Node):
         return self.status[name].enabled and not self._stale(name, now)
 
     def publish_joint_states(self):
+        """Fresh axes only; effort (when polled) is NaN for an axis whose Iq is not fresh."""
         now = time.monotonic()
-        names, positions, velocities, newest = [], [], [], None
+        rate = self.values['effort_rate_hz']
+        iq_age_limit = max(3.0 / rate, self.values['heartbeat_timeout']) if rate else 0.0
+        names, positions, velocities, efforts, newest = [], [], [], [], None
         with self.lock:
             for name, axis in self.axes.items():
                 status = self.status[name]
@@ -335,10 +346,13 @@ class OdriveBridgeNode(Node):
                 names.append(name)
                 positions.append(axis.to_joint_angle(status.position_turns))
                 velocities.append(axis.to_joint_velocity(status.velocity_turns_s))
+                if rate:
+                    fresh = status.iq_s is not None and now - status.iq_s <= iq_age_limit
+                    efforts.append(axis.joint_torque_from_iq(status.iq_a) if fresh else math.nan)
                 newest = max(newest or 0.0, status.estimate_s)
         if names:
             stamp = self.get_clock().now().nanoseconds - round((now - newest) * 1e9)
-            self.joint_pub.publish(joint_state_msg(stamp, names, positions, velocities))
+            self.joint_pub.publish(joint_state_msg(stamp, names, positions, velocities, efforts))
 
     def keep_alive(self):
         now = time.monotonic()
@@ -360,6 +374,11 @@ class OdriveBridgeNode(Node):
                     status.sent_s = now
             if due:
                 self._send(cs.set_input_pos(axis.node_id, status.setpoint_turns))
+
+    def poll_iq(self):
+        for name, axis in self.axes.items():
+            if not self._stale(name):
+                self._send(cs.get_request(axis.node_id, Cmd.GET_IQ, self.values['firmware']))
 
     def poll_positions_before_closed_loop(self):
         if self.values['firmware'] != '0.5.6':

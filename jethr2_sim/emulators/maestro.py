@@ -5,7 +5,6 @@ tests now, for the plant's fans in hardware-in-the-loop later).
   python -m jethr2_sim.emulators.maestro --link /tmp/maestro
 """
 import argparse
-import select
 import threading
 import time
 
@@ -77,11 +76,7 @@ class MaestroEmulator:
 
     def run(self):
         while not self._stop.is_set():
-            if not self.device.plugged:
-                self._stop.wait(0.01)
-                continue
-            ready, _, _ = select.select([self.device.master], [], [], 0.01)
-            if ready:
+            if self.device.wait_readable(0.01):
                 self.feed(self.device.read())
 
     def start(self):

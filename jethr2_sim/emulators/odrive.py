@@ -36,6 +36,7 @@ class VirtualAxis:
     position_gain: float = 60.0  # 1/s: position loop bandwidth
     entered_closed_loop: bool = False
     silenced: bool = False  # sends nothing at all (a cut cable)
+    iq_measured: float = 0.0  # A, what Get_Iq answers (a test sets it)
     last_frame_s: float = field(default_factory=time.monotonic)
     commands: int = 0
 
@@ -145,7 +146,7 @@ class OdriveEmulator:
         if cmd == Cmd.GET_BUS_VOLTAGE_CURRENT:
             return cs.encode_bus_voltage_current(node, 24.0, 0.5, self.firmware)
         if cmd == Cmd.GET_IQ:
-            return cs.encode_iq(node, 0.0, 0.0)
+            return cs.encode_iq(node, axis.iq_measured, axis.iq_measured)
         return None
 
     def _estimates(self, axis):

@@ -3,13 +3,19 @@
 The host opens `link` (a symlink to the pty's slave, as udev gives /dev/ttyUSB0), so the
 device can be unplugged (the host then reads EIO) and plugged again under the same name.
 Writes never block: like a UART without flow control, bytes the host does not read in
-time are dropped and counted.
+time are dropped and counted. Reads and writes may race an unplug from another thread: they
+then act as if the device were already gone.
 """
 import errno
 import os
+import select
 import signal
+import time
 import tty
 from pathlib import Path
+
+# nothing to read or no room (EAGAIN), the host side closed (EIO), unplugged meanwhile (EBADF)
+GONE = (errno.EAGAIN, errno.EIO, errno.EBADF)
 
 
 class PtyDevice:
@@ -46,26 +52,40 @@ class PtyDevice:
         self.master = self._slave = None
 
     def write(self, data):
-        if not self.plugged:
+        master = self.master
+        if master is None:
             self.bytes_dropped += len(data)
             return 0
         try:
-            written = os.write(self.master, data)
+            written = os.write(master, data)
         except OSError as error:
-            if error.errno not in (errno.EAGAIN, errno.EIO):
+            if error.errno not in GONE:
                 raise
             written = 0
         self.bytes_dropped += len(data) - written
         return written
 
+    def wait_readable(self, timeout_s):
+        """True once the host has sent something; False after timeout_s or while unplugged."""
+        master = self.master
+        if master is None:
+            time.sleep(timeout_s)
+            return False
+        try:
+            ready, _, _ = select.select([master], [], [], timeout_s)
+        except (OSError, ValueError):  # unplugged by another thread meanwhile
+            return False
+        return bool(ready)
+
     def read(self, size=4096):
         """What the host sent, without blocking (b'' when nothing)."""
-        if not self.plugged:
+        master = self.master
+        if master is None:
             return b''
         try:
-            return os.read(self.master, size)
+            return os.read(master, size)
         except OSError as error:
-            if error.errno in (errno.EAGAIN, errno.EIO):
+            if error.errno in GONE:
                 return b''
             raise
 

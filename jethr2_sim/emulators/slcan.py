@@ -5,7 +5,6 @@ commands, frames as `tIIILDD..` (data) and `rIIIL` (remote) lines ended by CR. T
 offers send()/recv() like a python-can bus, so an emulator written for a `virtual` bus
 runs behind it unchanged.
 """
-import select
 import time
 
 import can
@@ -59,12 +58,8 @@ class SlcanDevice:
         """The next frame from the host, or None after timeout seconds."""
         deadline = None if timeout is None else time.monotonic() + timeout
         while not self._pending:
-            remaining = None if deadline is None else max(0.0, deadline - time.monotonic())
-            if not self.pty.plugged:
-                time.sleep(remaining if remaining is not None else 0.1)
-                return None
-            ready, _, _ = select.select([self.pty.master], [], [], remaining)
-            if ready:
+            remaining = 0.1 if deadline is None else max(0.0, deadline - time.monotonic())
+            if self.pty.wait_readable(remaining):
                 self._take(self.pty.read(65536))
             if not self._pending and deadline is not None and time.monotonic() >= deadline:
                 return None
