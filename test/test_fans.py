@@ -8,6 +8,7 @@ import sys
 import time
 
 import pytest
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from rclpy.node import Node
@@ -42,6 +43,39 @@ def test_pololu_and_multiple_target_forms():
     assert maestro.set_multiple_targets(1, [1000, 2000]).hex(' ') == '9f 02 01 20 1f 40 3e'
     with pytest.raises(ValueError):
         maestro.set_target(24, 1500)
+
+
+def test_get_errors_and_error_names():
+    assert maestro.get_errors().hex(' ') == 'a1'
+    assert maestro.get_errors('pololu').hex(' ') == 'aa 0c 21'
+    assert maestro.error_names(maestro.SERIAL_TIMEOUT) == ['serial timeout']
+    assert maestro.error_names(0x0011) == ['serial signal error', 'serial protocol error']
+    assert maestro.error_names(0x8000) == ['0x8000']
+
+
+class Wire:
+    """What a backend writes, and a device's answers fed back as the link would."""
+
+    def __init__(self):
+        self.sent = b''
+
+    def write(self, data):
+        self.sent += data
+        return True
+
+
+def test_backend_counts_the_errors_the_device_reports():
+    wire = Wire()
+    backend = maestro.MaestroBackend(wire, {FANS[0]: 2}, 'pololu', 12)
+    assert backend.poll() and wire.sent == bytes.fromhex('aa 0c 21')
+    backend.feed(bytes([maestro.SERIAL_TIMEOUT]))  # a reply may come in pieces
+    assert backend.faults() == {}
+    backend.feed(b'\x00' + bytes([0x00, 0x00]))
+    assert backend.faults() == {'serial timeout': 1}
+    backend.feed(b'\x20')
+    backend.reset()  # replugged: the half reply is dropped
+    backend.feed(bytes([0x10, 0x00]))
+    assert backend.faults() == {'serial timeout': 1, 'serial protocol error': 1}
 
 
 def test_thrust_curve_is_monotone_and_inverts():
@@ -309,3 +343,49 @@ def test_a_bridge_process_leaves_every_channel_at_the_minimum_on_exit(rig):
         output = stop(process)
     assert process.returncode == 0, output
     assert all(emulator.pulse_us(c) == 1000.0 for c in range(4)), output
+
+
+def test_device_errors_show_in_diagnostics(rig):
+    bridge, _, _, _ = start_bridge(rig)
+    _, emulator, spinner, _ = rig
+    reports = []
+    listener = spinner.add(Node('listener', context=rig[3]))
+    listener.create_subscription(DiagnosticArray, contract.TOPIC_DIAGNOSTICS, lambda m: reports.extend(
+        s for s in m.status if s.name == 'fan_bridge'), 20)
+    with emulator.lock:
+        emulator.errors |= maestro.SERIAL_TIMEOUT  # as after a stall of the host
+    spinner.until(lambda: any(s.level == DiagnosticStatus.WARN and 'serial timeout' in s.message
+                              for s in reports), 5.0, 'the serial timeout in diagnostics')
+    assert emulator.errors == 0  # read, and so cleared, by Get Errors
+
+
+def test_a_killed_bridge_leaves_the_fans_to_the_maestro_serial_timeout(tmp_path, spinner,
+                                                                        ros_context):
+    """SIGKILL leaves no exit handler: the Maestro's own serial timeout (set in its settings;
+    here 0.1 s with home 1000 us on the fan channels) must idle the ESCs."""
+    device = PtyDevice(tmp_path / 'maestro')
+    emulator = MaestroEmulator(device, serial_timeout_s=0.1, home_us=[1000.0] * 4)
+    emulator.start()
+    process = subprocess.Popen(
+        [sys.executable, '-m', 'jethr2_hw.fans.node', '--ros-args', '-p', f'port:={device.link}',
+         '-p', 'slew_limit_n_per_s:=5000.0'], env=os.environ,
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    try:
+        tester = spinner.add(Node('tester', context=ros_context))
+        commands = tester.create_publisher(JointState, contract.TOPIC_FAN_COMMANDS, qos.COMMANDS)
+        arm = tester.create_client(SetBool, '/fan_bridge/arm')
+        spinner.until(arm.service_is_ready, 30.0, 'the bridge process')
+        arm_and_fly((device, emulator, spinner, ros_context), commands, arm, 20.0,
+                    first_channel=0)
+        killed = time.monotonic()
+        process.kill()
+        process.wait(10)
+        spinner.until(lambda: all(emulator.pulse_us(c) == 1000.0 for c in range(4)), 2.0,
+                      'the home pulse after the serial timeout')
+        idle = min(t for t, p in emulator.pulses_since(killed, 0) if p == 1000.0)
+        assert idle - killed < 0.1 + 0.05  # the timeout, and the emulator's 5 ms poll
+        assert emulator.errors & maestro.SERIAL_TIMEOUT
+    finally:
+        stop(process)
+        emulator.stop()
+        device.close()

@@ -4,11 +4,21 @@ Targets are in quarter-microseconds; 0 stops the pulses of a channel. Compact pr
 Set Target: 0x84, channel, target & 0x7F, (target >> 7) & 0x7F (1500 us on channel 0:
 84 00 70 2E). Pololu protocol: 0xAA, device number, 0x04, channel, low, high. Set Multiple
 Targets (Mini Maestro): 0x9F, count, first channel, low, high, ...
+
+Get Errors (0xA1; Pololu: 0xAA, device, 0x21) answers the two-byte error register, low byte
+first, and clears it. On any error the Maestro sends its channels to their home positions;
+with its serial timeout set (a setting stored in the Maestro, not a serial command) that is
+also what happens when the host goes silent, e.g. a killed fan_bridge.
 """
 SET_TARGET = 0x84
 SET_MULTIPLE_TARGETS = 0x9F
+GET_ERRORS = 0xA1
 POLOLU_START = 0xAA
 DEFAULT_DEVICE = 12
+ERROR_BITS = ('serial signal error', 'serial overrun', 'serial RX buffer full',
+              'serial CRC error', 'serial protocol error', 'serial timeout',
+              'script stack error', 'script call stack error', 'script program counter error')
+SERIAL_TIMEOUT = 1 << ERROR_BITS.index('serial timeout')
 
 
 def quarter_us(pulse_us):
@@ -18,16 +28,30 @@ def quarter_us(pulse_us):
     return target
 
 
+def frame(command, payload, protocol='compact', device=DEFAULT_DEVICE):
+    """A command in either protocol: the Pololu form is 0xAA, device, command & 0x7F, payload."""
+    if protocol == 'compact':
+        return bytes([command, *payload])
+    if protocol == 'pololu':
+        return bytes([POLOLU_START, device, command & 0x7F, *payload])
+    raise ValueError(f'protocol must be compact or pololu, not {protocol!r}')
+
+
 def set_target(channel, pulse_us, protocol='compact', device=DEFAULT_DEVICE):
     if not 0 <= channel <= 23:
         raise ValueError(f'channel {channel} is outside 0..23')
     target = quarter_us(pulse_us)
-    low, high = target & 0x7F, (target >> 7) & 0x7F
-    if protocol == 'compact':
-        return bytes([SET_TARGET, channel, low, high])
-    if protocol == 'pololu':
-        return bytes([POLOLU_START, device, SET_TARGET & 0x7F, channel, low, high])
-    raise ValueError(f'protocol must be compact or pololu, not {protocol!r}')
+    return frame(SET_TARGET, (channel, target & 0x7F, (target >> 7) & 0x7F), protocol, device)
+
+
+def get_errors(protocol='compact', device=DEFAULT_DEVICE):
+    return frame(GET_ERRORS, (), protocol, device)
+
+
+def error_names(bits):
+    names = [name for k, name in enumerate(ERROR_BITS) if bits >> k & 1]
+    unknown = bits & ~((1 << len(ERROR_BITS)) - 1)
+    return names + ([f'0x{unknown:04x}'] if unknown else [])
 
 
 def set_multiple_targets(first_channel, pulses_us):
@@ -39,9 +63,9 @@ def set_multiple_targets(first_channel, pulses_us):
 
 
 class MaestroBackend:
-    """The output backend of fan_bridge for a Maestro: {fan: pulse us} -> Set Target bytes.
-    Another backend (a DShot flight controller, DroneCAN) offers the same write() and
-    name, and the node does not change."""
+    """The output backend of fan_bridge for a Maestro: {fan: pulse us} -> Set Target bytes,
+    and the device's error register. Another backend (a DShot flight controller, DroneCAN)
+    offers the same write(), poll(), feed(), faults() and name, and the node does not change."""
 
     name = 'maestro'
 
@@ -50,8 +74,31 @@ class MaestroBackend:
         self.channels = dict(channels)
         self.protocol = protocol
         self.device = device
+        self.error_counts = {}  # error name -> replies that reported it
+        self._reply = bytearray()
 
     def write(self, pulses_us):
         data = b''.join(set_target(self.channels[fan], pulse, self.protocol, self.device)
                         for fan, pulse in pulses_us.items())
         return self.link.write(data)
+
+    def poll(self):
+        """Ask for the error register; the answer comes through feed()."""
+        return self.link.write(get_errors(self.protocol, self.device))
+
+    def reset(self):
+        """The device was replugged: a half reply from before must not pair up."""
+        self._reply.clear()
+
+    def feed(self, data):
+        """Bytes from the device (the link's thread): only Get Errors replies are asked for."""
+        self._reply += data
+        while len(self._reply) >= 2:
+            bits = self._reply[0] | self._reply[1] << 8
+            del self._reply[:2]
+            for name in error_names(bits):
+                self.error_counts[name] = self.error_counts.get(name, 0) + 1
+
+    def faults(self):
+        """{error name: count} the device has reported since start-up."""
+        return dict(self.error_counts)

@@ -73,8 +73,10 @@ class FanBridgeNode(Node):
         self.lock = threading.RLock()
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._last_phase = None
-        self.link = SerialLink(self.values['port'], self.values['baud'], lambda data: None,
-                               self.on_link_state, self.values['reconnect_period'])
+        self._faults_seen = {}
+        self.link = SerialLink(self.values['port'], self.values['baud'],
+                               lambda data: self.backend.feed(data), self.on_link_state,
+                               self.values['reconnect_period'])
         self.backend = MaestroBackend(self.link, zip(contract.FAN_NAMES, channels),
                                       self.values['maestro_protocol'],
                                       self.values['maestro_device'])
@@ -108,6 +110,7 @@ class FanBridgeNode(Node):
     def on_link_state(self, connected, message):
         if connected:
             self.get_logger().info(message)
+            self.backend.reset()
             self.write_output()  # a replugged Maestro starts with no pulses: idle at once
         else:
             with self.lock:
@@ -160,16 +163,27 @@ class FanBridgeNode(Node):
                 self.get_logger().info(f'{self.safety.phase.value}: {self.safety.reason}')
 
     def publish_diagnostics(self):
+        """Also asks the device for its errors: what it answers shows in the next report."""
         phase = self.safety.phase
+        faults = self.backend.faults()
+        new = [name for name, count in faults.items() if count > self._faults_seen.get(name, 0)]
+        self._faults_seen = faults
+        if new:
+            self.get_logger().warn(f'{self.backend.name} reported: {", ".join(new)} (on any '
+                                   f'error it sends every channel to its home position)')
         if not self.link.connected:
             level, message = 'ERROR', self.link.last_error or 'not connected'
         elif phase in (FanPhase.EMERGENCY_STOP, FanPhase.TIMEOUT_RAMP):
             level, message = 'ERROR' if phase == FanPhase.EMERGENCY_STOP else 'WARN', self.safety.reason
+        elif new:
+            level, message = 'WARN', f'{self.backend.name} reported: {", ".join(new)}'
         else:
             level, message = 'OK', self.safety.reason
+        self.backend.poll()
         values = {'phase': phase.value, 'port': self.values['port'],
                   'backend': self.backend.name, 'rejected_commands': self.rejected,
                   'reconnects': self.link.reconnects,
+                  'device_errors': ', '.join(f'{n} x{c}' for n, c in faults.items()) or 'none',
                   'battery_voltage_v': self.safety.battery_voltage_v or 'not compensated'}
         for fan, (thrust, pulse) in self.output.items():
             values[f'{fan}_thrust_n'] = f'{thrust:.2f}'
