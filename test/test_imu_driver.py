@@ -146,3 +146,19 @@ def test_sixty_seconds_at_250_hz_from_a_driver_process(ros_context, spinner, dev
     stamps = np.array([ns_from_time(m.header.stamp) for m in listener.imu])
     spacing_ms = np.diff(stamps) * 1e-6
     assert np.abs(spacing_ms - 4.0).max() < 0.1
+
+
+def test_a_big_endian_unit_reads_right_with_byte_order_big(ros_context, spinner, device):
+    node = spinner.add(driver(ros_context, device.link, byte_order='big'))
+    listener = Listener(spinner.add(Node('listener', context=ros_context)))
+    spinner.until(lambda: node.link.connected, 10.0, 'the driver to open the pty')
+    emulator = Ins550Emulator(device, numbered, byte_order='big')
+    emulator.start()
+    try:
+        spinner.until(lambda: len(listener.imu) > 10, 10.0, 'frames')
+    finally:
+        emulator.stop()
+    msg = listener.imu[-1]
+    assert msg.linear_acceleration.z == pytest.approx(protocol.G, abs=0.01)  # level, at rest
+    assert msg.angular_velocity.x == pytest.approx(math.radians(1.0), abs=1e-3)
+    assert msg.angular_velocity.y == pytest.approx(-math.radians(2.0), abs=1e-3)  # FRD -> FLU

@@ -70,6 +70,18 @@ def test_both_frame_lengths_round_trip_fixed_and_detected(length):
     assert parse_one(data).gps_week == (2400 if length == 63 else None)
 
 
+def test_byte_order_is_a_choice_until_the_real_unit_settles_it():
+    original = frame(roll_deg=12.3, heading_deg=-45.0, latitude_deg=23.0463, gps_week=2400,
+                     length=63)
+    big = protocol.encode(original, 'big')
+    assert big[3:5] == struct.pack('>h', round(12.3 / protocol.ANGLE_SCALE))
+    raw = protocol.FrameParser().feed(big + protocol.HEADER)[0]  # framing is order-free
+    decoded = protocol.decode(raw, 'big')
+    assert decoded.roll_deg == pytest.approx(12.3, abs=protocol.ANGLE_SCALE)
+    assert decoded.latitude_deg == pytest.approx(23.0463) and decoded.gps_week == 2400
+    assert protocol.decode(raw, 'little').roll_deg != pytest.approx(12.3, abs=1.0)
+
+
 def rep103_expected(roll_deg, pitch_deg, heading_deg):
     """R_ENU<-FLU built from matrices: R_NED<-FRD = Rz(heading) Ry(pitch) Rx(roll)."""
     r, p, y = (math.radians(a) for a in (roll_deg, pitch_deg, heading_deg))

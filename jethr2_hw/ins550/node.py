@@ -24,6 +24,9 @@ PARAMETERS = (
     ParamSpec('baud', 230400, 'baud rate (250 Hz x 58 B needs 230400)', choices=BAUDS),
     ParamSpec('frame_length', 0, 'frame length in bytes; 0 = detect 58 or 63',
               choices=(0, 58, 63)),
+    ParamSpec('byte_order', 'little', 'order of multi-byte fields: the open drivers read '
+              'little, one vendor script says big; confirm with a hex dump of the unit',
+              choices=tuple(protocol.BYTE_ORDERS)),
     ParamSpec('frame_id', contract.IMU_FRAME, 'frame_id of imu/data (the sensor frame)'),
     ParamSpec('time_source', 'device', 'stamps from the INS clock or the host receive time',
               choices=('device', 'host')),
@@ -83,7 +86,7 @@ class ImuDriverNode(Node):
 
     def on_bytes(self, data):
         for raw in self.parser.feed(data):
-            frame = protocol.decode(raw)
+            frame = protocol.decode(raw, self.values['byte_order'])
             self.polled.update(frame)
             host_ns = self.get_clock().now().nanoseconds
             offset_ns = round(self.values['time_offset'] * 1e9)

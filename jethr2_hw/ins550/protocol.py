@@ -1,7 +1,8 @@
 """The ASENSING INS550 "BD DB 0B" fused-output frame: parsing, encoding, conversion.
 
 Layout (little-endian), as read by the open drivers of the INS550D/INS570D family; see
-shared/reference/ins550-serial.md. 58-byte frames (INS550D) end with an XOR checksum at 57;
+shared/reference/ins550-serial.md. One vendor script claims big-endian for the INS550D, so
+the byte order is a choice until a hex dump of the real unit settles it. 58-byte frames (INS550D) end with an XOR checksum at 57;
 63-byte frames (INS570D) add the GPS week at 58 and the checksum at 62. Polled fields
 rotate, one type per frame, and are cached.
 
@@ -27,8 +28,9 @@ ACCEL_SCALE = 12.0 / 32768  # g
 VELOCITY_SCALE = 100.0 / 32768  # m/s
 TIME_SCALE_S = 0.25e-3  # GPS time of week LSB
 
-_BODY = struct.Struct('<3x9h2iI3hB6x3hIB')  # bytes 0..56
-_WEEK = struct.Struct('<I')
+BYTE_ORDERS = {'little': '<', 'big': '>'}
+_BODY = {order: struct.Struct(f'{c}3x9h2iI3hB6x3hIB') for order, c in BYTE_ORDERS.items()}  # 0..56
+_WEEK = {order: struct.Struct(f'{c}I') for order, c in BYTE_ORDERS.items()}
 
 POLL_POSITION_SIGMA, POLL_VELOCITY_SIGMA, POLL_ATTITUDE_SIGMA = 0, 1, 2
 POLL_TEMPERATURE, POLL_SOLUTION = 22, 32
@@ -61,10 +63,10 @@ def xor(data):
     return checksum
 
 
-def decode(frame):
+def decode(frame, byte_order='little'):
     """Ins550Frame of one complete frame (checksum already verified)."""
     (roll, pitch, heading, gx, gy, gz, ax, ay, az, lat, lon, alt, vn, ve, vd, status,
-     d1, d2, d3, tow, poll) = _BODY.unpack_from(frame)
+     d1, d2, d3, tow, poll) = _BODY[byte_order].unpack_from(frame)
     return Ins550Frame(
         roll_deg=roll * ANGLE_SCALE, pitch_deg=pitch * ANGLE_SCALE,
         heading_deg=heading * ANGLE_SCALE,
@@ -73,7 +75,8 @@ def decode(frame):
         latitude_deg=lat * 1e-7, longitude_deg=lon * 1e-7, altitude_m=alt * 1e-3,
         velocity_ned_m_s=(vn * VELOCITY_SCALE, ve * VELOCITY_SCALE, vd * VELOCITY_SCALE),
         status=status, poll_data=(d1, d2, d3), time_of_week_s=tow * TIME_SCALE_S,
-        poll_type=poll, gps_week=_WEEK.unpack_from(frame, 58)[0] if len(frame) == 63 else None,
+        poll_type=poll,
+        gps_week=_WEEK[byte_order].unpack_from(frame, 58)[0] if len(frame) == 63 else None,
         length=len(frame))
 
 
@@ -82,9 +85,9 @@ def _quantise(value, scale, bits=16):
     return max(-limit - 1, min(limit, round(value / scale)))
 
 
-def encode(frame):
+def encode(frame, byte_order='little'):
     """Bytes of an Ins550Frame (the emulator's side of the codec)."""
-    body = _BODY.pack(
+    body = _BODY[byte_order].pack(
         _quantise(wrap_deg(frame.roll_deg), ANGLE_SCALE),
         _quantise(wrap_deg(frame.pitch_deg), ANGLE_SCALE),
         _quantise(wrap_deg(frame.heading_deg), ANGLE_SCALE),
@@ -98,7 +101,7 @@ def encode(frame):
     data = HEADER + body[3:]
     data += bytes([xor(data)])  # byte 57: the 58-byte frame's checksum, in both layouts
     if frame.length == 63:
-        data += _WEEK.pack(frame.gps_week or 0)
+        data += _WEEK[byte_order].pack(frame.gps_week or 0)
         data += bytes([xor(data)])
     return data
 
@@ -112,9 +115,9 @@ class FrameParser:
     """Finds frames in a byte stream. On a bad checksum it drops one byte and rescans;
     a partial header at the end of the buffer is kept; the buffer is capped.
 
-    Auto-detection (frame_length 0): a 63-byte frame also carries the 58-byte checksum at
-    byte 57, so the longer length is tried first, and the parser locks onto a length once
-    a frame is confirmed by its checksum and the header that follows it."""
+    Auto-detection (frame_length 0): byte 57 of a 63-byte frame may hold a valid 58-byte
+    checksum (the emulator writes one), so the longer length is tried first, and the parser
+    locks onto a length once a frame is confirmed by its checksum and the next header."""
 
     UNLOCK_AFTER_FAILURES = 10
 

@@ -51,11 +51,12 @@ class Ins550Emulator:
 
     def __init__(self, device, trajectory=at_rest, rate_hz=250.0, frame_length=58, seed=0,
                  corrupt_fraction=0.0, garbage_fraction=0.0, drop_byte_fraction=0.0,
-                 time_of_week_start_s=100.0):
+                 time_of_week_start_s=100.0, byte_order='little'):
         self.device = device
         self.trajectory = trajectory
         self.rate_hz = rate_hz
         self.frame_length = frame_length
+        self.byte_order = byte_order
         self.rng = random.Random(seed)
         self.corrupt_fraction = corrupt_fraction
         self.garbage_fraction = garbage_fraction
@@ -77,7 +78,7 @@ class Ins550Emulator:
             longitude_deg=113.3923, altitude_m=12.0, velocity_ned_m_s=state.velocity_ned_m_s,
             status=state.status, poll_data=polled_data(poll),
             time_of_week_s=self.time_of_week_start_s + k / self.rate_hz, poll_type=poll,
-            gps_week=2400, length=self.frame_length))
+            gps_week=2400, length=self.frame_length), self.byte_order)
 
     def emit(self):
         """Write the next frame (with any injected fault); returns its index."""
@@ -137,10 +138,12 @@ def main(argv=None):
     parser.add_argument('--corrupt', type=float, default=0.0, help='fraction of corrupt frames')
     parser.add_argument('--garbage', type=float, default=0.0, help='fraction with garbage before')
     parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument('--byte-order', choices=tuple(protocol.BYTE_ORDERS), default='little')
     args = parser.parse_args(argv)
     device = PtyDevice(args.link)
     emulator = Ins550Emulator(device, frame_length=args.frame_length, seed=args.seed,
-                              corrupt_fraction=args.corrupt, garbage_fraction=args.garbage)
+                              corrupt_fraction=args.corrupt, garbage_fraction=args.garbage,
+                              byte_order=args.byte_order)
     serve(emulator.run, device.close, f'INS550 emulator at {args.link}')
 
 
