@@ -323,7 +323,9 @@ def test_emergency_stop_cuts_within_one_period_and_latches(rig):
     spinner.until(lambda: spinner.call(arm, SetBool.Request(data=True)).success, 5.0, 're-arming')
 
 
-def test_a_bridge_process_leaves_every_channel_at_the_minimum_on_exit(rig):
+def fly_a_bridge_process(rig, thrust):
+    """fan_bridge as a process on the rig's Maestro (channels 0-3), armed, at thrust N.
+    Returns the process (running) and the fan_commands publisher."""
     device, emulator, spinner, context = rig
     process = subprocess.Popen(
         [sys.executable, '-m', 'jethr2_hw.fans.node', '--ros-args', '-p', f'port:={device.link}',
@@ -334,7 +336,17 @@ def test_a_bridge_process_leaves_every_channel_at_the_minimum_on_exit(rig):
         commands = tester.create_publisher(JointState, contract.TOPIC_FAN_COMMANDS, qos.COMMANDS)
         arm = tester.create_client(SetBool, '/fan_bridge/arm')
         spinner.until(arm.service_is_ready, 30.0, 'the bridge process')
-        arm_and_fly((device, emulator, spinner, context), commands, arm, 20.0, first_channel=0)
+        arm_and_fly(rig, commands, arm, thrust, first_channel=0)
+    except BaseException:
+        stop(process)
+        raise
+    return process, commands
+
+
+def test_a_bridge_process_leaves_every_channel_at_the_minimum_on_exit(rig):
+    _, emulator, spinner, _ = rig
+    process, commands = fly_a_bridge_process(rig, 20.0)
+    try:
         # fan_commands keep coming at the moment of the signal
         for _ in range(5):
             send(commands, 20.0)
@@ -346,10 +358,10 @@ def test_a_bridge_process_leaves_every_channel_at_the_minimum_on_exit(rig):
 
 
 def test_device_errors_show_in_diagnostics(rig):
-    bridge, _, _, _ = start_bridge(rig)
-    _, emulator, spinner, _ = rig
+    start_bridge(rig)
+    _, emulator, spinner, context = rig
     reports = []
-    listener = spinner.add(Node('listener', context=rig[3]))
+    listener = spinner.add(Node('listener', context=context))
     listener.create_subscription(DiagnosticArray, contract.TOPIC_DIAGNOSTICS, lambda m: reports.extend(
         s for s in m.status if s.name == 'fan_bridge'), 20)
     with emulator.lock:
@@ -366,17 +378,8 @@ def test_a_killed_bridge_leaves_the_fans_to_the_maestro_serial_timeout(tmp_path,
     device = PtyDevice(tmp_path / 'maestro')
     emulator = MaestroEmulator(device, serial_timeout_s=0.1, home_us=[1000.0] * 4)
     emulator.start()
-    process = subprocess.Popen(
-        [sys.executable, '-m', 'jethr2_hw.fans.node', '--ros-args', '-p', f'port:={device.link}',
-         '-p', 'slew_limit_n_per_s:=5000.0'], env=os.environ,
-        stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
     try:
-        tester = spinner.add(Node('tester', context=ros_context))
-        commands = tester.create_publisher(JointState, contract.TOPIC_FAN_COMMANDS, qos.COMMANDS)
-        arm = tester.create_client(SetBool, '/fan_bridge/arm')
-        spinner.until(arm.service_is_ready, 30.0, 'the bridge process')
-        arm_and_fly((device, emulator, spinner, ros_context), commands, arm, 20.0,
-                    first_channel=0)
+        process, _ = fly_a_bridge_process((device, emulator, spinner, ros_context), 20.0)
         killed = time.monotonic()
         process.kill()
         process.wait(10)
@@ -386,6 +389,5 @@ def test_a_killed_bridge_leaves_the_fans_to_the_maestro_serial_timeout(tmp_path,
         assert idle - killed < 0.1 + 0.05  # the timeout, and the emulator's 5 ms poll
         assert emulator.errors & maestro.SERIAL_TIMEOUT
     finally:
-        stop(process)
         emulator.stop()
         device.close()
