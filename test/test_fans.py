@@ -78,6 +78,26 @@ def test_backend_counts_the_errors_the_device_reports():
     assert backend.faults() == {'serial timeout': 1, 'serial protocol error': 1}
 
 
+def test_the_emulator_speaks_both_protocols(tmp_path):
+    device = PtyDevice(tmp_path / 'maestro')
+    host = os.open(device.link, os.O_RDONLY | os.O_NONBLOCK)
+    try:
+        emulator = MaestroEmulator(device)
+        emulator.feed(maestro.set_target(3, 1250, 'pololu') + maestro.set_target(4, 1500)
+                      + maestro.set_multiple_targets(5, [1100, 1200])
+                      + maestro.set_target(6, 1900, 'pololu', device=7))  # another device
+        emulator.feed(maestro.set_target(7, 1600)[:2])  # half a command waits for the rest
+        assert [emulator.pulse_us(c) for c in (3, 4, 5, 6, 7)] == [1250, 1500, 1100, 1200, None]
+        emulator.feed(maestro.set_target(7, 1600)[2:] + bytes([0x80]))  # 0x80: no command
+        assert emulator.pulse_us(7) == 1600
+        emulator.feed(maestro.get_errors('pololu'))
+        assert emulator.errors == 0
+        assert os.read(host, 16) == bytes([0x10, 0x00])  # the protocol error, then cleared
+    finally:
+        os.close(host)
+        device.close()
+
+
 def test_thrust_curve_is_monotone_and_inverts():
     curve = CURVES[contract.LEFT_FOOT_FAN]
     pulses = [curve.pulse_for(t) for t in range(0, 51)]
