@@ -1,7 +1,7 @@
 """Parameter specifications, free of rclpy: name, default, description and range.
 
 Pure modules define their parameters with these; node shells turn them into
-ROS parameter declarations with descriptors (jethr2_msgs_py.ros_params).
+ROS parameter declarations with descriptors (jethr2_msgs_py.ros_node).
 """
 from dataclasses import dataclass
 

@@ -27,7 +27,7 @@ DIAGNOSTICS_PERIOD_S = 1.0
 class TvcControllerNode(Node):
     def __init__(self, **node_options):
         super().__init__('tvc_controller', **node_options)
-        config = declare_parameters(self, PARAMETERS)
+        config = declare_parameters(self, PARAMETERS, read_only=False)
         postures, _ = load_postures(resources.config_path(config['postures_file']))
         self.controller = TvcController(
             config, postures, RobotModel.from_file(resources.urdf_path()))

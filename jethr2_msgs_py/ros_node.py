@@ -16,11 +16,12 @@ LEVELS = {'OK': DiagnosticStatus.OK, 'WARN': DiagnosticStatus.WARN,
           'ERROR': DiagnosticStatus.ERROR, 'STALE': DiagnosticStatus.STALE}
 
 
-def _descriptor(spec):
+def _descriptor(spec, read_only):
     description = spec.description
     if spec.choices:
         description += f' (one of: {", ".join(map(str, spec.choices))})'
-    descriptor = ParameterDescriptor(description=description, read_only=spec.read_only)
+    descriptor = ParameterDescriptor(description=description,
+                                     read_only=read_only or spec.read_only)
     value = spec.default
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         return descriptor
@@ -34,14 +35,18 @@ def _descriptor(spec):
     return descriptor
 
 
-def declare_parameters(node, specs):
+def declare_parameters(node, specs, read_only=True):
     """Declare every spec; returns {name: value}. Values outside a range are refused by
-    rclpy itself; choices and cross-checks by the callback installed here."""
+    rclpy itself; choices and cross-checks by the callback installed here.
+
+    read_only: the node reads its values once, at start-up, so a later `ros2 param set`
+    is refused ("read-only") instead of being accepted and silently ignored. A node that
+    applies changes at run time passes False."""
     by_name = {spec.name: spec for spec in specs}
     values = {}
     for spec in specs:
         values[spec.name] = node.declare_parameter(
-            spec.name, spec.default, _descriptor(spec)).value
+            spec.name, spec.default, _descriptor(spec, read_only)).value
         problem = spec.check(values[spec.name])
         if problem:
             raise ValueError(problem)

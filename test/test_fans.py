@@ -411,3 +411,20 @@ def test_a_killed_bridge_leaves_the_fans_to_the_maestro_serial_timeout(tmp_path,
     finally:
         emulator.stop()
         device.close()
+
+
+def test_parameters_are_fixed_at_start_up(rig):
+    bridge, _, _, _ = start_bridge(rig)
+    answer = bridge.set_parameters([Parameter('pwm_max_us', value=1800.0)])[0]
+    assert not answer.successful and 'read-only' in answer.reason  # not accepted and ignored
+    assert bridge.get_parameter('pwm_max_us').value == 2000.0
+    assert bridge.describe_parameter('pwm_max_us').floating_point_range[0].to_value == 2200.0
+
+
+def test_an_out_of_range_parameter_stops_the_bridge_with_a_clear_error(tmp_path):
+    result = subprocess.run(
+        [sys.executable, '-m', 'jethr2_hw.fans.node', '--ros-args',
+         '-p', f'port:={tmp_path / "none"}', '-p', 'pwm_max_us:=2500.0'],
+        env=os.environ, capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2
+    assert 'pwm_max_us out of range' in result.stderr and 'Traceback' not in result.stderr
