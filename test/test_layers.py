@@ -1,5 +1,5 @@
-"""Pure logic stays pure: the control law, the force model, physics, codecs and analysis
-import neither rclpy nor any message package, so they run in a notebook or a plain test."""
+"""Pure logic stays pure: the control law, the force model, physics, analysis, the device
+codecs, links and bookkeeping of the bridges import neither rclpy nor any message package, so they run in a notebook or a plain test."""
 import subprocess
 import sys
 
@@ -7,7 +7,10 @@ PURE_MODULES = [
     'jethr2_msgs_py.contract', 'jethr2_msgs_py.samples', 'jethr2_msgs_py.rotations',
     'jethr2_control.params', 'jethr2_control.robot_model', 'jethr2_control.attitude',
     'jethr2_control.takeoff', 'jethr2_control.controller', 'jethr2_control.trials.analysis',
-    'jethr2_sim.physics', 'jethr2_sim.offline',
+    'jethr2_control.model', 'jethr2_sim.physics', 'jethr2_sim.offline',
+    'jethr2_hw.links', 'jethr2_hw.ins550.protocol', 'jethr2_hw.odrive.cansimple',
+    'jethr2_hw.odrive.joints', 'jethr2_hw.odrive.axes', 'jethr2_hw.fans.thrust_curve',
+    'jethr2_hw.fans.safety', 'jethr2_hw.fans.maestro',
 ]
 
 

@@ -1,6 +1,7 @@
 """odrive_bridge against emulated ODrive axes: in process on a python-can `virtual` bus
 here; across processes over slcan on a pty in test_odrive_slcan.py."""
 import math
+import time
 import uuid
 
 import can
@@ -66,7 +67,8 @@ class Harness:
         return self.spinner.call(self.enable_client, SetBool.Request(data=on))
 
     def wait_heartbeats(self):
-        self.spinner.until(lambda: all(not self.bridge._stale(n) for n in self.axes), 5.0,
+        book = self.bridge.book
+        self.spinner.until(lambda: len(book.live(time.monotonic())) == len(self.axes), 5.0,
                            'heartbeats of every axis')
 
     def command(self, angles):
@@ -162,7 +164,7 @@ def test_motor_error_is_named_then_enable_rearms(harness):
         return any(s.name == 'odrive_bridge: right_knee' and s.level == DiagnosticStatus.ERROR
                    and 'CURRENT_LIMIT_VIOLATION' in s.message for s in harness.diagnostics)
     harness.spinner.until(named, 0.3, 'the motor error by name within 3 heartbeat periods')
-    assert not harness.bridge._commanded('right_knee')
+    assert not harness.bridge.book.commanded('right_knee', time.monotonic())
     answer = harness.enable()
     assert answer.success, answer.message
     assert harness.axis('right_knee').state == AxisState.CLOSED_LOOP_CONTROL
@@ -176,12 +178,13 @@ def test_a_silent_axis_is_stale_and_not_commanded(harness):
     harness.spinner.until(lambda: any(
         s.name == 'odrive_bridge: left_hip_yaw' and 'stale' in s.message
         for s in harness.diagnostics), 2.0, 'the stale report')
-    assert not harness.bridge._commanded('left_hip_yaw')
+    assert not harness.bridge.book.commanded('left_hip_yaw', time.monotonic())
     answer = harness.enable()
     assert not answer.success and 'left_hip_yaw (stale)' in answer.message
     # heard again, and enabled before: commanded again, without a new enable
     harness.emulator.silence(harness.axes['left_hip_yaw'].node_id, False)
-    harness.spinner.until(lambda: harness.bridge._commanded('left_hip_yaw'), 2.0,
+    book = harness.bridge.book
+    harness.spinner.until(lambda: book.commanded('left_hip_yaw', time.monotonic()), 2.0,
                           'the axis commanded again')
     harness.command({'left_hip_yaw': 0.4})
     harness.spinner.until(lambda: abs(harness.latest().get('left_hip_yaw', 9) - 0.4) < 1e-3, 5.0,

@@ -133,8 +133,9 @@ def test_a_vanished_adapter_is_reported_and_reopened(tmp_path, spinner, ros_cont
             Parameter('joints_file', value=str(path)), Parameter('reconnect_period', value=0.1)]))
         node = spinner.add(Node('tester', context=ros_context))
         bus_reports = []
-        node.create_subscription(DiagnosticArray, contract.TOPIC_DIAGNOSTICS, lambda m: bus_reports.extend(
-            s for s in m.status if s.name == 'odrive_bridge: bus'), 100)
+        node.create_subscription(DiagnosticArray, contract.TOPIC_DIAGNOSTICS,
+                                 lambda m: bus_reports.extend(
+                                     s for s in m.status if s.name == 'odrive_bridge: bus'), 100)
         enable = node.create_client(SetBool, contract.SERVICE_ODRIVE_ENABLE)
         # python-can's slcan waits 2 s after opening the port
         spinner.until(lambda: bridge.link.connected, 10.0, 'the bridge to open the adapter')
@@ -143,14 +144,15 @@ def test_a_vanished_adapter_is_reported_and_reopened(tmp_path, spinner, ros_cont
         device.unplug()
         spinner.until(lambda: any(s.level == DiagnosticStatus.ERROR and 'lost' in s.message
                                   for s in bus_reports), 3.0, 'the lost bus in diagnostics')
-        spinner.until(lambda: all(bridge._stale(n) for n in axes), 3.0, 'every axis stale')
+        spinner.until(lambda: not bridge.book.live(time.monotonic()), 3.0, 'every axis stale')
         answer = spinner.call(enable, SetBool.Request(data=True))
         assert not answer.success and 'CAN bus not open' in answer.message
 
         device.plug()
         spinner.until(lambda: bridge.link.connected and bridge.link.reconnects == 1, 5.0,
                       'the bridge to reopen the adapter')
-        spinner.until(lambda: not any(bridge._stale(n) for n in axes), 3.0, 'heartbeats again')
+        spinner.until(lambda: len(bridge.book.live(time.monotonic())) == len(axes), 3.0,
+                      'heartbeats again')
         answer = spinner.call(enable, SetBool.Request(data=True))
         assert answer.success, answer.message
         knee = axes['left_knee']

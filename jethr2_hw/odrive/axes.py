@@ -1,0 +1,231 @@
+"""What odrive_bridge knows of its axes, fed with CAN frames as data: heartbeats, states,
+errors by name, encoder estimates (with the 0.5.6 trap), Iq, staleness, which axes are
+commanded, and the frames counted for the bus load. No ROS here; the node wires it to the
+bus, the topics and the timers. Thread-safe: the CAN thread feeds it while the executor
+reads it."""
+import math
+import threading
+
+from jethr2_hw.odrive import cansimple as cs
+from jethr2_hw.odrive.cansimple import AxisState, Cmd
+
+
+class AxisStatus:
+    """What is known of one axis; written under the book's lock."""
+
+    def __init__(self, joint):
+        self.joint = joint
+        self.heartbeat = None
+        self.heartbeat_s = None
+        self.position_turns = None
+        self.velocity_turns_s = 0.0
+        self.estimate_s = None
+        self.iq_a = self.iq_s = None  # measured Iq [A] and when it came
+        self.seen_closed_loop = False
+        self.motor_error = self.encoder_error = self.controller_error = 0
+        self.enabled = False  # by enable; dropped when the axis leaves closed loop
+        self.reported_stale = False
+        self.setpoint_turns = None
+        self.sent_s = 0.0
+
+    def errors(self):
+        hb = self.heartbeat
+        names = cs.error_names(hb.axis_error, cs.AXIS_ERRORS) if hb else []
+        names += [f'motor:{n}' for n in cs.error_names(self.motor_error, cs.MOTOR_ERRORS)]
+        names += [f'encoder:{n}' for n in cs.error_names(self.encoder_error, cs.ENCODER_ERRORS)]
+        if self.controller_error:
+            names.append(f'controller:0x{self.controller_error:x}')
+        return names
+
+    def in_closed_loop(self):
+        hb = self.heartbeat
+        return hb is not None and hb.state == AxisState.CLOSED_LOOP_CONTROL and not hb.axis_error
+
+
+class AxisBook:
+    def __init__(self, axes, firmware, heartbeat_timeout_s):
+        self.axes = axes  # {joint name: JointAxis}
+        self.by_node = {axis.node_id: axis for axis in axes.values()}
+        self.firmware = firmware
+        self.heartbeat_timeout_s = heartbeat_timeout_s
+        self.status = {name: AxisStatus(name) for name in axes}
+        self.lock = threading.Lock()
+        self.urgent = False  # an axis changed state or errors: report at once
+        self._frames = {}  # payload bytes -> frames, both directions, for the bus load
+        self._frames_since_s = None
+
+    # -- frames ------------------------------------------------------------------------------
+    def count_frame(self, payload_bytes, now):
+        with self.lock:
+            self._count(payload_bytes, now)
+
+    def _count(self, payload_bytes, now):
+        if self._frames_since_s is None:
+            self._frames_since_s = now
+        self._frames[payload_bytes] = self._frames.get(payload_bytes, 0) + 1
+
+    def receive(self, arbitration_id, data, now, extended=False, remote=False, error=False):
+        """One frame from the bus. Returns the Get_* request frames it calls for."""
+        if extended or error:
+            return []
+        node, cmd = cs.split_id(arbitration_id)
+        axis = self.by_node.get(node)
+        if axis is None or remote:
+            return []
+        data = bytes(data)
+        requests = []
+        with self.lock:
+            self._count(len(data), now)
+            status = self.status[axis.name]
+            if cmd == Cmd.HEARTBEAT and len(data) >= 5:
+                hb = cs.decode_heartbeat(data, self.firmware)
+                before = status.errors(), status.heartbeat.state if status.heartbeat else None
+                status.heartbeat, status.heartbeat_s = hb, now
+                if hb.state == AxisState.CLOSED_LOOP_CONTROL:
+                    status.seen_closed_loop = True
+                elif status.enabled and hb.state == AxisState.IDLE:
+                    status.enabled = False  # it dropped out (an error, a reboot): re-enable
+                if hb.axis_error or hb.motor_error_flag or hb.encoder_error_flag:
+                    requests += [Cmd.GET_MOTOR_ERROR, Cmd.GET_ENCODER_ERROR]
+                else:
+                    status.motor_error = status.encoder_error = 0
+                if (status.errors(), hb.state) != before:
+                    self.urgent = True
+            elif cmd == Cmd.GET_ENCODER_ESTIMATES and len(data) == 8:
+                # 0.5.6 reads 0 here until the axis has been in closed loop once
+                if status.seen_closed_loop or self.firmware != '0.5.6':
+                    position, velocity = cs.decode_encoder_estimates(data)
+                    status.position_turns, status.velocity_turns_s = position, velocity
+                    status.estimate_s = now
+            elif cmd == Cmd.GET_ENCODER_COUNT and len(data) == 8 and not status.seen_closed_loop:
+                shadow, _ = cs.decode_encoder_count(data)
+                status.position_turns, status.velocity_turns_s = shadow / axis.encoder_cpr, 0.0
+                status.estimate_s = now
+            elif cmd == Cmd.GET_IQ and len(data) == 8:
+                status.iq_a, status.iq_s = cs.decode_iq(data)[1], now
+            elif cmd == Cmd.GET_MOTOR_ERROR and len(data) == 8:
+                self.urgent |= status.motor_error != cs.decode_motor_error(data)
+                status.motor_error = cs.decode_motor_error(data)
+            elif cmd == Cmd.GET_ENCODER_ERROR and len(data) >= 4:
+                status.encoder_error = cs.decode_u32(data)
+        return [cs.get_request(node, request, self.firmware) for request in requests]
+
+    # -- questions ---------------------------------------------------------------------------
+    def stale(self, name, now):
+        status = self.status[name]
+        return status.heartbeat_s is None or now - status.heartbeat_s > self.heartbeat_timeout_s
+
+    def commanded(self, name, now):
+        """Enabled and heard from: a stale axis is not commanded, until it speaks again."""
+        return self.status[name].enabled and not self.stale(name, now)
+
+    def live(self, now):
+        return [name for name in self.axes if not self.stale(name, now)]
+
+    def all_heard(self):
+        return all(status.heartbeat_s is not None for status in self.status.values())
+
+    def in_closed_loop(self, name):
+        return self.status[name].in_closed_loop()
+
+    def failure(self, name, live):
+        """Why an axis is not enabled, in words."""
+        status = self.status[name]
+        if name not in live:
+            return 'stale'
+        state = AxisState(status.heartbeat.state).name if status.heartbeat else '?'
+        return ', '.join(status.errors()) or f'state {state}'
+
+    # -- what the node does with them --------------------------------------------------------
+    def set_enabled(self, names, enabled):
+        with self.lock:
+            for name in names:
+                self.status[name].enabled = enabled
+
+    def hold_position(self, name, now):
+        """Setpoint where the axis is (enable must not make it jump); the turns, or None."""
+        with self.lock:
+            status = self.status[name]
+            status.setpoint_turns, status.sent_s = status.position_turns, now
+            return status.setpoint_turns
+
+    def setpoint(self, name, turns, now):
+        """Keep a setpoint for an axis; False if the axis is not commanded now."""
+        with self.lock:
+            if not self.commanded(name, now):
+                return False
+            status = self.status[name]
+            status.setpoint_turns, status.sent_s = turns, now
+            return True
+
+    def keepalive(self, now, period_s):
+        """(stale changes [(name, stale)], setpoints due again [(name, turns)])."""
+        changes, due = [], []
+        with self.lock:
+            for name, status in self.status.items():
+                stale = self.stale(name, now)
+                if stale != status.reported_stale and status.heartbeat_s is not None:
+                    status.reported_stale = stale
+                    self.urgent = True
+                    changes.append((name, stale))
+                if (self.commanded(name, now) and status.setpoint_turns is not None
+                        and now - status.sent_s > period_s):
+                    status.sent_s = now
+                    due.append((name, status.setpoint_turns))
+        return changes, due
+
+    def joint_sample(self, now, iq_age_limit_s=None):
+        """(names, positions rad, velocities rad/s, efforts N m, newest estimate time) of the
+        axes with fresh estimates. Efforts only with iq_age_limit_s: NaN where Iq is older."""
+        names, positions, velocities, efforts, newest = [], [], [], [], None
+        with self.lock:
+            for name, axis in self.axes.items():
+                status = self.status[name]
+                if status.position_turns is None or status.estimate_s is None or (
+                        now - status.estimate_s > self.heartbeat_timeout_s):
+                    continue
+                names.append(name)
+                positions.append(axis.to_joint_angle(status.position_turns))
+                velocities.append(axis.to_joint_velocity(status.velocity_turns_s))
+                if iq_age_limit_s is not None:
+                    fresh = status.iq_s is not None and now - status.iq_s <= iq_age_limit_s
+                    efforts.append(axis.joint_torque_from_iq(status.iq_a) if fresh else math.nan)
+                newest = max(newest or 0.0, status.estimate_s)
+        return names, positions, velocities, efforts, newest
+
+    def needs_encoder_count(self, now):
+        """Axes whose 0.5.6 estimates still read 0 (never in closed loop) and that speak."""
+        if self.firmware != '0.5.6':
+            return []
+        return [name for name in self.axes
+                if not self.status[name].seen_closed_loop and not self.stale(name, now)]
+
+    def traffic(self, now, window_s):
+        """{payload bytes: frames/s} since the window began; a new window after window_s."""
+        with self.lock:
+            since = self._frames_since_s if self._frames_since_s is not None else now
+            elapsed = max(1e-3, now - since)
+            rate = {size: count / elapsed for size, count in self._frames.items()}
+            if elapsed >= window_s:
+                self._frames, self._frames_since_s = {}, now
+        return rate
+
+    def report(self, name, now):
+        """(level, message, values) of one axis for diagnostics."""
+        axis = self.axes[name]
+        with self.lock:
+            status = self.status[name]
+            hb = status.heartbeat
+            values = {'node_id': axis.node_id,
+                      'state': AxisState(hb.state).name if hb else 'unknown',
+                      'errors': ', '.join(status.errors()) or 'none',
+                      'heartbeat_age_s': (f'{now - status.heartbeat_s:.3f}'
+                                          if status.heartbeat_s else 'never'),
+                      'commanded': self.commanded(name, now)}
+            if status.position_turns is not None:
+                values['position_rad'] = f'{axis.to_joint_angle(status.position_turns):.4f}'
+            if self.stale(name, now):
+                return 'ERROR', 'stale: no heartbeat', values
+            if status.errors():
+                return 'ERROR', ', '.join(status.errors()), values
+            return 'OK', values['state'], values

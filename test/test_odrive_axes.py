@@ -1,0 +1,121 @@
+"""AxisBook, the bridge's knowledge of its axes, fed with CAN frames as data: no ROS, no bus."""
+import math
+
+import pytest
+
+from jethr2_hw.odrive import cansimple as cs
+from jethr2_hw.odrive.axes import AxisBook
+from jethr2_hw.odrive.cansimple import AxisState, Cmd
+from jethr2_hw.odrive.joints import JointAxis
+
+KNEE = JointAxis('left_knee', 3, 50.0, -1, 2.0, (-1.9, 1.9), 16384, 0.0551)
+ANKLE = JointAxis('left_ankle_pitch', 4, 9 * 50 / 28, 1, 0.0, (-2.2, 1.0), 16384, 0.0827)
+TIMEOUT_S = 0.3
+
+
+@pytest.fixture
+def book():
+    return AxisBook({'left_knee': KNEE, 'left_ankle_pitch': ANKLE}, '0.5.6', TIMEOUT_S)
+
+
+def feed(book, frame, now):
+    arbitration, data, remote = frame
+    return book.receive(arbitration, data, now, remote=remote)
+
+
+def heartbeat(axis, state, now, book, axis_error=0, motor_flag=False):
+    return feed(book, cs.encode_heartbeat(axis.node_id, cs.Heartbeat(
+        axis_error, state, motor_error_flag=motor_flag)), now)
+
+
+def test_an_axis_is_stale_until_heard_and_after_the_timeout(book):
+    assert book.live(0.0) == [] and not book.all_heard()
+    heartbeat(KNEE, AxisState.IDLE, 1.0, book)
+    assert book.live(1.0 + TIMEOUT_S - 1e-6) == ['left_knee']
+    assert book.live(1.0 + TIMEOUT_S + 0.01) == []
+    assert book.report('left_knee', 2.0)[:2] == ('ERROR', 'stale: no heartbeat')
+
+
+def test_the_056_estimates_read_zero_until_closed_loop_so_the_count_is_used(book):
+    heartbeat(KNEE, AxisState.IDLE, 0.0, book)
+    assert book.needs_encoder_count(0.0) == ['left_knee']
+    feed(book, cs.encode_encoder_estimates(KNEE.node_id, 0.0, 0.0), 0.0)  # the trap: ignored
+    assert book.joint_sample(0.0)[0] == []
+    feed(book, cs.encode_encoder_count(KNEE.node_id, 3 * 16384, 0), 0.01)  # 3 motor turns
+    names, positions, _, efforts, _ = book.joint_sample(0.01)
+    assert names == ['left_knee'] and efforts == []
+    assert positions[0] == pytest.approx(KNEE.to_joint_angle(3.0))
+    heartbeat(KNEE, AxisState.CLOSED_LOOP_CONTROL, 0.02, book)
+    feed(book, cs.encode_encoder_estimates(KNEE.node_id, 4.0, 1.0), 0.02)
+    assert book.needs_encoder_count(0.02) == []
+    _, positions, velocities, _, newest = book.joint_sample(0.02)
+    assert positions[0] == pytest.approx(KNEE.to_joint_angle(4.0)) and newest == 0.02
+    assert velocities[0] == pytest.approx(KNEE.to_joint_velocity(1.0))
+
+
+def test_an_error_flag_asks_for_the_errors_and_they_come_by_name(book):
+    requests = heartbeat(KNEE, AxisState.IDLE, 0.0, book, motor_flag=True)
+    assert requests == [cs.get_request(KNEE.node_id, Cmd.GET_MOTOR_ERROR),
+                        cs.get_request(KNEE.node_id, Cmd.GET_ENCODER_ERROR)]
+    assert book.urgent
+    book.urgent = False
+    feed(book, cs.encode_motor_error(KNEE.node_id, 0x20000), 0.01)
+    assert book.urgent
+    level, message, values = book.report('left_knee', 0.02)
+    assert level == 'ERROR' and message == 'motor:MOTOR_THERMISTOR_OVER_TEMP'
+    assert values['errors'] == message and values['state'] == 'IDLE'
+    heartbeat(KNEE, AxisState.IDLE, 0.03, book)  # cleared: no flag, no axis error
+    assert book.report('left_knee', 0.03)[:2] == ('OK', 'IDLE')
+
+
+def test_commanded_only_while_enabled_heard_and_in_closed_loop(book):
+    heartbeat(KNEE, AxisState.CLOSED_LOOP_CONTROL, 0.0, book)
+    assert not book.setpoint('left_knee', 1.0, 0.0)  # not enabled
+    book.set_enabled(['left_knee'], True)
+    assert book.setpoint('left_knee', 1.0, 0.0) and book.commanded('left_knee', 0.1)
+    assert not book.commanded('left_knee', 0.5)  # stale: held back, still enabled
+    heartbeat(KNEE, AxisState.CLOSED_LOOP_CONTROL, 0.6, book)
+    assert book.commanded('left_knee', 0.6)  # heard again
+    heartbeat(KNEE, AxisState.IDLE, 0.7, book, axis_error=0x800)  # the watchdog dropped it
+    assert not book.commanded('left_knee', 0.7)
+    assert book.failure('left_knee', book.live(0.7)) == 'WATCHDOG_TIMER_EXPIRED'
+    assert book.failure('left_ankle_pitch', book.live(0.7)) == 'stale'
+
+
+def test_keepalive_repeats_setpoints_and_tells_stale_changes_once(book):
+    heartbeat(KNEE, AxisState.CLOSED_LOOP_CONTROL, 0.0, book)
+    book.set_enabled(['left_knee'], True)
+    book.setpoint('left_knee', 1.5, 0.0)
+    assert book.keepalive(0.03, 0.05) == ([], [])
+    assert book.keepalive(0.06, 0.05) == ([], [('left_knee', 1.5)])
+    assert book.keepalive(0.07, 0.05) == ([], [])  # sent again at 0.06
+    assert book.keepalive(0.4, 0.05) == ([('left_knee', True)], [])
+    assert book.keepalive(0.45, 0.05) == ([], [])
+    heartbeat(KNEE, AxisState.CLOSED_LOOP_CONTROL, 0.5, book)
+    assert book.keepalive(0.5, 0.05) == ([('left_knee', False)], [('left_knee', 1.5)])
+
+
+def test_effort_from_a_fresh_iq_and_nan_without_one(book):
+    for axis in (KNEE, ANKLE):
+        heartbeat(axis, AxisState.CLOSED_LOOP_CONTROL, 0.0, book)
+        feed(book, cs.encode_encoder_estimates(axis.node_id, 0.0, 0.0), 0.0)
+    feed(book, cs.encode_iq(KNEE.node_id, 2.5, 2.0), 0.0)
+    names, _, _, efforts, _ = book.joint_sample(0.1, iq_age_limit_s=0.3)
+    effort = dict(zip(names, efforts))
+    assert effort['left_knee'] == pytest.approx(-1 * 2.0 * 0.0551 * 50.0)  # measured, not set
+    assert math.isnan(effort['left_ankle_pitch'])
+    _, _, _, efforts, _ = book.joint_sample(0.25, iq_age_limit_s=0.2)  # too old now
+    assert all(math.isnan(e) for e in efforts)
+
+
+def test_foreign_frames_are_ignored_and_traffic_is_counted(book):
+    arbitration, data, _ = cs.encode_heartbeat(KNEE.node_id, cs.Heartbeat(0, AxisState.IDLE))
+    assert book.receive(arbitration, data, 0.0, extended=True) == []
+    assert book.receive(cs.arbitration_id(40, Cmd.HEARTBEAT), data, 0.0) == []  # no such axis
+    assert book.live(0.0) == []
+    book.receive(arbitration, data, 0.0)
+    book.count_frame(8, 0.25)
+    book.count_frame(0, 0.5)
+    assert book.traffic(0.5, window_s=1.0) == {8: 4.0, 0: 2.0}  # 2 + 1 frames in 0.5 s
+    assert book.traffic(1.0, window_s=1.0) == {8: 2.0, 0: 1.0}  # a window ends: new counts
+    assert book.traffic(1.5, window_s=1.0) == {}
