@@ -48,7 +48,10 @@ def test_install_layout(install):
     assert (prefix / 'share/ament_index/resource_index/packages/jethr2_control').is_file()
     assert (prefix / 'share/jethr2_control/package.xml').is_file()
     assert (prefix / 'share/jethr2_control/urdf/jethr2.urdf').is_file()
-    assert (prefix / 'share/jethr2_control/config/postures.yaml').is_file()
+    for config in ('postures.yaml', 'joints.yaml', 'fans.yaml', 'tvc_controller.yaml',
+                   'sim_plant.yaml', 'imu_driver.yaml', 'odrive_bridge.yaml', 'fan_bridge.yaml',
+                   'trial_recorder.yaml'):
+        assert (prefix / 'share/jethr2_control/config' / config).is_file(), config
     installed = {p.name for p in (prefix / 'lib/jethr2_control').iterdir()}
     assert installed == set(NODES) | set(TOOLS)
     share = subprocess.run(

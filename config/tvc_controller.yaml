@@ -1,0 +1,34 @@
+# tvc_controller: every parameter at its default, as shipped (test/test_config_files.py checks).
+# Copy it, edit the copy for your robot, and start the node with it:
+#   ros2 run jethr2_control tvc_controller --ros-args --params-file my_tvc_controller.yaml
+# `ros2 param describe /tvc_controller <name>` gives each description and range; values outside
+# a range stop the node with one error line.
+tvc_controller:
+  ros__parameters:
+    posture: P1
+    postures_file: postures.yaml
+    enable_pitch_control: true
+    enable_yaw_control: true
+    pitch_kp: 5.0
+    pitch_kd: 0.35
+    pitch_ki: 0.0
+    yaw_kp: 1.5
+    yaw_kd: 0.3
+    yaw_ki: 0.0
+    rate_filter_hz: 15.0
+    integral_limit_deg: 10.0
+    pitch_setpoint_deg: 0.0
+    max_common_foot_pitch_deg: 40.0
+    max_differential_foot_pitch_deg: 15.0
+    takeoff_thrust_n: 48.0
+    thrust_ramp_time_s: 0.5
+    landing_ramp_n_per_s: 30.0
+    failsafe_ramp_n_per_s: 40.0
+    imu_period_s: 0.004
+    imu_timeout_periods: 3.0
+    attitude_limit_deg: 45.0
+    attitude_limit_time_s: 0.1
+    liftoff_accel_margin_m_s2: 0.3
+    liftoff_confirm_samples: 3
+    foot_half_length_m: 0.11
+    joint_states_timeout_s: 0.5
