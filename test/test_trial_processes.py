@@ -35,11 +35,18 @@ def processes_with(marker):
 
 
 def wait_until(condition, timeout_s, what):
+    """what: a description, or a callable giving one (evaluated only on a timeout)."""
     deadline = time.monotonic() + timeout_s
     while not condition():
         if time.monotonic() > deadline:
-            raise AssertionError(f'timed out waiting for {what}')
+            raise AssertionError(f'timed out waiting for {what() if callable(what) else what}')
         time.sleep(0.05)
+
+
+def log_tails(folder, lines=15):
+    """The last lines of every process log of a trial, for a failure message."""
+    return '\n'.join(f'--- {log.name}\n' + '\n'.join(log.read_text().splitlines()[-lines:])
+                     for log in sorted(folder.glob('*.log')))
 
 
 def test_pitch_yaw_trial_flies_records_and_reproduces(tmp_path):
@@ -78,9 +85,10 @@ def test_ctrl_c_stops_every_process_and_keeps_the_bag(tmp_path):
          '--duration', '60', '--pacing', 'realtime'], env=env,
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
     log = tmp_path / 'tvc_controller.log'
-    wait_until(lambda: log.exists() and 'airborne' in log.read_text(), 60, 'liftoff')
+    wait_until(lambda: log.exists() and 'airborne' in log.read_text(), 60,
+               lambda: f'liftoff\n{log_tails(tmp_path)}')
     runner.send_signal(signal.SIGINT)
-    assert runner.wait(30) == 130
+    assert runner.wait(30) == 130, log_tails(tmp_path)
     assert processes_with(marker) == []
     with AnyReader([tmp_path / 'bag']) as reader:
         assert {c.topic: c.msgcount for c in reader.connections}['/imu/data'] > 100
