@@ -24,11 +24,13 @@ def marked_env():
 
 
 def processes_with(marker):
+    """[(pid, command line)] of the live processes started with this marker."""
     found = []
     for proc in Path('/proc').iterdir():
         try:
             if f'JETHR2_TEST_MARKER={marker}'.encode() in (proc / 'environ').read_bytes():
-                found.append(int(proc.name))
+                command = (proc / 'cmdline').read_bytes().replace(b'\0', b' ').decode()
+                found.append((int(proc.name), command.strip()))
         except (OSError, ValueError):
             continue
     return found
