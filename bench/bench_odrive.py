@@ -61,7 +61,7 @@ def bridge_at_250_hz():
     node.create_subscription(DiagnosticArray, contract.TOPIC_DIAGNOSTICS, lambda m: loads.extend(
         {kv.key: kv.value for kv in s.values} for s in m.status if s.name == 'odrive_bridge: bus'), 10)
     commands = node.create_publisher(JointState, contract.TOPIC_JOINT_COMMANDS, qos.COMMANDS)
-    enable = node.create_client(SetBool, 'enable')
+    enable = node.create_client(SetBool, contract.SERVICE_ODRIVE_ENABLE)
     try:
         while not enable.service_is_ready():
             executor.spin_once(timeout_sec=0.1)

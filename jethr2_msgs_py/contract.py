@@ -26,6 +26,7 @@ TOPIC_JOINT_STATES = 'joint_states'
 TOPIC_JOINT_COMMANDS = 'joint_commands'
 TOPIC_FAN_COMMANDS = 'fan_commands'
 TOPIC_FAN_STATES = 'fan_states'
+TOPIC_FAN_BATTERY = 'fan_battery'  # sensor_msgs/BatteryState, for fan_bridge's compensation
 TOPIC_GROUND_TRUTH = 'ground_truth/odom'
 TOPIC_INS_VELOCITY = 'ins/velocity'
 TOPIC_INS_FIX = 'ins/fix'

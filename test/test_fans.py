@@ -13,7 +13,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from sensor_msgs.msg import JointState
+from sensor_msgs.msg import BatteryState, JointState
 from std_msgs.msg import Bool
 from std_srvs.srv import SetBool
 
@@ -428,3 +428,19 @@ def test_an_out_of_range_parameter_stops_the_bridge_with_a_clear_error(tmp_path)
         env=os.environ, capture_output=True, text=True, timeout=60)
     assert result.returncode == 2
     assert 'pwm_max_us out of range' in result.stderr and 'Traceback' not in result.stderr
+
+
+def test_battery_voltage_compensation_through_the_node(rig):
+    _, commands, _, arm = start_bridge(rig, voltage_compensation=True, slew_limit_n_per_s=5000.0)
+    _, emulator, spinner, context = rig
+    battery = spinner.add(Node('battery', context=context)).create_publisher(
+        BatteryState, contract.TOPIC_FAN_BATTERY, qos.PUBLISH)
+    arm_and_fly(rig, commands, arm, 20.0)  # no battery reading yet: the reference table
+
+    def compensated():
+        battery.publish(BatteryState(voltage=44.0))
+        send(commands, 20.0)
+        return all(abs(emulator.pulse_us(4 + i) - CURVES[fan].pulse_for(20.0, 44.0)) <= 1.0
+                   for i, fan in enumerate(FANS))
+    spinner.until(compensated, 5.0, 'the pulses for 20 N at 44 V')
+    assert CURVES[FANS[0]].pulse_for(20.0, 44.0) > CURVES[FANS[0]].pulse_for(20.0) + 5.0

@@ -88,7 +88,7 @@ class FanBridgeNode(Node):
         self.create_subscription(Bool, contract.TOPIC_EMERGENCY_STOP, self.on_emergency_stop,
                                  qos.LATCHED)
         if self.values['voltage_compensation']:
-            self.create_subscription(BatteryState, 'fan_battery', self.on_battery,
+            self.create_subscription(BatteryState, contract.TOPIC_FAN_BATTERY, self.on_battery,
                                      qos.SENSOR_SUBSCRIBE)
         # ~/arm (/fan_bridge/arm): the controller's arm is /arm, in the same namespace
         self.create_service(SetBool, contract.SERVICE_FAN_BRIDGE_ARM, self.on_arm)
