@@ -2,11 +2,12 @@
 tvc_controller -> fan_bridge -> Maestro emulator, and odrive_bridge with emulated axes for
 joint_states and joint_commands.
 
-One parameter differs from the defaults, imu_timeout_periods (50 instead of 3). With four
-busy Python processes on this 2-core machine the IMU stream reaching the controller showed
-gaps of 56 ms (its own processes) to 111 ms (threads in this test's process); the default
-12 ms watchdog then rightly ends the flight in its failsafe. The IMU chain still runs as
-processes of its own, as on the robot."""
+One controller parameter differs from the defaults: imu_timeout_periods, 100 (400 ms, its
+maximum) instead of 3. With four busy Python processes on this 2-core machine the IMU stream
+reaching the controller showed gaps of 56 ms (its own processes) to 111 ms (threads in this
+test's process), and once 202 ms in a full fresh-clone run; the default 12 ms watchdog then
+rightly ends the flight in its failsafe. The IMU chain still runs as processes of its own,
+as on the robot."""
 import math
 import os
 import subprocess
@@ -40,7 +41,9 @@ def test_controller_drives_the_hardware_bridges(spinner, ros_context, tmp_path):
     channel = f'hw-{uuid.uuid4().hex}'
     can_bus = can.Bus(interface='virtual', channel=channel)
     axes = load_joint_axes(resources.config_path('joints.yaml'), contract.JOINT_NAMES)
-    odrives = OdriveEmulator(can_bus, [a.node_id for a in axes.values()])
+    # the ODrive's own default of 10 ms for the cyclic estimates (250 Hz is a setting), so
+    # that the bridges and emulators sharing this process leave the IMU chain some CPU
+    odrives = OdriveEmulator(can_bus, [a.node_id for a in axes.values()], encoder_period_s=0.01)
     for emulator in (maestro, odrives):
         emulator.start()
     processes = [subprocess.Popen([sys.executable, '-m', *command], env=os.environ,
@@ -49,10 +52,11 @@ def test_controller_drives_the_hardware_bridges(spinner, ros_context, tmp_path):
                                  ('jethr2_hw.ins550.node', '--ros-args', '-p', f'port:={ins_link}',
                                   '-p', 'reconnect_period:=0.1'),
                                  ('jethr2_control.tvc_node', '--ros-args',
-                                  '-p', 'imu_timeout_periods:=50.0'))]
+                                  '-p', 'imu_timeout_periods:=100.0'))]
     try:
         spinner.add(OdriveBridgeNode(context=ros_context, parameter_overrides=[
-            Parameter('can_interface', value='virtual'), Parameter('can_channel', value=channel)]))
+            Parameter('can_interface', value='virtual'), Parameter('can_channel', value=channel),
+            Parameter('publish_rate_hz', value=100.0)]))
         fans = spinner.add(FanBridgeNode(context=ros_context, parameter_overrides=[
             Parameter('port', value=str(maestro_device.link))]))
         operator = spinner.add(Node('operator', context=ros_context))
