@@ -73,9 +73,19 @@ def diagnostic_array(stamp, statuses):
     return msg
 
 
-def _terminate(signum, frame):
-    """SIGTERM, what a process supervisor sends, ends a node like Ctrl-C."""
-    raise KeyboardInterrupt
+class StopRequest:
+    """The SIGINT/SIGTERM handler of a node process. The first signal asks the spin loop to
+    end between two callbacks, so that no callback is cut in half (a bag segment moved but
+    not yet listed, a frame half written); a second one interrupts at once, for a callback
+    that hangs."""
+
+    def __init__(self):
+        self.requested = False
+
+    def __call__(self, signum, frame):
+        if self.requested:
+            raise KeyboardInterrupt
+        self.requested = True
 
 
 def run_node(node_factory, args=None):
@@ -83,11 +93,12 @@ def run_node(node_factory, args=None):
     shutdown destroy the node (its destroy_node puts devices in their safe state) and
     try_shutdown."""
     # rclpy's own SIGINT handler would invalidate the context before destroy_node runs;
-    # as a plain KeyboardInterrupt the node still logs and reaches its devices there.
+    # with ours the node still logs and reaches its devices there.
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     # Explicit, since a process started in the background inherits SIGINT ignored.
-    signal.signal(signal.SIGINT, signal.default_int_handler)
-    signal.signal(signal.SIGTERM, _terminate)
+    stop = StopRequest()
+    signal.signal(signal.SIGINT, stop)
+    signal.signal(signal.SIGTERM, stop)
     node = None
     try:
         node = node_factory()
@@ -95,7 +106,7 @@ def run_node(node_factory, args=None):
         executor.add_node(node)
         # A bounded wait: with rclpy's handler off nothing else wakes the executor for a
         # signal (a node on sim time without /clock has no timer firing).
-        while rclpy.ok():
+        while rclpy.ok() and not stop.requested:
             executor.spin_once(timeout_sec=SIGNAL_POLL_S)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

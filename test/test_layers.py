@@ -22,3 +22,4 @@ def test_pure_modules_import_no_ros():
             'print(ros)\n')
     result = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, check=True)
     assert result.stdout.strip() == '[]'
+

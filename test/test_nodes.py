@@ -1,6 +1,7 @@
 """The nodes in process, each test on a Context of its own: command validation in the
 plant, services, e-stop and parameters of the controller, and the recorder's refusals."""
 import math
+import signal
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
@@ -16,6 +17,7 @@ from jethr2_control.trials.recorder import TrialRecorderNode
 from jethr2_control.tvc_node import TvcControllerNode
 from jethr2_msgs_py import contract, qos
 from jethr2_msgs_py.convert import fan_thrusts_msg, joint_state_msg
+from jethr2_msgs_py.ros_node import StopRequest
 from jethr2_sim.plant_node import SimPlantNode
 
 
@@ -143,3 +145,11 @@ def test_recorder_never_overwrites(ros_context, tmp_path):
             output=str(tmp_path / 'bag')))
     with pytest.raises(ValueError, match='required'):
         TrialRecorderNode(context=ros_context)
+
+
+def test_the_first_stop_signal_waits_for_the_running_callback_the_second_does_not():
+    stop = StopRequest()
+    stop(signal.SIGINT, None)  # returns: the spin loop ends after the callback running now
+    assert stop.requested
+    with pytest.raises(KeyboardInterrupt):
+        stop(signal.SIGINT, None)
