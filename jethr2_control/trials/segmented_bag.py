@@ -118,10 +118,16 @@ class SegmentedBagWriter:
         self._segment += 1
 
     def close(self):
+        """Close the open segment; metadata.yaml then lists every complete file, also one
+        that an interrupted rotation moved into the bag but did not list."""
         self.rotate()
         shutil.rmtree(self.path / STAGING, ignore_errors=True)
-        if not self.files:
-            write_metadata(self.path, self.storage, [])
+        listed = {entry['path'] for entry, _ in self.files}
+        for file in sorted(self.path.glob(f'*{EXTENSION[self.storage]}')):
+            if file.name not in listed:
+                self.files.append(describe_storage_file(file))
+        self.files.sort(key=lambda file: file[0]['path'])
+        write_metadata(self.path, self.storage, self.files)
 
     def _open_segment(self):
         staged = self.path / STAGING / f'{self.path.name}_{self._segment:04d}'
