@@ -123,11 +123,10 @@ class SegmentedBagWriter:
         self.rotate()
         shutil.rmtree(self.path / STAGING, ignore_errors=True)
         listed = {entry['path'] for entry, _ in self.files}
-        for file in sorted(self.path.glob(f'*{EXTENSION[self.storage]}')):
-            if file.name not in listed:
-                self.files.append(describe_storage_file(file))
-        self.files.sort(key=lambda file: file[0]['path'])
-        write_metadata(self.path, self.storage, self.files)
+        if any(f.name not in listed for f in self.path.glob(f'*{EXTENSION[self.storage]}')):
+            recover(self.path)
+        elif not self.files:
+            write_metadata(self.path, self.storage, [])
 
     def _open_segment(self):
         staged = self.path / STAGING / f'{self.path.name}_{self._segment:04d}'
