@@ -14,8 +14,9 @@ class DeviceLink:
 
     errors = (OSError,)  # what a vanished device raises
 
-    def __init__(self, name, on_data, on_state, reconnect_period_s):
+    def __init__(self, name, on_data, on_state, reconnect_period_s, read_timeout_s):
         self.name = name
+        self.read_timeout_s = read_timeout_s  # a read returns at least this often
         self.on_data = on_data  # called from the link's thread with what _read returned
         self.on_state = on_state  # (connected: bool, message: str) -> None
         self.reconnect_period_s = reconnect_period_s
@@ -108,9 +109,8 @@ class SerialLink(DeviceLink):
 
     def __init__(self, port, baud, on_data, on_state, reconnect_period_s=1.0,
                  read_timeout_s=0.05):
-        super().__init__(port, on_data, on_state, reconnect_period_s)
+        super().__init__(port, on_data, on_state, reconnect_period_s, read_timeout_s)
         self.port, self.baud = port, baud
-        self.read_timeout_s = read_timeout_s
 
     def _open(self):
         return serial.Serial(self.port, self.baud, timeout=self.read_timeout_s)
@@ -133,9 +133,9 @@ class CanLink(DeviceLink):
 
     def __init__(self, interface, channel, on_data, on_state, reconnect_period_s=1.0,
                  read_timeout_s=0.05, **bus_options):
-        super().__init__(f'{interface}:{channel}', on_data, on_state, reconnect_period_s)
+        super().__init__(f'{interface}:{channel}', on_data, on_state, reconnect_period_s,
+                         read_timeout_s)
         self.interface, self.channel, self.bus_options = interface, channel, bus_options
-        self.read_timeout_s = read_timeout_s
         self.send_failures = 0
         self.last_send_error = ''
 

@@ -13,8 +13,7 @@ from jethr2_hw.odrive.cansimple import AxisState, Cmd
 class AxisStatus:
     """What is known of one axis; written under the book's lock."""
 
-    def __init__(self, joint):
-        self.joint = joint
+    def __init__(self):
         self.heartbeat = None
         self.heartbeat_s = None
         self.position_turns = None
@@ -48,7 +47,7 @@ class AxisBook:
         self.by_node = {axis.node_id: axis for axis in axes.values()}
         self.firmware = firmware
         self.heartbeat_timeout_s = heartbeat_timeout_s
-        self.status = {name: AxisStatus(name) for name in axes}
+        self.status = {name: AxisStatus() for name in axes}
         self.lock = threading.Lock()
         self.urgent = False  # an axis changed state or errors: report at once
         self._frames = {}  # payload bytes -> frames, both directions, for the bus load

@@ -96,12 +96,12 @@ class MaestroEmulator:
         self._timed_out = False
 
     def _check_serial_timeout(self):
+        now = time.monotonic()
         with self.lock:
             if (self.serial_timeout_s and not self._timed_out
-                    and time.monotonic() - self._last_command_s > self.serial_timeout_s):
+                    and now - self._last_command_s > self.serial_timeout_s):
                 self._timed_out = True
                 self.errors |= maestro.SERIAL_TIMEOUT
-                now = time.monotonic()
                 for channel, home in enumerate(self.home_targets):  # every error goes home
                     if self.targets[channel] != home:
                         self.targets[channel] = home
