@@ -25,9 +25,12 @@ def frame(**fields):
 
 
 def parse_one(data, length=0):
+    """The frame decoded from a short clean stream of it: detection needs several frames,
+    each followed by a header, before it trusts a length."""
     parser = protocol.FrameParser(length)
-    frames = parser.feed(data + protocol.HEADER)  # a following header confirms the length
-    assert len(frames) == 1
+    copies = protocol.FrameParser.LOCK_FRAMES + 1
+    frames = parser.feed(data * copies)
+    assert frames == [data] * copies
     return protocol.decode(frames[0])
 
 
@@ -75,7 +78,7 @@ def test_byte_order_is_a_choice_until_the_real_unit_settles_it():
                      length=63)
     big = protocol.encode(original, 'big')
     assert big[3:5] == struct.pack('>h', round(12.3 / protocol.ANGLE_SCALE))
-    raw = protocol.FrameParser().feed(big + protocol.HEADER)[0]  # framing is order-free
+    raw = protocol.FrameParser().feed(big * 4)[0]  # framing is order-free
     decoded = protocol.decode(raw, 'big')
     assert decoded.roll_deg == pytest.approx(12.3, abs=protocol.ANGLE_SCALE)
     assert decoded.latitude_deg == pytest.approx(23.0463) and decoded.gps_week == 2400
@@ -228,3 +231,125 @@ def test_device_clock_resets_on_jumps_and_never_goes_back():
     assert clock.resets == 1 and a < b < c
     d = clock.stamp(5.004, 9_000_000_000)  # host time stepped back: still monotonic
     assert d > c
+
+
+# -- the whole value range of every field, both lengths, both byte orders ----------------
+# The layout of shared/reference/ins550-serial.md, written out here on its own so that the
+# codec is checked against the table, not against itself.
+REFERENCE_LAYOUT = '3s9h3i3hB6s3hIB'  # header .. poll type (bytes 0..56)
+I16 = st.integers(-2**15, 2**15 - 1)
+I32 = st.integers(-2**31, 2**31 - 1)
+U8 = st.integers(0, 255)
+U32 = st.integers(0, 2**32 - 1)
+RAW_FIELDS = st.fixed_dictionaries({
+    'attitude': st.tuples(I16, I16, I16), 'gyro': st.tuples(I16, I16, I16),
+    'accel': st.tuples(I16, I16, I16), 'position': st.tuples(I32, I32, I32),
+    'velocity': st.tuples(I16, I16, I16), 'status': U8, 'poll_data': st.tuples(I16, I16, I16),
+    'time_of_week': U32, 'poll_type': U8, 'gps_week': U32})
+
+
+def raw_frame(fields, length, byte_order):
+    order = protocol.BYTE_ORDERS[byte_order]
+    body = struct.pack(order + REFERENCE_LAYOUT, protocol.HEADER, *fields['attitude'],
+                       *fields['gyro'], *fields['accel'], *fields['position'],
+                       *fields['velocity'], fields['status'], bytes(6), *fields['poll_data'],
+                       fields['time_of_week'], fields['poll_type'])
+    data = body + bytes([protocol.xor(body)])
+    if length == 63:
+        data += struct.pack(order + 'I', fields['gps_week'])
+        data += bytes([protocol.xor(data)])
+    return data
+
+
+def check_decoded(decoded, fields, length):
+    """Every field at its reference scale and signedness."""
+    roll, pitch, heading = fields['attitude']
+    assert (decoded.roll_deg, decoded.pitch_deg, decoded.heading_deg) == pytest.approx(
+        (roll * 360 / 32768, pitch * 360 / 32768, heading * 360 / 32768))
+    assert decoded.gyro_deg_s == pytest.approx([v * 300 / 32768 for v in fields['gyro']])
+    assert decoded.accel_g == pytest.approx([v * 12 / 32768 for v in fields['accel']])
+    latitude, longitude, altitude = fields['position']
+    assert (decoded.latitude_deg, decoded.longitude_deg, decoded.altitude_m) == pytest.approx(
+        (latitude * 1e-7, longitude * 1e-7, altitude * 1e-3))
+    assert decoded.velocity_ned_m_s == pytest.approx(
+        [v * 100 / 32768 for v in fields['velocity']])
+    assert decoded.status == fields['status'] and decoded.poll_type == fields['poll_type']
+    assert decoded.poll_data == fields['poll_data']
+    assert decoded.time_of_week_s == pytest.approx(fields['time_of_week'] * 0.25e-3)
+    assert decoded.gps_week == (fields['gps_week'] if length == 63 else None)
+    assert decoded.length == length
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(RAW_FIELDS, min_size=protocol.FrameParser.LOCK_FRAMES + 1, max_size=12),
+       st.sampled_from(protocol.FRAME_LENGTHS), st.sampled_from(tuple(protocol.BYTE_ORDERS)),
+       st.sampled_from(['auto', 'fixed']), st.integers(1, 70))
+def test_a_clean_stream_yields_every_frame_in_order_at_its_length(
+        frames, length, byte_order, mode, chunk):
+    stream = [raw_frame(fields, length, byte_order) for fields in frames]
+    data = b''.join(stream)
+    parser = protocol.FrameParser(0 if mode == 'auto' else length)
+    out = []
+    for i in range(0, len(data), chunk):  # as the serial port hands it over
+        out += parser.feed(data[i:i + chunk])
+    assert out == stream
+    assert parser.locked_length == length and parser.checksum_failures == 0
+    for raw, fields in zip(out, frames):
+        decoded = protocol.decode(raw, byte_order)
+        check_decoded(decoded, fields, length)
+        # the emulator's side: it encodes every value the device can send, back to the byte
+        assert protocol.encode(decoded, byte_order) == raw
+
+
+GARBAGE = st.binary(min_size=1, max_size=40).filter(lambda g: protocol.HEADER not in g)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.tuples(RAW_FIELDS, st.one_of(st.none(), GARBAGE)), min_size=1, max_size=20),
+       st.sampled_from(protocol.FRAME_LENGTHS), st.sampled_from(tuple(protocol.BYTE_ORDERS)),
+       st.sampled_from(['auto', 'fixed']))
+def test_a_stream_with_garbage_yields_every_intact_frame(events, length, byte_order, mode):
+    """Line noise before any frame (never a whole header: that would be a frame start).
+    Detection needs a clean run somewhere: the stream ends with one."""
+    intact, data = [], b''
+    clean_run = [(events[k % len(events)][0], None)
+                 for k in range(protocol.FrameParser.LOCK_FRAMES + 1)]
+    for fields, garbage in events + clean_run:
+        frame_bytes = raw_frame(fields, length, byte_order)
+        data += (garbage or b'') + frame_bytes
+        intact.append(frame_bytes)
+    parser = protocol.FrameParser(0 if mode == 'auto' else length)
+    out = parser.feed(data)
+    remaining = iter(out)  # every intact frame, in order; anything else only if valid
+    assert all(any(got == want for got in remaining) for want in intact), 'a frame was lost'
+    assert all(len(f) == length and protocol.xor(f[:-1]) == f[-1] for f in out)
+
+
+def test_level_attitudes_whose_long_checksum_matches_by_chance_lose_no_frame():
+    """In a stream of 58-byte frames, bytes 0..61 XOR to header ^ roll low byte (a whole
+    58-byte frame XORs to 0), and byte 62 is the roll high byte: at 256 roll values the
+    63-byte checksum matches every frame. Detection must still choose 58."""
+    chance = [lo | (lo ^ 0xBD ^ 0xDB ^ 0x0B) << 8 for lo in range(256)]
+    for raw_roll in chance:
+        roll_deg = struct.unpack('<h', struct.pack('<H', raw_roll))[0] * protocol.ANGLE_SCALE
+        stream = [protocol.encode(frame(roll_deg=roll_deg, time_of_week_s=100 + k * 0.004))
+                  for k in range(20)]
+        assert protocol.xor(b''.join(stream)[:62]) == b''.join(stream)[62]  # the trap is set
+        parser = protocol.FrameParser()
+        assert parser.feed(b''.join(stream)) == stream, f'roll {roll_deg:.3f} deg'
+
+
+def test_signed_altitude_below_the_datum():
+    decoded = parse_one(protocol.encode(frame(altitude_m=-12.5)))
+    assert decoded.altitude_m == pytest.approx(-12.5)
+
+
+def test_a_device_that_changes_its_format_is_detected_again():
+    short = [protocol.encode(frame(time_of_week_s=100 + k * 0.004)) for k in range(20)]
+    long = [protocol.encode(frame(time_of_week_s=200 + k * 0.004, gps_week=2400, length=63))
+            for k in range(40)]
+    parser = protocol.FrameParser()
+    assert parser.feed(b''.join(short)) == short and parser.locked_length == 58
+    out = parser.feed(b''.join(long))
+    assert parser.locked_length == 63 and parser.locks == 2
+    assert out[-20:] == long[-20:]

@@ -153,6 +153,7 @@ class ImuDriverNode(Node):
                   'bytes_discarded': self.parser.bytes_discarded,
                   'reconnects': self.link.reconnects,
                   'frame_length': self.parser.locked_length or 'detecting',
+                  'frame_length_locks': self.parser.locks,
                   'time_source': self.values['time_source'],
                   'clock_resets': self.clock_map.resets}
         if not self.link.connected:

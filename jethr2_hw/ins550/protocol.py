@@ -27,9 +27,14 @@ GYRO_SCALE = 300.0 / 32768  # deg/s
 ACCEL_SCALE = 12.0 / 32768  # g
 VELOCITY_SCALE = 100.0 / 32768  # m/s
 TIME_SCALE_S = 0.25e-3  # GPS time of week LSB
+LATLON_SCALE = 1e-7  # deg
+ALTITUDE_SCALE = 1e-3  # m
 
 BYTE_ORDERS = {'little': '<', 'big': '>'}
-_BODY = {order: struct.Struct(f'{c}3x9h2iI3hB6x3hIB') for order, c in BYTE_ORDERS.items()}  # 0..56
+# 0..56: header, 9 x i16 attitude/gyro/accel, i32 latitude, longitude, altitude (signed:
+# below the datum is negative), 3 x i16 velocity, u8 status, 6 reserved, 3 x i16 polled data,
+# u32 time of week, u8 poll type
+_BODY = {order: struct.Struct(f'{c}3x9h3i3hB6x3hIB') for order, c in BYTE_ORDERS.items()}
 _WEEK = {order: struct.Struct(f'{c}I') for order, c in BYTE_ORDERS.items()}
 
 POLL_POSITION_SIGMA, POLL_VELOCITY_SIGMA, POLL_ATTITUDE_SIGMA = 0, 1, 2
@@ -72,7 +77,8 @@ def decode(frame, byte_order='little'):
         heading_deg=heading * ANGLE_SCALE,
         gyro_deg_s=(gx * GYRO_SCALE, gy * GYRO_SCALE, gz * GYRO_SCALE),
         accel_g=(ax * ACCEL_SCALE, ay * ACCEL_SCALE, az * ACCEL_SCALE),
-        latitude_deg=lat * 1e-7, longitude_deg=lon * 1e-7, altitude_m=alt * 1e-3,
+        latitude_deg=lat * LATLON_SCALE, longitude_deg=lon * LATLON_SCALE,
+        altitude_m=alt * ALTITUDE_SCALE,
         velocity_ned_m_s=(vn * VELOCITY_SCALE, ve * VELOCITY_SCALE, vd * VELOCITY_SCALE),
         status=status, poll_data=(d1, d2, d3), time_of_week_s=tow * TIME_SCALE_S,
         poll_type=poll,
@@ -85,16 +91,21 @@ def _quantise(value, scale, bits=16):
     return max(-limit - 1, min(limit, round(value / scale)))
 
 
+def _representable_deg(angle):
+    """An int16 of 360/32768 deg holds [-360, 360): an angle beyond is wrapped into it."""
+    return angle if -360.0 <= angle < 360.0 else math.fmod(angle, 360.0)
+
+
 def encode(frame, byte_order='little'):
     """Bytes of an Ins550Frame (the emulator's side of the codec)."""
     body = _BODY[byte_order].pack(
-        _quantise(wrap_deg(frame.roll_deg), ANGLE_SCALE),
-        _quantise(wrap_deg(frame.pitch_deg), ANGLE_SCALE),
-        _quantise(wrap_deg(frame.heading_deg), ANGLE_SCALE),
+        *(_quantise(_representable_deg(angle), ANGLE_SCALE)
+          for angle in (frame.roll_deg, frame.pitch_deg, frame.heading_deg)),
         *(_quantise(v, GYRO_SCALE) for v in frame.gyro_deg_s),
         *(_quantise(v, ACCEL_SCALE) for v in frame.accel_g),
-        round(frame.latitude_deg * 1e7), round(frame.longitude_deg * 1e7),
-        round(frame.altitude_m * 1e3),
+        _quantise(frame.latitude_deg, LATLON_SCALE, 32),
+        _quantise(frame.longitude_deg, LATLON_SCALE, 32),
+        _quantise(frame.altitude_m, ALTITUDE_SCALE, 32),
         *(_quantise(v, VELOCITY_SCALE) for v in frame.velocity_ned_m_s),
         frame.status, *frame.poll_data, round(frame.time_of_week_s / TIME_SCALE_S) % 2**32,
         frame.poll_type)
@@ -106,19 +117,21 @@ def encode(frame, byte_order='little'):
     return data
 
 
-def wrap_deg(angle):
-    """Degrees in [-180, 180): what an int16 of 360/32768 deg can hold."""
-    return (angle + 180.0) % 360.0 - 180.0
-
-
 class FrameParser:
     """Finds frames in a byte stream. On a bad checksum it drops one byte and rescans;
     a partial header at the end of the buffer is kept; the buffer is capped.
 
-    Auto-detection (frame_length 0): byte 57 of a 63-byte frame may hold a valid 58-byte
-    checksum (the emulator writes one), so the longer length is tried first, and the parser
-    locks onto a length once a frame is confirmed by its checksum and the next header."""
+    Detection (frame_length 0) rests on what data cannot fake: a checksum matches by
+    chance one time in 256 (and, at some attitudes, every time), but a header that
+    follows each of LOCK_FRAMES frames of one length, longer than any chain of the other
+    length from the same start, does not happen by chance. Until then nothing is emitted;
+    at lock every frame in the buffer is emitted, in order, including one that garbage
+    followed. Locked, a frame at the locked length is emitted when its checksum holds;
+    a checksum failure or a frame that no header follows counts as a failure, and a run
+    of UNLOCK_AFTER_FAILURES of them (the device changed its format) starts detection
+    again. A fixed frame_length never unlocks."""
 
+    LOCK_FRAMES = 3
     UNLOCK_AFTER_FAILURES = 10
 
     def __init__(self, frame_length=0):
@@ -130,60 +143,106 @@ class FrameParser:
         self.frames = 0
         self.checksum_failures = 0
         self.bytes_discarded = 0
+        self.locks = 0  # how often detection settled on a length
         self._failures_in_a_row = 0
+        self._after_frame = False  # the buffer starts where the last emitted frame ended
 
     def feed(self, data):
         """Complete, checksum-valid frames (bytes) found in the stream so far."""
         self.buffer += data
         found = []
-        buffer = self.buffer
         while True:
-            start = buffer.find(HEADER)
-            if start < 0:
-                keep = next((k for k in (2, 1) if buffer.endswith(HEADER[:k])), 0)
-                self._discard(len(buffer) - keep)
+            if self.locked_length is None and not self._detect():
+                self._to_header()
                 break
-            self._discard(start)
-            length = self._frame_length_at_start()
-            if length is None:
+            if self._parse_locked(found):
                 break
-            if length:
-                found.append(bytes(buffer[:length]))
-                self.frames += 1
-                self._failures_in_a_row = 0
-                del buffer[:length]
-            else:
-                self.checksum_failures += 1
-                self._failures_in_a_row += 1
-                if not self.frame_length and self._failures_in_a_row >= self.UNLOCK_AFTER_FAILURES:
-                    self.locked_length = None  # the device may have changed its format
-                self._discard(1)
-        if len(buffer) > MAX_BUFFER:
-            self._discard(len(buffer) - MAX_BUFFER)
+        if len(self.buffer) > MAX_BUFFER:
+            self._discard(len(self.buffer) - MAX_BUFFER)
+            self._after_frame = False
         return found
 
-    def _valid(self, length):
-        return (len(self.buffer) >= length
-                and xor(memoryview(self.buffer)[:length - 1]) == self.buffer[length - 1])
+    def _valid(self, start, length):
+        end = start + length
+        return (len(self.buffer) >= end
+                and xor(memoryview(self.buffer)[start:end - 1]) == self.buffer[end - 1])
 
-    def _frame_length_at_start(self):
-        """Length of the valid frame at the buffer's start, 0 if there is none, None to
-        wait for more bytes."""
-        if self.locked_length:
-            if len(self.buffer) < self.locked_length:
-                return None
-            return self.locked_length if self._valid(self.locked_length) else 0
-        longest = max(FRAME_LENGTHS)
-        decided = len(self.buffer) >= longest + len(HEADER)
-        for length in sorted(FRAME_LENGTHS, reverse=True):
-            if self._valid(length):
-                if self.buffer[length:length + len(HEADER)] == HEADER:
+    def _chain(self, start, length):
+        """(frames of this length from start, each checksum-valid and followed by a
+        header; whether the chain may still grow with more bytes)."""
+        count = 0
+        while True:
+            end = start + length
+            if len(self.buffer) < end + len(HEADER):
+                return count, True
+            if not self._valid(start, length) or self.buffer[end:end + len(HEADER)] != HEADER:
+                return count, False
+            count += 1
+            start = end
+
+    def _detect(self):
+        """Lock onto a length if the buffer proves one; True once locked."""
+        start = self.buffer.find(HEADER)
+        while start >= 0:
+            chains = {length: self._chain(start, length) for length in FRAME_LENGTHS}
+            for length, (count, _) in chains.items():
+                rivals = [chains[other] for other in FRAME_LENGTHS if other != length]
+                if count >= self.LOCK_FRAMES and all(
+                        rival < count and not growing for rival, growing in rivals):
                     self.locked_length = length
-                    return length
-                # valid, but only the next header tells a 58-byte frame from the start
-                # of a 63-byte one: wait for it, unless the bytes are all there already
-                return length if decided else None
-        return 0 if len(self.buffer) >= longest else None
+                    self.locks += 1
+                    self._failures_in_a_row = 0
+                    self._after_frame = False
+                    return True
+            if any(growing for _, growing in chains.values()):
+                return False  # this start may still prove a length: wait for bytes
+            start = self.buffer.find(HEADER, start + 1)
+        return False
+
+    def _to_header(self):
+        """Drop what cannot begin a frame (a partial header at the end stays); True if a
+        header now starts the buffer."""
+        start = self.buffer.find(HEADER)
+        if start < 0:
+            keep = next((k for k in (2, 1) if self.buffer.endswith(HEADER[:k])), 0)
+            self._discard(len(self.buffer) - keep)
+            return False
+        self._discard(start)
+        return True
+
+    def _parse_locked(self, found):
+        """Frames at the locked length into found; True when the buffer is used up,
+        False when detection must start again."""
+        buffer = self.buffer
+        while True:
+            discarded = self.bytes_discarded
+            at_header = self._to_header()
+            if self._after_frame and (at_header or self.bytes_discarded > discarded):
+                # a header right after a frame confirms its length; other bytes do not
+                if self.bytes_discarded > discarded:
+                    self._fail()
+                else:
+                    self._failures_in_a_row = 0
+                self._after_frame = False
+            if self.locked_length is None:
+                return False
+            length = self.locked_length
+            if not at_header or len(buffer) < length:
+                return True
+            if self._valid(0, length):
+                found.append(bytes(buffer[:length]))
+                self.frames += 1
+                del buffer[:length]
+                self._after_frame = True
+            else:
+                self.checksum_failures += 1
+                self._fail()
+                self._discard(1)
+
+    def _fail(self):
+        self._failures_in_a_row += 1
+        if not self.frame_length and self._failures_in_a_row >= self.UNLOCK_AFTER_FAILURES:
+            self.locked_length = None  # the device may have changed its format
 
     def _discard(self, count):
         if count > 0:
