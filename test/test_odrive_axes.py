@@ -2,6 +2,8 @@
 import math
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from jethr2_hw.odrive import cansimple as cs
 from jethr2_hw.odrive.axes import AxisBook
@@ -119,3 +121,74 @@ def test_foreign_frames_are_ignored_and_traffic_is_counted(book):
     assert book.traffic(0.5, window_s=1.0) == {8: 4.0, 0: 2.0}  # 2 + 1 frames in 0.5 s
     assert book.traffic(1.0, window_s=1.0) == {8: 2.0, 0: 1.0}  # a window ends: new counts
     assert book.traffic(1.5, window_s=1.0) == {}
+
+
+def test_054_effort_is_nan_not_a_setpoint():
+    book = AxisBook({'left_knee': KNEE}, '0.5.4', TIMEOUT_S)
+    heartbeat(KNEE, AxisState.CLOSED_LOOP_CONTROL, 0.0, book)
+    feed(book, cs.encode_encoder_estimates(KNEE.node_id, 0.0, 0.0), 0.0)
+    feed(book, cs.encode_iq(KNEE.node_id, 0.0, 2.5), 0.0)  # (Id setpoint, Iq setpoint)
+    _, _, _, efforts, _ = book.joint_sample(0.1, iq_age_limit_s=0.3)
+    assert math.isnan(efforts[0])
+
+
+def test_unknown_states_and_error_bits_are_reported_by_number(book):
+    heartbeat(KNEE, 13, 0.0, book)  # ENCODER_HALL_PHASE_CALIBRATION, 0.5.4-0.5.6
+    assert book.report('left_knee', 0.0)[2]['state'] == 'ENCODER_HALL_PHASE_CALIBRATION'
+    heartbeat(KNEE, 200, 0.1, book, axis_error=0x40, motor_flag=True)
+    feed(book, cs.encode_motor_error(KNEE.node_id, 1 << 36 | 0x8), 0.11)
+    level, message, values = book.report('left_knee', 0.12)
+    assert values['state'] == '200 (unknown)' and level == 'ERROR'
+    assert message == 'MOTOR_FAILED, motor:DRV_FAULT, motor:bit 36'
+    assert book.failure('left_knee', book.live(0.12)) == message
+    heartbeat(ANKLE, 77, 0.12, book)
+    assert book.failure('left_ankle_pitch', book.live(0.12)) == 'state 77 (unknown)'
+
+
+def test_a_controller_error_of_056_is_asked_for_and_named(book):
+    requests = feed(book, cs.encode_heartbeat(KNEE.node_id, cs.Heartbeat(
+        0x200, AxisState.IDLE, controller_error_flag=True)), 0.0)
+    assert cs.get_request(KNEE.node_id, Cmd.GET_CONTROLLER_ERROR) in requests
+    feed(book, cs.encode_u32_reply(KNEE.node_id, Cmd.GET_CONTROLLER_ERROR, 0x80), 0.01)
+    assert 'controller:SPINOUT_DETECTED' in book.report('left_knee', 0.02)[1]
+
+
+def test_non_finite_estimates_are_refused_and_counted(book):
+    heartbeat(KNEE, AxisState.CLOSED_LOOP_CONTROL, 0.0, book)
+    feed(book, cs.encode_encoder_estimates(KNEE.node_id, 1.0, 0.0), 0.0)
+    feed(book, cs.encode_encoder_estimates(KNEE.node_id, math.nan, math.inf), 0.01)
+    _, positions, _, _, _ = book.joint_sample(0.02)
+    assert positions == [pytest.approx(KNEE.to_joint_angle(1.0))]
+    assert book.invalid_frames == 1
+
+
+CAN_FRAMES = st.tuples(
+    st.one_of(st.integers(0, 0x7FF), st.builds(lambda n, c: n << 5 | c, st.sampled_from(
+        [KNEE.node_id, ANKLE.node_id]), st.sampled_from([int(c) for c in Cmd]))),
+    st.binary(max_size=8), st.booleans(), st.booleans(), st.booleans())
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.sampled_from(cs.FIRMWARES), st.lists(CAN_FRAMES, max_size=60))
+def test_property_no_frame_on_the_bus_breaks_the_book(firmware, frames):
+    """Any id, length, bytes, flags and order, duplicates included: nothing raises, and
+    each axis's state is what its last well-formed heartbeat said."""
+    book = AxisBook({'left_knee': KNEE, 'left_ankle_pitch': ANKLE}, firmware, TIMEOUT_S)
+    expected = {}
+    for k, (arbitration, data, extended, remote, error) in enumerate(frames * 2):
+        now = 0.001 * k
+        for request in book.receive(arbitration, data, now, extended, remote, error):
+            assert request[2] and cs.split_id(request[0])[0] in (KNEE.node_id, ANKLE.node_id)
+        node, cmd = cs.split_id(arbitration)
+        if (cmd == Cmd.HEARTBEAT and len(data) >= 5 and not (extended or remote or error)
+                and node in (KNEE.node_id, ANKLE.node_id)):
+            expected[node] = data[4]
+        for name in ('left_knee', 'left_ankle_pitch'):
+            book.report(name, now)
+            book.failure(name, book.live(now))
+        book.keepalive(now, 0.05)
+        names, positions, velocities, efforts, _ = book.joint_sample(now, 0.3)
+        assert all(math.isfinite(v) for v in positions + velocities)
+    for axis in (KNEE, ANKLE):
+        status = book.status[axis.name]
+        assert (status.heartbeat.state if status.heartbeat else None) == expected.get(axis.node_id)

@@ -4,6 +4,8 @@ import math
 import struct
 
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from jethr2_hw.odrive import cansimple as cs
 from jethr2_hw.odrive.joints import JointAxis, load_joint_axes
@@ -47,12 +49,14 @@ def test_requests_are_rtr_and_controller_error_needs_056():
         cs.arbitration_id(64, cs.Cmd.HEARTBEAT)
 
 
-def test_heartbeat_flags_exist_on_056_only():
+def test_heartbeat_flags_exist_on_056_only_and_trajectory_done_on_every_05x():
     hb = cs.Heartbeat(0x40, 1, motor_error_flag=True, trajectory_done=True)
     _, data, _ = cs.encode_heartbeat(3, hb, '0.5.6')
     assert cs.decode_heartbeat(data, '0.5.6') == hb
-    _, old, _ = cs.encode_heartbeat(3, hb, '0.5.5')
-    assert cs.decode_heartbeat(old, '0.5.5') == cs.Heartbeat(0x40, 1)
+    for firmware in ('0.5.4', '0.5.5'):
+        _, old, _ = cs.encode_heartbeat(3, hb, firmware)
+        assert old[5:7] == b'\0\0' and old[7] == 0x80
+        assert cs.decode_heartbeat(old, firmware) == cs.Heartbeat(0x40, 1, trajectory_done=True)
 
 
 def test_replies_round_trip():
@@ -68,7 +72,72 @@ def test_replies_round_trip():
 def test_error_bits_by_name():
     assert cs.error_names(0x40 | 0x800, cs.AXIS_ERRORS) == ['MOTOR_FAILED', 'WATCHDOG_TIMER_EXPIRED']
     assert cs.error_names(0x1008, cs.MOTOR_ERRORS) == ['DRV_FAULT', 'CURRENT_LIMIT_VIOLATION']
-    assert cs.error_names(0x10000000, cs.MOTOR_ERRORS) == ['0x10000000']
+    assert cs.error_names(0x10000000, cs.MOTOR_ERRORS) == ['UNKNOWN_TORQUE']
+    assert cs.error_names(0x800000000 | 1 << 36, cs.MOTOR_ERRORS) == ['UNBALANCED_PHASES', 'bit 36']
+    assert cs.error_names(0x200, cs.ENCODER_ERRORS) == ['HALL_NOT_CALIBRATED_YET']
+    assert cs.error_names(0x80 | 0x100, cs.CONTROLLER_ERRORS) == ['SPINOUT_DETECTED', 'bit 8']
+    assert cs.error_names(0, cs.AXIS_ERRORS) == []
+
+
+def test_the_firmware_s_axis_states():
+    assert cs.state_name(12) == 'ENCODER_HALL_POLARITY_CALIBRATION'
+    assert cs.state_name(13) == 'ENCODER_HALL_PHASE_CALIBRATION'
+    assert cs.state_name(5) == '5 (unknown)'  # SENSORLESS_CONTROL left 0.5.x
+    assert cs.state_name(255) == '255 (unknown)'
+
+
+@given(st.integers(0, 255))
+def test_property_every_state_byte_has_a_name(state):
+    name = cs.state_name(state)
+    known = {s.value: s.name for s in cs.AxisState}
+    assert name == known.get(state, f'{state} (unknown)')
+
+
+@pytest.mark.parametrize('table, width', [
+    (cs.AXIS_ERRORS, 32), (cs.MOTOR_ERRORS, 64), (cs.ENCODER_ERRORS, 32),
+    (cs.CONTROLLER_ERRORS, 32)])
+@given(bits=st.integers(0, 2**64 - 1))
+def test_property_every_error_bit_is_named_or_numbered(table, width, bits):
+    bits &= (1 << width) - 1
+    names = cs.error_names(bits, table)
+    assert len(names) == bin(bits).count('1')  # one entry per set bit, none hidden
+    for bit in range(width):
+        if bits >> bit & 1:
+            assert table.get(1 << bit, f'bit {bit}') in names
+
+
+@given(st.sampled_from(cs.FIRMWARES), st.binary(min_size=5, max_size=8))
+def test_property_any_heartbeat_decodes(firmware, data):
+    hb = cs.decode_heartbeat(data, firmware)
+    assert hb.axis_error == int.from_bytes(data[:4], 'little') and hb.state == data[4]
+    full = len(data) == 8
+    assert hb.trajectory_done == (full and bool(data[7] & 0x80))
+    flags = (hb.motor_error_flag, hb.encoder_error_flag, hb.controller_error_flag)
+    if firmware == '0.5.6' and full:
+        assert flags == (bool(data[5]), bool(data[6]), bool(data[7] & 1))
+    else:
+        assert flags == (False, False, False)
+
+
+def test_get_iq_of_054_is_two_setpoints():
+    _, data, _ = cs.encode_iq(2, 0.5, 3.0)
+    assert cs.decode_iq(data, '0.5.4') == cs.IqReply(iq_setpoint=3.0, id_setpoint=0.5)
+    for firmware in ('0.5.5', '0.5.6'):
+        assert cs.decode_iq(data, firmware) == cs.IqReply(iq_setpoint=0.5, iq_measured=3.0)
+
+
+FLOAT32 = st.floats(width=32, allow_nan=False)
+
+
+@given(st.integers(0, 63), FLOAT32, st.floats(-1e6, 1e6), st.floats(-1e6, 1e6))
+def test_property_set_input_pos_round_trips_and_clamps(node, position, velocity_ff, torque_ff):
+    arbitration, data, rtr = cs.set_input_pos(node, position, velocity_ff, torque_ff)
+    assert cs.split_id(arbitration) == (node, cs.Cmd.SET_INPUT_POS) and len(data) == 8
+    got_position, got_velocity, got_torque = cs.decode_set_input_pos(data)
+    assert got_position == position
+    for sent, got in ((velocity_ff, got_velocity), (torque_ff, got_torque)):
+        assert got == pytest.approx(max(-32.768, min(32.767, round(sent * 1000) / 1000)),
+                                    abs=1e-9)
 
 
 def test_bus_load_of_ten_axes_at_250_hz_matches_the_reference():

@@ -32,8 +32,8 @@ class AxisStatus:
         names = cs.error_names(hb.axis_error, cs.AXIS_ERRORS) if hb else []
         names += [f'motor:{n}' for n in cs.error_names(self.motor_error, cs.MOTOR_ERRORS)]
         names += [f'encoder:{n}' for n in cs.error_names(self.encoder_error, cs.ENCODER_ERRORS)]
-        if self.controller_error:
-            names.append(f'controller:0x{self.controller_error:x}')
+        names += [f'controller:{n}'
+                  for n in cs.error_names(self.controller_error, cs.CONTROLLER_ERRORS)]
         return names
 
     def in_closed_loop(self):
@@ -50,6 +50,8 @@ class AxisBook:
         self.status = {name: AxisStatus() for name in axes}
         self.lock = threading.Lock()
         self.urgent = False  # an axis changed state or errors: report at once
+        self.foreign_frames = 0  # from a node id that is none of our axes
+        self.invalid_frames = 0  # ours, but a length or value no firmware sends
         self._frames = {}  # payload bytes -> frames, both directions, for the bus load
         self._frames_since_s = None
 
@@ -69,45 +71,75 @@ class AxisBook:
             return []
         node, cmd = cs.split_id(arbitration_id)
         axis = self.by_node.get(node)
-        if axis is None or remote:
+        if axis is None:
+            self.foreign_frames += 1
             return []
+        if remote:
+            return []  # a request of another host on the bus, not an answer
         data = bytes(data)
-        requests = []
         with self.lock:
             self._count(len(data), now)
             status = self.status[axis.name]
             if cmd == Cmd.HEARTBEAT and len(data) >= 5:
-                hb = cs.decode_heartbeat(data, self.firmware)
-                before = status.errors(), status.heartbeat.state if status.heartbeat else None
-                status.heartbeat, status.heartbeat_s = hb, now
-                if hb.state == AxisState.CLOSED_LOOP_CONTROL:
-                    status.seen_closed_loop = True
-                elif status.enabled and hb.state == AxisState.IDLE:
-                    status.enabled = False  # it dropped out (an error, a reboot): re-enable
-                if hb.axis_error or hb.motor_error_flag or hb.encoder_error_flag:
-                    requests += [Cmd.GET_MOTOR_ERROR, Cmd.GET_ENCODER_ERROR]
-                else:
-                    status.motor_error = status.encoder_error = 0
-                if (status.errors(), hb.state) != before:
-                    self.urgent = True
-            elif cmd == Cmd.GET_ENCODER_ESTIMATES and len(data) == 8:
+                return [cs.get_request(node, request, self.firmware)
+                        for request in self._heartbeat(status, data, now)]
+            if cmd == Cmd.GET_ENCODER_ESTIMATES and len(data) == 8:
+                position, velocity = cs.decode_encoder_estimates(data)
+                if not (math.isfinite(position) and math.isfinite(velocity)):
+                    self.invalid_frames += 1
                 # 0.5.6 reads 0 here until the axis has been in closed loop once
-                if status.seen_closed_loop or self.firmware != '0.5.6':
-                    position, velocity = cs.decode_encoder_estimates(data)
+                elif status.seen_closed_loop or self.firmware != '0.5.6':
                     status.position_turns, status.velocity_turns_s = position, velocity
                     status.estimate_s = now
-            elif cmd == Cmd.GET_ENCODER_COUNT and len(data) == 8 and not status.seen_closed_loop:
-                shadow, _ = cs.decode_encoder_count(data)
-                status.position_turns, status.velocity_turns_s = shadow / axis.encoder_cpr, 0.0
-                status.estimate_s = now
+            elif cmd == Cmd.GET_ENCODER_COUNT and len(data) == 8:
+                if not status.seen_closed_loop:
+                    shadow, _ = cs.decode_encoder_count(data)
+                    status.position_turns = shadow / axis.encoder_cpr
+                    status.velocity_turns_s, status.estimate_s = 0.0, now
             elif cmd == Cmd.GET_IQ and len(data) == 8:
-                status.iq_a, status.iq_s = cs.decode_iq(data)[1], now
+                measured = cs.decode_iq(data, self.firmware).iq_measured
+                if measured is not None and not math.isfinite(measured):
+                    self.invalid_frames += 1
+                else:  # None on 0.5.4, which sends no measurement: the effort is NaN
+                    status.iq_a, status.iq_s = measured, now
             elif cmd == Cmd.GET_MOTOR_ERROR and len(data) == 8:
-                self.urgent |= status.motor_error != cs.decode_motor_error(data)
-                status.motor_error = cs.decode_motor_error(data)
+                self._set_error(status, 'motor_error', cs.decode_motor_error(data))
             elif cmd == Cmd.GET_ENCODER_ERROR and len(data) >= 4:
-                status.encoder_error = cs.decode_u32(data)
-        return [cs.get_request(node, request, self.firmware) for request in requests]
+                self._set_error(status, 'encoder_error', cs.decode_u32(data))
+            elif cmd == Cmd.GET_CONTROLLER_ERROR and len(data) >= 4:
+                self._set_error(status, 'controller_error', cs.decode_u32(data))
+            elif cmd in (Cmd.HEARTBEAT, Cmd.GET_ENCODER_ESTIMATES, Cmd.GET_ENCODER_COUNT,
+                         Cmd.GET_IQ, Cmd.GET_MOTOR_ERROR, Cmd.GET_ENCODER_ERROR,
+                         Cmd.GET_CONTROLLER_ERROR):
+                self.invalid_frames += 1  # too short for what it says it is
+        return []
+
+    def _heartbeat(self, status, data, now):
+        """A heartbeat into the status; returns the error requests it calls for."""
+        hb = cs.decode_heartbeat(data, self.firmware)
+        before = status.errors(), status.heartbeat.state if status.heartbeat else None
+        status.heartbeat, status.heartbeat_s = hb, now
+        if hb.state == AxisState.CLOSED_LOOP_CONTROL:
+            status.seen_closed_loop = True
+        elif status.enabled and hb.state == AxisState.IDLE:
+            status.enabled = False  # it dropped out (an error, a reboot): re-enable
+        requests = []
+        if hb.axis_error or hb.motor_error_flag or hb.encoder_error_flag:
+            requests += [Cmd.GET_MOTOR_ERROR, Cmd.GET_ENCODER_ERROR]
+        else:
+            status.motor_error = status.encoder_error = 0
+        if self.firmware == '0.5.6' and (hb.controller_error_flag
+                                         or hb.axis_error & cs.AXIS_ERROR_BITS['CONTROLLER_FAILED']):
+            requests.append(Cmd.GET_CONTROLLER_ERROR)
+        elif not hb.axis_error:
+            status.controller_error = 0
+        if (status.errors(), hb.state) != before:
+            self.urgent = True
+        return requests
+
+    def _set_error(self, status, field, bits):
+        self.urgent |= getattr(status, field) != bits
+        setattr(status, field, bits)
 
     # -- questions ---------------------------------------------------------------------------
     def stale(self, name, now):
@@ -132,7 +164,7 @@ class AxisBook:
         status = self.status[name]
         if name not in live:
             return 'stale'
-        state = AxisState(status.heartbeat.state).name if status.heartbeat else '?'
+        state = cs.state_name(status.heartbeat.state) if status.heartbeat else '?'
         return ', '.join(status.errors()) or f'state {state}'
 
     # -- what the node does with them --------------------------------------------------------
@@ -187,7 +219,8 @@ class AxisBook:
                 positions.append(axis.to_joint_angle(status.position_turns))
                 velocities.append(axis.to_joint_velocity(status.velocity_turns_s))
                 if iq_age_limit_s is not None:
-                    fresh = status.iq_s is not None and now - status.iq_s <= iq_age_limit_s
+                    fresh = (status.iq_a is not None and status.iq_s is not None
+                             and now - status.iq_s <= iq_age_limit_s)
                     efforts.append(axis.joint_torque_from_iq(status.iq_a) if fresh else math.nan)
                 newest = max(newest or 0.0, status.estimate_s)
         return names, positions, velocities, efforts, newest
@@ -216,7 +249,7 @@ class AxisBook:
             status = self.status[name]
             hb = status.heartbeat
             values = {'node_id': axis.node_id,
-                      'state': AxisState(hb.state).name if hb else 'unknown',
+                      'state': cs.state_name(hb.state) if hb else 'unknown',
                       'errors': ', '.join(status.errors()) or 'none',
                       'heartbeat_age_s': (f'{now - status.heartbeat_s:.3f}'
                                           if status.heartbeat_s else 'never'),

@@ -33,6 +33,9 @@ class Cmd(enum.IntEnum):
     GET_CONTROLLER_ERROR = 0x1D
 
 
+# The enums below are those of Firmware/odrive-interface.yaml at fw-v0.5.4, fw-v0.5.5 and
+# fw-v0.5.6, which agree on every value used here. A value outside them (newer firmware,
+# a faulty node) is data: it is reported by number, never raised.
 class AxisState(enum.IntEnum):
     UNDEFINED = 0
     IDLE = 1
@@ -45,6 +48,16 @@ class AxisState(enum.IntEnum):
     LOCKIN_SPIN = 9
     ENCODER_DIR_FIND = 10
     HOMING = 11
+    ENCODER_HALL_POLARITY_CALIBRATION = 12
+    ENCODER_HALL_PHASE_CALIBRATION = 13
+
+
+def state_name(state):
+    """The name of an axis state, or its number for one the firmware does not define."""
+    try:
+        return AxisState(state).name
+    except ValueError:
+        return f'{state} (unknown)'
 
 
 class ControlMode(enum.IntEnum):
@@ -63,6 +76,7 @@ class InputMode(enum.IntEnum):
     TRAP_TRAJ = 5
     TORQUE_RAMP = 6
     MIRROR = 7
+    TUNING = 8
 
 
 AXIS_ERRORS = {0x1: 'INVALID_STATE', 0x40: 'MOTOR_FAILED', 0x80: 'SENSORLESS_ESTIMATOR_FAILED',
@@ -71,25 +85,39 @@ AXIS_ERRORS = {0x1: 'INVALID_STATE', 0x40: 'MOTOR_FAILED', 0x80: 'SENSORLESS_EST
                0x2000: 'MAX_ENDSTOP_PRESSED', 0x4000: 'ESTOP_REQUESTED',
                0x20000: 'HOMING_WITHOUT_ENDSTOP', 0x40000: 'OVER_TEMP',
                0x80000: 'UNKNOWN_POSITION'}
-MOTOR_ERRORS = {0x1: 'PHASE_RESISTANCE_OUT_OF_RANGE', 0x2: 'PHASE_INDUCTANCE_OUT_OF_RANGE',
-                0x8: 'DRV_FAULT', 0x10: 'CONTROL_DEADLINE_MISSED', 0x80: 'MODULATION_MAGNITUDE',
-                0x400: 'CURRENT_SENSE_SATURATION', 0x1000: 'CURRENT_LIMIT_VIOLATION',
-                0x20000: 'MOTOR_THERMISTOR_OVER_TEMP', 0x40000: 'FET_THERMISTOR_OVER_TEMP'}
+AXIS_ERROR_BITS = {name: bit for bit, name in AXIS_ERRORS.items()}
+MOTOR_ERRORS = {  # 64 bits wide: bits 32-35 exist
+    0x1: 'PHASE_RESISTANCE_OUT_OF_RANGE', 0x2: 'PHASE_INDUCTANCE_OUT_OF_RANGE',
+    0x8: 'DRV_FAULT', 0x10: 'CONTROL_DEADLINE_MISSED', 0x80: 'MODULATION_MAGNITUDE',
+    0x400: 'CURRENT_SENSE_SATURATION', 0x1000: 'CURRENT_LIMIT_VIOLATION',
+    0x10000: 'MODULATION_IS_NAN', 0x20000: 'MOTOR_THERMISTOR_OVER_TEMP',
+    0x40000: 'FET_THERMISTOR_OVER_TEMP', 0x80000: 'TIMER_UPDATE_MISSED',
+    0x100000: 'CURRENT_MEASUREMENT_UNAVAILABLE', 0x200000: 'CONTROLLER_FAILED',
+    0x400000: 'I_BUS_OUT_OF_RANGE', 0x800000: 'BRAKE_RESISTOR_DISARMED',
+    0x1000000: 'SYSTEM_LEVEL', 0x2000000: 'BAD_TIMING', 0x4000000: 'UNKNOWN_PHASE_ESTIMATE',
+    0x8000000: 'UNKNOWN_PHASE_VEL', 0x10000000: 'UNKNOWN_TORQUE',
+    0x20000000: 'UNKNOWN_CURRENT_COMMAND', 0x40000000: 'UNKNOWN_CURRENT_MEASUREMENT',
+    0x80000000: 'UNKNOWN_VBUS_VOLTAGE', 0x100000000: 'UNKNOWN_VOLTAGE_COMMAND',
+    0x200000000: 'UNKNOWN_GAINS', 0x400000000: 'CONTROLLER_INITIALIZING',
+    0x800000000: 'UNBALANCED_PHASES'}
 ENCODER_ERRORS = {0x1: 'UNSTABLE_GAIN', 0x2: 'CPR_POLEPAIRS_MISMATCH', 0x4: 'NO_RESPONSE',
+                  0x8: 'UNSUPPORTED_ENCODER_MODE', 0x10: 'ILLEGAL_HALL_STATE',
                   0x20: 'INDEX_NOT_FOUND_YET', 0x40: 'ABS_SPI_TIMEOUT', 0x80: 'ABS_SPI_COM_FAIL',
-                  0x100: 'ABS_SPI_NOT_READY'}
+                  0x100: 'ABS_SPI_NOT_READY', 0x200: 'HALL_NOT_CALIBRATED_YET'}
+CONTROLLER_ERRORS = {0x1: 'OVERSPEED', 0x2: 'INVALID_INPUT_MODE', 0x4: 'UNSTABLE_GAIN',
+                     0x8: 'INVALID_MIRROR_AXIS', 0x10: 'INVALID_LOAD_ENCODER',
+                     0x20: 'INVALID_ESTIMATE', 0x40: 'INVALID_CIRCULAR_RANGE',
+                     0x80: 'SPINOUT_DETECTED'}
 
 FF_SCALE = 0.001  # Set_Input_Pos feed-forwards: int16 in 0.001 turn/s and 0.001 N m
 INT16 = (-32768, 32767)
 
 
 def error_names(bits, table):
-    """Names of the set bits; unknown bits as hex, so nothing is hidden."""
-    names = [name for bit, name in table.items() if bits & bit]
-    unknown = bits & ~sum(table)
-    if unknown:
-        names.append(f'0x{unknown:x}')
-    return names
+    """Names of the set bits, lowest first; a bit the table does not know as 'bit N', so
+    nothing is hidden."""
+    return [table.get(1 << bit, f'bit {bit}') for bit in range(bits.bit_length())
+            if bits >> bit & 1]
 
 
 def arbitration_id(node_id, cmd):
@@ -179,21 +207,26 @@ class Heartbeat:
 
 
 def encode_heartbeat(node, hb, firmware='0.5.6'):
+    last = int(hb.trajectory_done) << 7  # byte 7 bit 7 on every firmware here
     if firmware == '0.5.6':
         data = struct.pack('<IBBBB', hb.axis_error, hb.state, hb.motor_error_flag,
-                           hb.encoder_error_flag,
-                           int(hb.controller_error_flag) | int(hb.trajectory_done) << 7)
+                           hb.encoder_error_flag, int(hb.controller_error_flag) | last)
     else:
-        data = struct.pack('<IB3x', hb.axis_error, hb.state)
+        data = struct.pack('<IB2xB', hb.axis_error, hb.state, last)
     return arbitration_id(node, Cmd.HEARTBEAT), data, False
 
 
 def decode_heartbeat(data, firmware='0.5.6'):
+    """Heartbeat of 5 to 8 bytes: the error flags exist on 0.5.6 only, trajectory_done
+    (byte 7 bit 7) from 0.5.3 on."""
     axis_error, state = struct.unpack_from('<IB', data)
-    if firmware != '0.5.6' or len(data) < 8:
+    if len(data) < 8:
         return Heartbeat(axis_error, state)
+    trajectory_done = bool(data[7] & 0x80)
+    if firmware != '0.5.6':
+        return Heartbeat(axis_error, state, trajectory_done=trajectory_done)
     return Heartbeat(axis_error, state, bool(data[5]), bool(data[6]), bool(data[7] & 1),
-                     bool(data[7] & 0x80))
+                     trajectory_done)
 
 
 def encode_encoder_estimates(node, position_turns, velocity_turns_s):
@@ -236,8 +269,20 @@ def encode_iq(node, setpoint, measured):
     return arbitration_id(node, Cmd.GET_IQ), struct.pack('<ff', setpoint, measured), False
 
 
-def decode_iq(data):
-    return struct.unpack_from('<ff', data)
+@dataclass
+class IqReply:
+    iq_setpoint: float  # A
+    iq_measured: float = None  # A; None where the firmware does not send it
+    id_setpoint: float = None  # A; 0.5.4 only
+
+
+def decode_iq(data, firmware='0.5.6'):
+    """Get_Iq: 0.5.5 and 0.5.6 answer (Iq setpoint, Iq measured); 0.5.4 answers (Id
+    setpoint, Iq setpoint) and so no measurement at all."""
+    first, second = struct.unpack_from('<ff', data)
+    if firmware == '0.5.4':
+        return IqReply(iq_setpoint=second, id_setpoint=first)
+    return IqReply(iq_setpoint=first, iq_measured=second)
 
 
 def encode_bus_voltage_current(node, vbus, ibus, firmware='0.5.6'):

@@ -87,7 +87,10 @@ class OdriveBridgeNode(Node):
                           clock=self._wall)
         self.create_timer(self.values['keepalive_period'] / 2, self.keep_alive, clock=self._wall)
         self.create_timer(COUNT_POLL_S, self.poll_positions_before_closed_loop, clock=self._wall)
-        if self.values['effort_rate_hz'] > 0:
+        if self.values['effort_rate_hz'] > 0 and self.values['firmware'] == '0.5.4':
+            # its Get_Iq answers (Id, Iq) setpoints: no measurement to present as effort
+            self.get_logger().warn('firmware 0.5.4 reports no measured Iq: effort is NaN')
+        elif self.values['effort_rate_hz'] > 0:
             self.create_timer(1.0 / self.values['effort_rate_hz'], self.poll_iq, clock=self._wall)
         self.create_timer(URGENT_CHECK_S, self.check_urgent, clock=self._wall)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics, clock=self._wall)
@@ -274,12 +277,19 @@ class OdriveBridgeNode(Node):
         else:
             level = 'WARN' if worst > 0.8 else 'OK'
             message = f'bus load {100 * typical:.0f}-{100 * worst:.0f} %'
+        effort = ('NaN: firmware 0.5.4 reports no measured Iq'
+                  if self.values['firmware'] == '0.5.4' else
+                  f'Get_Iq at {self.values["effort_rate_hz"]} Hz')
         statuses.append(('odrive_bridge: bus', self.values['can_channel'], level, message,
-                         {'frames_per_s': f'{sum(rate.values()):.0f}',
+                         {'effort': effort,
+                          'frames_per_s': f'{sum(rate.values()):.0f}',
                           'bus_load_typical_pct': f'{100 * typical:.1f}',
                           'bus_load_worst_pct': f'{100 * worst:.1f}',
                           'reconnects': self.link.reconnects,
                           'send_failures': self.link.send_failures,
+                          'malformed_frames': self.link.malformed_frames,
+                          'invalid_frames': self.book.invalid_frames,
+                          'foreign_frames': self.book.foreign_frames,
                           'rejected_commands': self.rejected,
                           'emergency_stop': self.emergency_stop}))
         self.diagnostics_pub.publish(diagnostic_array(

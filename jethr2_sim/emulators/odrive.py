@@ -36,7 +36,8 @@ class VirtualAxis:
     position_gain: float = 60.0  # 1/s: position loop bandwidth
     entered_closed_loop: bool = False
     silenced: bool = False  # sends nothing at all (a cut cable)
-    iq_measured: float = 0.0  # A, what Get_Iq answers (a test sets it)
+    iq_setpoint: float = 0.0  # A, what Get_Iq answers (a test sets them)
+    iq_measured: float = 0.0
     last_frame_s: float = field(default_factory=time.monotonic)
     commands: int = 0
 
@@ -67,6 +68,7 @@ class OdriveEmulator:
         self.lock = threading.Lock()
         self.frames_received = 0
         self.frames_sent = 0
+        self.observer = None  # called (node, cmd, data) for every frame an axis takes
         self._stop = threading.Event()
         self._thread = None
 
@@ -104,6 +106,8 @@ class OdriveEmulator:
         axis.last_frame_s = time.monotonic()
         axis.commands += 1
         data = bytes(msg.data)
+        if self.observer is not None:
+            self.observer(node, cmd, data)
         reply = None
         if cmd == Cmd.SET_INPUT_POS and len(data) >= 8:
             axis.input_pos = cs.decode_set_input_pos(data)[0]
@@ -146,7 +150,9 @@ class OdriveEmulator:
         if cmd == Cmd.GET_BUS_VOLTAGE_CURRENT:
             return cs.encode_bus_voltage_current(node, 24.0, 0.5, self.firmware)
         if cmd == Cmd.GET_IQ:
-            return cs.encode_iq(node, axis.iq_measured, axis.iq_measured)
+            if self.firmware == '0.5.4':  # (Id setpoint, Iq setpoint): no measurement
+                return cs.encode_iq(node, 0.0, axis.iq_setpoint)
+            return cs.encode_iq(node, axis.iq_setpoint, axis.iq_measured)
         return None
 
     def _estimates(self, axis):
