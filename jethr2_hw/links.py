@@ -127,7 +127,8 @@ class SerialLink(DeviceLink):
 
 class CanLink(DeviceLink):
     """A python-can bus; on_data gets one can.Message. A refused send (bus off, a full
-    transmit queue) is counted, not taken for a lost adapter: reading tells that."""
+    transmit queue) and a line the adapter garbled (python-can's slcan parser raises
+    ValueError) are counted, not taken for a lost adapter: reading tells that."""
 
     errors = (can.CanError, OSError, ValueError)
 
@@ -138,19 +139,24 @@ class CanLink(DeviceLink):
         self.interface, self.channel, self.bus_options = interface, channel, bus_options
         self.send_failures = 0
         self.last_send_error = ''
+        self.malformed_frames = 0
 
     def _open(self):
         return can.Bus(interface=self.interface, channel=self.channel, **self.bus_options)
 
     def _read(self, bus):
-        return bus.recv(self.read_timeout_s)
+        try:
+            return bus.recv(self.read_timeout_s)
+        except ValueError:
+            self.malformed_frames += 1
+            return None
 
     def _write(self, bus, msg):
         bus.send(msg)
 
     def _write_failed(self, error):
         self.send_failures += 1
-        self.last_send_error = str(error)
+        self.last_send_error = f'{type(error).__name__} {error}'.strip()
 
     def _shut(self, bus):
         bus.shutdown()

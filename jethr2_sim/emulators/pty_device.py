@@ -52,18 +52,22 @@ class PtyDevice:
         self.master = self._slave = None
 
     def write(self, data):
+        """Bytes that do not fit the pty now are dropped and counted; returns how many went."""
+        written = self.write_some(data)
+        self.bytes_dropped += len(data) - written
+        return written
+
+    def write_some(self, data):
+        """As many bytes as fit the pty now (0 while unplugged); the caller keeps the rest."""
         master = self.master
         if master is None:
-            self.bytes_dropped += len(data)
             return 0
         try:
-            written = os.write(master, data)
+            return os.write(master, data)
         except OSError as error:
             if error.errno not in GONE:
                 raise
-            written = 0
-        self.bytes_dropped += len(data) - written
-        return written
+            return 0
 
     def wait_readable(self, timeout_s):
         """True once the host has sent something; False after timeout_s or while unplugged."""

@@ -12,6 +12,9 @@ import can
 from jethr2_sim.emulators.pty_device import PtyDevice
 
 OK, ERROR = b'\r', b'\a'
+# An adapter queues what the host has not read yet and drops whole frames when its queue is
+# full: a line is never cut (a UART would cut it; USB adapters do not).
+OUT_QUEUE_BYTES = 4096
 BITRATES = {'S0': 10_000, 'S1': 20_000, 'S2': 50_000, 'S3': 100_000, 'S4': 125_000,
             'S5': 250_000, 'S6': 500_000, 'S7': 800_000, 'S8': 1_000_000}
 
@@ -48,16 +51,30 @@ class SlcanDevice:
         self.bitrate = None
         self._buffer = bytearray()
         self._pending = []
+        self._out = bytearray()
         self.bad_lines = 0
+        self.frames_dropped = 0  # the host did not read them in time
 
     def send(self, msg):
         if self.is_open:
-            self.pty.write(encode_line(msg))
+            self._answer(encode_line(msg), frame=True)
+
+    def _answer(self, line, frame=False):
+        if len(self._out) + len(line) > OUT_QUEUE_BYTES:
+            self.frames_dropped += frame
+        else:
+            self._out += line
+        self._flush()
+
+    def _flush(self):
+        if self._out:
+            del self._out[:self.pty.write_some(bytes(self._out))]
 
     def recv(self, timeout=None):
         """The next frame from the host, or None after timeout seconds."""
         deadline = None if timeout is None else time.monotonic() + timeout
         while not self._pending:
+            self._flush()
             remaining = 0.1 if deadline is None else max(0.0, deadline - time.monotonic())
             if self.pty.wait_readable(remaining):
                 self._take(self.pty.read(65536))
@@ -89,15 +106,15 @@ class SlcanDevice:
                 msg = decode_line(line)
             except ValueError:
                 self.bad_lines += 1
-                self.pty.write(ERROR)
+                self._answer(ERROR)
                 return
             if self.is_open:
                 self._pending.append(msg)
             return  # frames are not acknowledged, to keep the line lean
         elif line:
-            self.pty.write(ERROR if line[0] not in 'VvNFZ' else line[0].encode() + b'0' + OK)
+            self._answer(ERROR if line[0] not in 'VvNFZ' else line[0].encode() + b'0' + OK)
             return
-        self.pty.write(OK)
+        self._answer(OK)
 
     def unplug(self):
         """The adapter vanishes (USB pulled): the host reads EIO; plugged again it is closed
@@ -106,6 +123,7 @@ class SlcanDevice:
         self.is_open = False
         self._buffer.clear()
         self._pending.clear()
+        self._out.clear()
 
     def plug(self):
         self.pty.plug()
