@@ -32,3 +32,5 @@ tvc_controller:
     liftoff_confirm_samples: 3
     foot_half_length_m: 0.11
     joint_states_timeout_s: 0.5
+    imu_frame_id: imu_link
+    imu_stamp_tolerance_s: 1.0

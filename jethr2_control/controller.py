@@ -70,6 +70,11 @@ PARAMETERS = (
               'as far as its toe and heel clear the ground [m]; 0 = no such limit', 0.0, 0.5),
     ParamSpec('joint_states_timeout_s', 0.5, 'arming needs joint_states this fresh [s]; 0 = '
               'not needed', 0.0, 10.0),
+    ParamSpec('imu_frame_id', contract.IMU_FRAME, 'frame_id an IMU sample must carry (REP-145: '
+              'the sensor frame); any other is dropped and counted; empty = any'),
+    ParamSpec('imu_stamp_tolerance_s', 1.0, 'an IMU stamp further than this from the clock '
+              'is refused, so that one bogus stamp cannot hide the samples after it [s]; 0 = '
+              'no check (the IMU and this node on unsynchronised clocks)', 0.0, 3600.0),
 )
 
 
@@ -87,8 +92,9 @@ class Status:
     reason: str = 'not armed yet'
     liftoff_stamp_ns: int = None
     foot: object = None
-    counters: dict = field(default_factory=lambda: {'imu_samples': 0, 'imu_rejected': 0,
-                                                    'failsafes': 0})
+    counters: dict = field(default_factory=lambda: {
+        'imu_samples': 0, 'imu_rejected': 0, 'imu_out_of_order': 0, 'imu_stamp_rejected': 0,
+        'failsafes': 0})
 
 
 class TvcController:
@@ -116,6 +122,7 @@ class TvcController:
         self.thrust_n = 0.0
         self.emergency_stop = False
         self.last_sample = None
+        self.last_rejection = None  # why the latest refused sample was refused
         self.last_imu_receive_ns = None
         self.last_joint_states_ns = None
         self._takeoff_stamp_ns = None
@@ -173,16 +180,23 @@ class TvcController:
     def update(self, sample, now_ns):
         """One control step for a new IMU sample; Commands stamped with its stamp.
 
-        A sample with non-finite values is dropped (counted); the watchdog then acts."""
+        A sample with non-finite values or a zero quaternion, one older than the last, and
+        one whose stamp is beyond imu_stamp_tolerance_s from now_ns are refused: None, each
+        counted apart, the reason in last_rejection; the watchdog then acts."""
         values = (*sample.orientation, *sample.angular_velocity, *sample.linear_acceleration)
         if not all(math.isfinite(v) for v in values) or not any(sample.orientation):
-            self.status.counters['imu_rejected'] += 1
-            return None
+            return self._refuse('imu_rejected', 'IMU sample with non-finite values or a zero '
+                                'quaternion')
+        tolerance_ns = self.config['imu_stamp_tolerance_s'] * 1e9
+        if tolerance_ns and abs(sample.stamp_ns - now_ns) > tolerance_ns:
+            return self._refuse('imu_stamp_rejected', f'IMU stamp {sample.stamp_ns * 1e-9:.3f} s '
+                                f'is {(sample.stamp_ns - now_ns) * 1e-9:+.3f} s from the clock')
         dt = 0.0
         if self.last_sample is not None:
-            if sample.stamp_ns <= self.last_sample.stamp_ns:
-                # A repeated sample (lockstep resend) gets the same answer again.
-                return self._commands if sample.stamp_ns == self.last_sample.stamp_ns else None
+            if sample.stamp_ns == self.last_sample.stamp_ns:
+                return self._commands  # a repeated sample (lockstep resend): the same answer
+            if sample.stamp_ns < self.last_sample.stamp_ns:
+                return self._refuse('imu_out_of_order', 'IMU sample older than the last one')
             dt = (sample.stamp_ns - self.last_sample.stamp_ns) * 1e-9
         self.last_sample = sample
         self.last_imu_receive_ns = now_ns
@@ -226,6 +240,11 @@ class TvcController:
         return Commands(now_ns, dict(held), self._fan_thrusts())
 
     # -- internals -----------------------------------------------------------------
+    def _refuse(self, counter, reason):
+        self.status.counters[counter] += 1
+        self.last_rejection = reason
+        return None
+
     def _arming_problem(self, now_ns):
         if self.last_sample is None:
             return 'no IMU sample received yet'

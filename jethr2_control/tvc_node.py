@@ -18,8 +18,9 @@ from jethr2_control.controller import PARAMETERS, TvcController
 from jethr2_control.robot_model import RobotModel, load_postures
 from jethr2_control.takeoff import Phase
 from jethr2_msgs_py import contract, qos, resources
-from jethr2_msgs_py.convert import fan_thrusts_msg, imu_from_msg, joint_state_msg
+from jethr2_msgs_py.convert import fan_thrusts_msg, imu_from_msg, joint_state_msg, named_values
 from jethr2_msgs_py.ros_node import declare_parameters, diagnostic_array, run_node
+from jethr2_msgs_py.samples import CommandError
 
 DIAGNOSTICS_PERIOD_S = 1.0
 
@@ -35,6 +36,7 @@ class TvcControllerNode(Node):
         self.add_post_set_parameters_callback(self._rebuild)
         self._postures = postures
         self._last_phase = None
+        self.rejected = {'imu_wrong_frame': 0, 'joint_states_rejected': 0}
 
         self.joint_pub = self.create_publisher(
             JointState, contract.TOPIC_JOINT_COMMANDS, qos.COMMANDS)
@@ -75,15 +77,29 @@ class TvcControllerNode(Node):
 
     # -- inputs --------------------------------------------------------------------
     def on_imu(self, msg):
+        frame = self.get_parameter('imu_frame_id').value
+        if frame and msg.header.frame_id != frame:
+            self.rejected['imu_wrong_frame'] += 1
+            self.get_logger().warn(f'IMU sample in frame {msg.header.frame_id!r}, not {frame!r}: '
+                                   'dropped', throttle_duration_sec=1.0)
+            return
         commands = self.controller.update(imu_from_msg(msg), self._now_ns())
         if commands is None:
-            self.get_logger().warn(
-                'IMU sample with non-finite values dropped', throttle_duration_sec=1.0)
+            self.get_logger().warn(f'{self.controller.last_rejection}: dropped',
+                                   throttle_duration_sec=1.0)
         else:
             self.publish(commands)
         self._log_phase()
 
     def on_joint_states(self, msg):
+        """Only a well-formed message shows that the joints are alive (arming asks)."""
+        try:
+            if not named_values(msg, 'position', contract.JOINT_NAMES):
+                raise CommandError('no joint in it')
+        except CommandError as error:
+            self.rejected['joint_states_rejected'] += 1
+            self.get_logger().warn(f'joint_states dropped: {error}', throttle_duration_sec=1.0)
+            return
         self.controller.joint_states_received(self._now_ns())
 
     def on_emergency_stop(self, msg):
@@ -150,7 +166,7 @@ class TvcControllerNode(Node):
         level = {Phase.FAILSAFE: 'ERROR', Phase.EMERGENCY_STOP: 'ERROR'}.get(status.phase, 'OK')
         values = {'phase': status.phase.value, 'airborne': status.airborne,
                   'thrust_per_fan_n': f'{self.controller.thrust_n:.2f}',
-                  **status.counters}
+                  **status.counters, **self.rejected}
         if status.foot is not None:
             values['foot_pitch_left_deg'] = f'{math.degrees(status.foot.left):.2f}'
             values['foot_pitch_right_deg'] = f'{math.degrees(status.foot.right):.2f}'

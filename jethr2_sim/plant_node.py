@@ -65,7 +65,8 @@ class SimPlantNode(Node):
         self.paused = values['start_paused']
         self.emergency_stop = False
         self.counters = {'steps': 0, 'rejected_joint_commands': 0, 'rejected_fan_commands': 0,
-                         'lockstep_resends': 0, 'lockstep_timeouts': 0}
+                         'lockstep_resends': 0, 'lockstep_timeouts': 0,
+                         'commands_stamped_ahead': 0}
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._awaiting_stamp_ns = None  # stamp of the sample the plant waits an answer for
         self._answered = {contract.TOPIC_JOINT_COMMANDS: -1, contract.TOPIC_FAN_COMMANDS: -1}
@@ -133,7 +134,12 @@ class SimPlantNode(Node):
                                 throttle_duration_sec=1.0)
 
     def _answer(self, topic, msg):
-        self._answered[topic] = max(self._answered[topic], ns_from_time(msg.header.stamp))
+        stamp = ns_from_time(msg.header.stamp)
+        if self._last_sample is None or stamp > self._last_sample.stamp_ns:
+            # answers no sample published yet: one such stamp must not let lockstep run ahead
+            self.counters['commands_stamped_ahead'] += 1
+            return
+        self._answered[topic] = max(self._answered[topic], stamp)
         if self._lockstep_answered():
             self._ever_answered = True
             if not self.paused:

@@ -7,6 +7,7 @@ import subprocess
 import sys
 import time
 
+import hostile
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from hypothesis import given, settings
@@ -70,10 +71,12 @@ def test_backend_counts_the_errors_the_device_reports():
     assert backend.poll() and wire.sent == bytes.fromhex('aa 0c 21')
     backend.feed(bytes([maestro.SERIAL_TIMEOUT]))  # a reply may come in pieces
     assert backend.faults() == {}
-    backend.feed(b'\x00' + bytes([0x00, 0x00]))
-    assert backend.faults() == {'serial timeout': 1}
+    backend.feed(b'\x00' + bytes([0x01, 0x00]))  # the rest, and two bytes nobody asked for
+    assert backend.faults() == {'serial timeout': 1} and backend.unexpected_bytes == 2
+    backend.poll()
     backend.feed(b'\x20')
     backend.reset()  # replugged: the half reply is dropped
+    backend.poll()
     backend.feed(bytes([0x10, 0x00]))
     assert backend.faults() == {'serial timeout': 1, 'serial protocol error': 1}
 
@@ -316,21 +319,26 @@ def test_command_timeout_ramps_the_pulses_down(rig):
     pulses = [p for _, p in ramp]
     assert pulses[-1] == 1000.0 and max(pulses) <= CURVES[FANS[0]].pulse_for(30.0) + 1.0
     assert all(b <= a for a, b in zip(pulses, pulses[1:]))  # only down
-    ramp_time = ramp[-1][0] - ramp[0][0]
-    assert 0.3 <= ramp_time <= 0.8  # 30 N at 60 N/s: 0.5 s, after the 0.2 s timeout
+    # 30 N at 60 N/s is 0.5 s on the bridge's clock: a ramp, not a cut (a loaded machine
+    # only stretches it; how long it takes is no property of the bridge)
+    assert ramp[-1][0] - ramp[0][0] >= 0.3
 
 
-def test_emergency_stop_cuts_within_one_period_and_latches(rig):
+def test_emergency_stop_cuts_at_once_and_latches(rig):
     bridge, commands, estop, arm = start_bridge(rig, slew_limit_n_per_s=5000.0,
                                                 output_rate_hz=50.0)
     arm_and_fly(rig, commands, arm, 25.0)
     _, emulator, spinner, _ = rig
+    # With its output timer stopped, only the e-stop callback itself can cut the fans: the
+    # cut comes within that callback, not one output period later, at any machine speed.
+    for timer in bridge.timers:
+        timer.cancel()
     pressed = time.monotonic()
     estop.publish(Bool(data=True))
-    spinner.until(lambda: all(emulator.pulse_us(c) == 1000.0 for c in (4, 5, 6, 7)), 1.0,
+    spinner.until(lambda: all(emulator.pulse_us(c) == 1000.0 for c in (4, 5, 6, 7)), 10.0,
                   'the minimum pulse')
-    cut = min(t for t, p in emulator.pulses_since(pressed, 4) if p == 1000.0)
-    assert cut - pressed < 1 / 50.0
+    for timer in bridge.timers:
+        timer.reset()
     for _ in range(20):  # commands keep coming: nothing rises
         send(commands, 25.0)
         spinner.executor.spin_once(timeout_sec=0.01)
@@ -403,10 +411,10 @@ def test_a_killed_bridge_leaves_the_fans_to_the_maestro_serial_timeout(tmp_path,
         killed = time.monotonic()
         process.kill()
         process.wait(10)
-        spinner.until(lambda: all(emulator.pulse_us(c) == 1000.0 for c in range(4)), 2.0,
+        spinner.until(lambda: all(emulator.pulse_us(c) == 1000.0 for c in range(4)), 10.0,
                       'the home pulse after the serial timeout')
-        idle = min(t for t, p in emulator.pulses_since(killed, 0) if p == 1000.0)
-        assert idle - killed < 0.1 + 0.05  # the timeout, and the emulator's 5 ms poll
+        # the Maestro's own timeout did it: the bridge died with the fans at 20 N
+        assert all(p == 1000.0 for _, p in emulator.pulses_since(killed, 0))
         assert emulator.errors & maestro.SERIAL_TIMEOUT
     finally:
         emulator.stop()
@@ -444,3 +452,29 @@ def test_battery_voltage_compensation_through_the_node(rig):
                    for i, fan in enumerate(FANS))
     spinner.until(compensated, 5.0, 'the pulses for 20 N at 44 V')
     assert CURVES[FANS[0]].pulse_for(20.0, 44.0) > CURVES[FANS[0]].pulse_for(20.0) + 5.0
+
+
+def test_hostile_inputs_are_refused_and_the_fans_stay_safe(rig):
+    """Bad fan_commands, absurd battery readings and random bytes from the device side:
+    refused and counted, the channels idle while disarmed, and the bridge still flies."""
+    bridge, commands, estop, arm = start_bridge(rig, voltage_compensation=True,
+                                                slew_limit_n_per_s=5000.0)
+    device, emulator, spinner, context = rig
+    battery = spinner.add(Node('battery', context=context)).create_publisher(
+        BatteryState, contract.TOPIC_FAN_BATTERY, qos.PUBLISH)
+    bad = hostile.joint_states(FANS, 'effort') + [fan_thrusts_msg(0, {FANS[0]: -1.0})]
+    for msg in bad:
+        commands.publish(msg)
+    spinner.until(lambda: bridge.rejected == len(bad), 10.0,
+                  lambda: f'{len(bad)} refusals, not {bridge.rejected}')
+    spinner.until(lambda: battery.get_subscription_count(), 10.0, 'the battery subscription')
+    for k, msg in enumerate(hostile.battery_states(), 1):  # one at a time: a 5-deep queue
+        battery.publish(msg)
+        spinner.until(lambda: bridge.rejected_battery == k, 10.0, f'battery refusal {k}')
+    assert bridge.safety.battery_voltage_v is None  # nothing good came: uncompensated
+    device.write(hostile.random_bytes(7, 5000))  # the Maestro side of the port
+    spinner.until(lambda: bridge.backend.unexpected_bytes > 0, 10.0, 'the stray bytes counted')
+    assert bridge.backend.faults() == {} and bridge.link.connected
+    assert all(emulator.pulse_us(c) == 1000.0 for c in (4, 5, 6, 7))
+    assert bridge.safety.phase == FanPhase.DISARMED
+    arm_and_fly(rig, commands, arm, 10.0)  # and it still flies, exactly

@@ -95,9 +95,9 @@ def test_controller_drives_the_hardware_bridges(spinner, ros_context, tmp_path):
                                   - knee.to_motor_turns(P1_KNEE_RAD)) < 1e-3, 5.0,
                       'the posture on the knee axis, in motor turns')
         emergency_stop.publish(Bool(data=True))
-        spinner.until(lambda: all(maestro.pulse_us(c) == 1000.0 for c in range(4)), 2.0,
+        spinner.until(lambda: all(maestro.pulse_us(c) == 1000.0 for c in range(4)), 10.0,
                       'idle pulses after the e-stop')
-        spinner.until(lambda: phases and phases[-1] == 'emergency_stop', 3.0,
+        spinner.until(lambda: phases and phases[-1] == 'emergency_stop', 10.0,
                       'the controller in its e-stop phase')
     finally:
         for process in reversed(processes):

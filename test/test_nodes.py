@@ -3,12 +3,14 @@ plant, services, e-stop and parameters of the controller, and the recorder's ref
 import math
 import signal
 
+import hostile
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
+from rosbags.highlevel import AnyReader
 from rclpy.parameter import Parameter
-from sensor_msgs.msg import JointState
+from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Bool
 from std_srvs.srv import SetBool, Trigger
 
@@ -153,3 +155,141 @@ def test_the_first_stop_signal_waits_for_the_running_callback_the_second_does_no
     assert stop.requested
     with pytest.raises(KeyboardInterrupt):
         stop(signal.SIGINT, None)
+
+
+def test_controller_survives_hostile_inputs_and_keeps_its_safe_state(ros_context, spinner,
+                                                                     tester):
+    """Every subscription and service fed with what a broken publisher sends: each bad
+    message refused and counted by kind, the node still answering, disarmed while disarmed
+    and, flying, still flying on the good samples with nothing non-finite sent out."""
+    # samples come at the test's pace, not at 250 Hz: a 10 s watchdog (it has its own tests)
+    controller = spinner.add(TvcControllerNode(context=ros_context, parameter_overrides=parameters(
+        imu_period_s=0.1, imu_timeout_periods=100.0)))
+    imu = tester.create_publisher(Imu, contract.TOPIC_IMU, qos.PUBLISH)
+    joints = tester.create_publisher(JointState, contract.TOPIC_JOINT_STATES, qos.PUBLISH)
+    estop = tester.create_publisher(Bool, contract.TOPIC_EMERGENCY_STOP, qos.LATCHED)
+    sent_out = []
+    for topic in (contract.TOPIC_JOINT_COMMANDS, contract.TOPIC_FAN_COMMANDS):
+        tester.create_subscription(JointState, topic, sent_out.append, qos.RECORD)
+    reports = []
+    tester.create_subscription(DiagnosticArray, contract.TOPIC_DIAGNOSTICS,
+                               lambda m: reports.extend(m.status), 50)
+    arm = tester.create_client(SetBool, contract.SERVICE_ARM)
+    takeoff = tester.create_client(Trigger, contract.SERVICE_TAKEOFF)
+    land = tester.create_client(Trigger, contract.SERVICE_LAND)
+    spinner.until(lambda: imu.get_subscription_count() and joints.get_subscription_count(),
+                  what='the controller to subscribe')
+    counters = controller.controller.status.counters
+
+    def refused():
+        return (sum(counters[k] for k in ('imu_rejected', 'imu_out_of_order',
+                                          'imu_stamp_rejected'))
+                + sum(controller.rejected.values()))
+
+    def now():
+        return controller.get_clock().now().to_msg()
+
+    def feed(publisher, messages):
+        for msg in messages:  # one at a time: the sensor-data queue is 5 deep
+            before = refused()
+            publisher.publish(msg)
+            spinner.until(lambda: refused() == before + 1, 10.0, lambda: f'a refusal of {msg}')
+
+    def good_sample():
+        msg = hostile.imu_samples(now())[0]
+        msg.orientation.w = 1.0
+        imu.publish(msg)
+
+    feed(joints, hostile.joint_states(contract.JOINT_NAMES, 'position'))
+    feed(imu, hostile.imu_samples(now()))
+    assert controller.rejected['joint_states_rejected'] == 10
+    assert counters['imu_rejected'] == 5 and counters['imu_stamp_rejected'] == 2
+    assert controller.rejected['imu_wrong_frame'] == 2
+    good_sample()
+    spinner.until(lambda: counters['imu_samples'] >= 1, 10.0, 'a good sample')
+    answer = spinner.call(arm, SetBool.Request(data=True))  # no good joint_states came
+    assert not answer.success and 'joint_states' in answer.message
+    for client in (takeoff, land):
+        assert not spinner.call(client, Trigger.Request()).success
+    assert controller.controller.status.phase == Phase.DISARMED
+
+    # flying: good samples keep it flying, the hostile ones between them change nothing
+    def fresh_joints():
+        joints.publish(joint_state_msg(0, contract.JOINT_NAMES,
+                                       position=[0.0] * len(contract.JOINT_NAMES)))
+        good_sample()
+        return spinner.call(arm, SetBool.Request(data=True)).success
+    spinner.until(fresh_joints, 10.0, 'arming')
+    assert spinner.call(takeoff, Trigger.Request()).success
+    for _ in range(3):
+        good_sample()
+        feed(imu, hostile.imu_samples(now()))
+        feed(joints, hostile.joint_states(contract.JOINT_NAMES, 'position')[:3])
+    good_sample()
+    spinner.until(lambda: sent_out, 10.0, 'commands')
+    assert controller.controller.status.phase == Phase.TAKEOFF
+    assert all(math.isfinite(v) for msg in sent_out for v in (*msg.position, *msg.effort))
+    estop.publish(Bool(data=True))
+    spinner.until(lambda: controller.controller.status.phase == Phase.EMERGENCY_STOP, 10.0,
+                  'the e-stop')
+    spinner.until(lambda: any(kv.key == 'imu_stamp_rejected' and int(kv.value) >= 8
+                              for s in reports for kv in s.values), 10.0,
+                  'the refusals in diagnostics')
+
+
+def test_plant_survives_hostile_commands(plant, tester, spinner):
+    joints = tester.create_publisher(JointState, contract.TOPIC_JOINT_COMMANDS, qos.COMMANDS)
+    fans = tester.create_publisher(JointState, contract.TOPIC_FAN_COMMANDS, qos.COMMANDS)
+    pause = tester.create_client(SetBool, contract.SERVICE_PAUSE)
+    spinner.until(lambda: joints.get_subscription_count() and fans.get_subscription_count(),
+                  what='the plant to subscribe')
+    before = dict(plant.physics.joint_targets)
+    bad_joints = hostile.joint_states(contract.JOINT_NAMES, 'position')
+    bad_fans = hostile.joint_states(contract.FAN_NAMES, 'effort')
+    for msg in bad_joints:
+        joints.publish(msg)
+    for msg in bad_fans:
+        fans.publish(msg)
+    spinner.until(lambda: plant.counters['rejected_joint_commands'] == len(bad_joints)
+                  and plant.counters['rejected_fan_commands'] == len(bad_fans),
+                  what='every refusal counted')
+    assert plant.physics.joint_targets == before
+    assert set(plant.physics.fan_commands.values()) == {0.0}
+    # valid values under stamps far in the past and future: applied, and the future one
+    # answers no sample, so lockstep pacing cannot be fooled into running ahead
+    steps = plant.counters['commands_stamped_ahead']
+    for msg in hostile.timed_joint_states(contract.FAN_NAMES, 'effort', 1.0):
+        fans.publish(msg)
+    spinner.until(lambda: plant.counters['commands_stamped_ahead'] == steps + 1, what='the stamp')
+    assert plant.physics.fan_commands[contract.WAIST_FRONT_FAN] == 1.0
+    assert spinner.call(pause, SetBool.Request(data=True)).success
+    time_ns = plant.physics.time_ns
+    spinner.until(lambda: spinner.call(pause, SetBool.Request(data=False)).success
+                  and plant.physics.time_ns > time_ns, what='the plant stepping on')
+
+
+def test_recorder_keeps_every_message_a_hostile_publisher_sends(ros_context, spinner, tester,
+                                                                tmp_path):
+    """The recorder judges nothing: malformed, huge or oddly stamped messages are data of
+    the trial, written as they came, and the good ones after them too."""
+    recorder = spinner.add(TrialRecorderNode(context=ros_context, parameter_overrides=parameters(
+        output=str(tmp_path / 'bag'))))
+    commands = tester.create_publisher(JointState, contract.TOPIC_JOINT_COMMANDS, qos.RECORD)
+    spinner.until(lambda: commands.get_subscription_count(), what='the recorder to subscribe')
+    messages = (hostile.joint_states(contract.JOINT_NAMES, 'position')
+                + hostile.timed_joint_states(contract.JOINT_NAMES, 'position', 0.1)
+                + [joint_state_msg(0, ['left_knee'], position=[0.5])])
+    for msg in messages:
+        commands.publish(msg)
+    counts = recorder.counts
+    spinner.until(lambda: counts.get('/' + contract.TOPIC_JOINT_COMMANDS, {}).get('written')
+                  == len(messages), 20.0, lambda: f'{len(messages)} written: {counts}')
+    spinner.executor.remove_node(recorder)
+    recorder.destroy_node()
+    spinner.nodes.remove(recorder)
+    with AnyReader([tmp_path / 'bag']) as reader:
+        connection = next(c for c in reader.connections if c.topic == '/joint_commands')
+        read = [reader.deserialize(raw, connection.msgtype)
+                for _, _, raw in reader.messages([connection])]
+    assert len(read) == len(messages) and list(read[-1].name) == ['left_knee']
+    assert len(read[8].name) == hostile.HUGE and read[0].position[0] != read[0].position[0]

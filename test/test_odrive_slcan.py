@@ -124,7 +124,9 @@ def test_every_command_reaches_the_ten_axes_over_slcan(rig, spinner):
     spinner.until(lambda: all(without_repeats(received[i])[-1:] == expected[i][-1:]
                               for i in received), 30.0, 'the last command at every axis')
     for node_id, values in received.items():
-        assert without_repeats(values) == expected[node_id], f'node {node_id}'
+        got = without_repeats(values)
+        assert got[-COMMANDS:] == expected[node_id], f'node {node_id}'
+        assert len(got) <= COMMANDS + 1, f'node {node_id}'  # and at most enable's hold before
     assert len(states) > states_before  # joint_states kept coming
 
     # held still, the joints settle exactly where commanded

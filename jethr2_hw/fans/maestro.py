@@ -10,6 +10,8 @@ first, and clears it. On any error the Maestro sends its channels to their home 
 with its serial timeout set (a setting stored in the Maestro, not a serial command) that is
 also what happens when the host goes silent, e.g. a killed fan_bridge.
 """
+import threading
+
 SET_TARGET = 0x84
 SET_MULTIPLE_TARGETS = 0x9F
 GET_ERRORS = 0xA1
@@ -62,6 +64,9 @@ def set_multiple_targets(first_channel, pulses_us):
     return bytes(data)
 
 
+MAX_OUTSTANDING_POLLS = 4  # a device that never answers must not make old bytes replies
+
+
 class MaestroBackend:
     """The output backend of fan_bridge for a Maestro: {fan: pulse us} -> Set Target bytes,
     and the device's error register. Another backend (a DShot flight controller, DroneCAN)
@@ -75,7 +80,10 @@ class MaestroBackend:
         self.protocol = protocol
         self.device = device
         self.error_counts = {}  # error name -> replies that reported it
+        self.unexpected_bytes = 0  # sent without being asked for: line noise, not errors
         self._reply = bytearray()
+        self._asked = 0  # Get Errors requests not answered yet
+        self._lock = threading.Lock()  # poll() in the executor, feed() in the link's thread
 
     def write(self, pulses_us):
         data = b''.join(set_target(self.channels[fan], pulse, self.protocol, self.device)
@@ -84,20 +92,35 @@ class MaestroBackend:
 
     def poll(self):
         """Ask for the error register; the answer comes through feed()."""
-        return self.link.write(get_errors(self.protocol, self.device))
+        with self._lock:  # counted first: the answer may come before write() returns
+            asked_before = self._asked
+            self._asked = min(self._asked + 1, MAX_OUTSTANDING_POLLS)
+        sent = self.link.write(get_errors(self.protocol, self.device))
+        if not sent:
+            with self._lock:
+                self._asked = min(self._asked, asked_before)
+        return sent
 
     def reset(self):
         """The device was replugged: a half reply from before must not pair up."""
-        self._reply.clear()
+        with self._lock:
+            self._reply.clear()
+            self._asked = 0
 
     def feed(self, data):
-        """Bytes from the device (the link's thread): only Get Errors replies are asked for."""
-        self._reply += data
-        while len(self._reply) >= 2:
-            bits = self._reply[0] | self._reply[1] << 8
-            del self._reply[:2]
-            for name in error_names(bits):
-                self.error_counts[name] = self.error_counts.get(name, 0) + 1
+        """Bytes from the device (the link's thread): two per Get Errors asked for; any
+        others are counted and dropped, so that noise cannot pose as device errors."""
+        with self._lock:
+            self._reply += data
+            while len(self._reply) >= 2 and self._asked:
+                bits = self._reply[0] | self._reply[1] << 8
+                del self._reply[:2]
+                self._asked -= 1
+                for name in error_names(bits):
+                    self.error_counts[name] = self.error_counts.get(name, 0) + 1
+            if not self._asked and self._reply:
+                self.unexpected_bytes += len(self._reply)
+                self._reply.clear()
 
     def faults(self):
         """{error name: count} the device has reported since start-up."""

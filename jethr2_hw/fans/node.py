@@ -52,6 +52,9 @@ PARAMETERS = (
               0.05, 60.0),
 )
 DIAGNOSTICS_PERIOD_S = 1.0
+# a fan pack reading outside this fraction of the curves' reference voltage is a broken
+# monitor, not a battery: compensating for it would scale every pulse absurdly
+PLAUSIBLE_BATTERY_FRACTION = (0.5, 1.5)
 
 
 class FanBridgeNode(Node):
@@ -68,6 +71,7 @@ class FanBridgeNode(Node):
                                 self.values['failsafe_ramp_n_per_s'],
                                 self.values['slew_limit_n_per_s'])
         self.rejected = 0
+        self.rejected_battery = 0
         self.output = {}
         # the serial link's thread reports a lost or replugged device: one at a time
         self.lock = threading.RLock()
@@ -135,7 +139,16 @@ class FanBridgeNode(Node):
             self.get_logger().info('emergency stop released: disarm, then arm, to fly again')
 
     def on_battery(self, msg):
-        self.safety.battery_voltage_v = msg.voltage if msg.voltage > 0 else None
+        """A voltage outside the band around the curves' reference (NaN: not measured, per
+        BatteryState) is refused and counted; the last good one stays in use."""
+        reference = next(iter(self.safety.curves.values())).reference_voltage_v
+        low, high = (reference * f for f in PLAUSIBLE_BATTERY_FRACTION)
+        if not low <= msg.voltage <= high:  # False for NaN too
+            self.rejected_battery += 1
+            self.get_logger().warn(f'fan_battery {msg.voltage} V refused: outside [{low:.1f}, '
+                                   f'{high:.1f}] V', throttle_duration_sec=1.0)
+            return
+        self.safety.battery_voltage_v = msg.voltage
 
     def on_arm(self, request, response):
         with self.lock:
@@ -182,6 +195,8 @@ class FanBridgeNode(Node):
         self.backend.poll()
         values = {'phase': phase.value, 'port': self.values['port'],
                   'backend': self.backend.name, 'rejected_commands': self.rejected,
+                  'rejected_battery_states': self.rejected_battery,
+                  'unexpected_device_bytes': self.backend.unexpected_bytes,
                   'reconnects': self.link.reconnects,
                   'device_errors': ', '.join(f'{n} x{c}' for n, c in faults.items()) or 'none',
                   'battery_voltage_v': self.safety.battery_voltage_v or 'not compensated'}
