@@ -5,7 +5,7 @@ import math
 import random
 
 from builtin_interfaces.msg import Time
-from sensor_msgs.msg import BatteryState, Imu, JointState
+from sensor_msgs.msg import BatteryState, Imu
 
 from jethr2_msgs_py import contract
 from jethr2_msgs_py.convert import joint_state_msg

@@ -10,6 +10,8 @@ import pytest
 import rclpy
 from processes import stop
 
+pytestmark = pytest.mark.slow  # processes of many seconds: `pytest -m "not slow"` skips them
+
 REPO = Path(__file__).resolve().parents[1]
 NODES = {'tvc_controller': [], 'sim_plant': [], 'trial_recorder': ['-p', 'output:={tmp}/bag'],
          'imu_driver': ['-p', 'port:={tmp}/no-such-port'],

@@ -11,6 +11,8 @@ from rosbags.typesys import Stores, get_typestore
 from jethr2_control.trials import analyze_trial, paper_experiment
 from jethr2_msgs_py import contract
 
+pytestmark = pytest.mark.slow  # processes of many seconds: `pytest -m "not slow"` skips them
+
 
 @pytest.fixture(scope='module')
 def experiment(tmp_path_factory):

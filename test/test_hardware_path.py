@@ -8,6 +8,7 @@ reaching the controller showed gaps of 56 ms (its own processes) to 111 ms (thre
 test's process), and once 202 ms in a full fresh-clone run; the default 12 ms watchdog then
 rightly ends the flight in its failsafe. The IMU chain still runs as processes of its own,
 as on the robot."""
+import pytest
 import math
 import os
 import subprocess
@@ -30,6 +31,8 @@ from jethr2_sim.emulators.maestro import MaestroEmulator
 from jethr2_sim.emulators.odrive import OdriveEmulator
 from jethr2_sim.emulators.pty_device import PtyDevice
 from processes import stop
+
+pytestmark = pytest.mark.slow  # processes of many seconds: `pytest -m "not slow"` skips them
 
 P1_KNEE_RAD = math.radians(75.266)  # config/postures.yaml
 

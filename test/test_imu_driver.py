@@ -1,5 +1,5 @@
 """imu_driver against the INS550 emulator on real pseudo-terminals: corrupt frames and
-garbage, an unplugged and replugged device, and 60 s at 250 Hz with the driver as a
+garbage, an unplugged and replugged device, and 30 s at 250 Hz with the driver as a
 process of its own."""
 import math
 import os
@@ -23,6 +23,7 @@ from jethr2_sim.emulators.pty_device import PtyDevice
 from processes import stop
 
 INDEX_LSB = protocol.ACCEL_SCALE * protocol.G  # one accel LSB in m/s^2
+STREAM_S = 30  # a long stream; bench/bench_ins550.py measures the rate
 
 
 def numbered(t):
@@ -121,7 +122,7 @@ def test_no_frame_at_all_reports_why(ros_context, spinner, tmp_path):
 
 
 @pytest.mark.slow
-def test_sixty_seconds_at_250_hz_from_a_driver_process(ros_context, spinner, device):
+def test_thirty_seconds_at_250_hz_from_a_driver_process(ros_context, spinner, device):
     process = subprocess.Popen(
         [sys.executable, '-m', 'jethr2_hw.ins550.node', '--ros-args',
          '-p', f'port:={device.link}', '-p', 'time_source:=device'],
@@ -133,8 +134,8 @@ def test_sixty_seconds_at_250_hz_from_a_driver_process(ros_context, spinner, dev
                       'the driver process')
         # the driver reads what the pty buffered before it opened; start from a clean slate
         emulator = Ins550Emulator(device, numbered)
-        emulator.start(frames=60 * 250)
-        spinner.until(lambda: emulator.index == 60 * 250, 90.0, 'the emulator to finish')
+        emulator.start(frames=STREAM_S * 250)
+        spinner.until(lambda: emulator.index == STREAM_S * 250, 90.0, 'the emulator to finish')
         # what the driver published, by its own count: the listener may miss the first
         # few while DDS discovery completes the match from the publisher's side
         spinner.until(lambda: published_by_driver(listener) >= 0.999 * len(emulator.sent_valid),

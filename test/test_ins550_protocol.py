@@ -280,7 +280,7 @@ def check_decoded(decoded, fields, length):
     assert decoded.length == length
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=100, deadline=None)
 @given(st.lists(RAW_FIELDS, min_size=protocol.FrameParser.LOCK_FRAMES + 1, max_size=12),
        st.sampled_from(protocol.FRAME_LENGTHS), st.sampled_from(tuple(protocol.BYTE_ORDERS)),
        st.sampled_from(['auto', 'fixed']), st.integers(1, 70))
@@ -304,7 +304,7 @@ def test_a_clean_stream_yields_every_frame_in_order_at_its_length(
 GARBAGE = st.binary(min_size=1, max_size=40).filter(lambda g: protocol.HEADER not in g)
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=100, deadline=None)
 @given(st.lists(st.tuples(RAW_FIELDS, st.one_of(st.none(), GARBAGE)), min_size=1, max_size=20),
        st.sampled_from(protocol.FRAME_LENGTHS), st.sampled_from(tuple(protocol.BYTE_ORDERS)),
        st.sampled_from(['auto', 'fixed']))

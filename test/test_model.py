@@ -132,6 +132,7 @@ def test_cli_json_and_spacing(capsys):
     assert wide['tau_max'] > 2 * default['tau_max']  # DT needs a wider waist to compete
 
 
+@pytest.mark.slow
 def test_plot_writes_fig5_and_prints_ratios(tmp_path, capsys):
     assert torque_bounds.main(['--plot', str(tmp_path / 'fig5.png')]) == 0
     assert (tmp_path / 'fig5.png').stat().st_size > 10_000

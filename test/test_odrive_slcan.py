@@ -27,6 +27,8 @@ from jethr2_sim.emulators.slcan import SlcanDevice
 from test_odrive_bridge import joints_file
 from processes import stop
 
+pytestmark = pytest.mark.slow  # processes of many seconds: `pytest -m "not slow"` skips them
+
 RATE_HZ = 250
 COMMANDS = 1000  # 4 s of joint_commands at 250 Hz, when the machine keeps up
 IN_FLIGHT = 20  # commands published ahead of the axes: well inside every queue's depth
@@ -66,7 +68,6 @@ def rig(tmp_path, spinner, ros_context):
     device.shutdown()
 
 
-@pytest.mark.slow
 def test_every_command_reaches_the_ten_axes_over_slcan(rig, spinner):
     """Whatever the machine's speed: every joint command reaches every axis, in order, at
     the right motor turns (gear ratio, sign, offset); joint_states follow them. The rate

@@ -20,6 +20,8 @@ from jethr2_msgs_py import contract, qos
 from jethr2_msgs_py.convert import time_from_ns
 from processes import stop
 
+pytestmark = pytest.mark.slow  # processes of many seconds: `pytest -m "not slow"` skips them
+
 RATE_HZ = 250
 
 

@@ -17,6 +17,8 @@ from rosbags.highlevel import AnyReader
 from jethr2_control.trials.takeoff_trial import TrialError, run_trial
 from jethr2_msgs_py import contract
 
+pytestmark = pytest.mark.slow  # processes of many seconds: `pytest -m "not slow"` skips them
+
 
 def marked_env():
     marker = uuid.uuid4().hex
