@@ -3,12 +3,13 @@ import math
 
 import pytest
 
+from jethr2_control.attitude import LowPass, Pid, TvcAttitudeLaw, euler_rates
 from jethr2_control.controller import TvcController
 from jethr2_control.robot_model import foot_pitch
 from jethr2_control.takeoff import GRAVITY, GroundClearance, LiftoffDetector, Phase, ThrustProfile
 from jethr2_msgs_py import contract
 from jethr2_msgs_py.samples import ImuSample
-from jethr2_msgs_py.rotations import quaternion_from_euler
+from jethr2_msgs_py.rotations import euler_from_quaternion, quaternion_from_euler
 
 PERIOD_NS = 4_000_000
 
@@ -217,3 +218,353 @@ def test_out_of_range_configuration_is_refused(make):
         make(takeoff_thrust_n=80.0)
     with pytest.raises(ValueError, match='posture'):
         make(posture='P9')
+
+
+# -- the building blocks, to the last term -------------------------------------------------
+def test_low_pass_first_order_exactly():
+    assert LowPass(15.0).update(2.0, 0.004) == 2.0  # the first value passes
+    for cutoff in (0.5, 1.0, 15.0):
+        lp = LowPass(cutoff)
+        lp.update(0.0, 0.1)
+        alpha = 1.0 - math.exp(-2.0 * math.pi * cutoff * 0.1)
+        assert lp.update(1.0, 0.1) == pytest.approx(alpha)
+        assert lp.update(1.0, 0.1) == pytest.approx(alpha + alpha * (1.0 - alpha))
+        assert lp.update(-1.0, 0.1) == pytest.approx(
+            alpha + alpha * (1.0 - alpha) + alpha * (-1.0 - alpha - alpha * (1.0 - alpha)))
+    through = LowPass(0.0)
+    through.update(1.0, 0.01)
+    assert through.update(3.0, 0.01) == 3.0
+    lp = LowPass(15.0)
+    lp.update(5.0, 0.01)
+    lp.reset()
+    assert lp.value is None and lp.update(-2.0, 0.01) == -2.0
+
+
+def test_pid_terms_and_anti_windup_exactly():
+    pid = Pid(2.0, 0.5, 0.3, 10.0)
+    assert pid.update(0.1, 0.2, 0.01) == pytest.approx(2.0 * 0.1 + 0.5 * 0.001 + 0.3 * 0.2)
+    assert pid.update(0.1, -0.2, 0.5) == pytest.approx(2.0 * 0.1 + 0.5 * 0.051 - 0.3 * 0.2)
+    assert pid.update(0.1, 0.0, 0.0) == pytest.approx(0.2 + 0.5 * 0.051)  # dt 0: no integral
+    windup = Pid(0.0, 2.0, 0.0, 1.0)  # the I term alone, at most 1.0
+    for _ in range(50):
+        out = windup.update(1.0, 0.0, 0.1)
+    assert out == pytest.approx(1.0) and windup.integral == pytest.approx(0.5)
+    for _ in range(100):
+        out = windup.update(-1.0, 0.0, 0.1)
+    assert out == pytest.approx(-1.0)
+    windup.reset()
+    assert windup.integral == 0.0 and windup.update(0.0, 0.0, 0.1) == 0.0
+    assert Pid(1.0, 0.0, 0.0, 1.0).update(0.3, 5.0, 0.1) == pytest.approx(0.3)  # ki 0: P only
+
+
+def test_attitude_law_allocation_exactly():
+    law = TvcAttitudeLaw((2.0, 1.0, 0.5), (1.0, 0.5, 0.25), 0.2, 0.6, 0.3, (-1.0, 1.0))
+    foot = law.update(0.1, 0.2, 0.05, -0.4, 0.1)  # no rate filter by default: rates as given
+    common = 2.0 * 0.1 + 1.0 * 0.01 + 0.5 * 0.2
+    differential = 1.0 * 0.05 + 0.5 * 0.005 + 0.25 * -0.4
+    assert (foot.common, foot.differential) == pytest.approx((common, differential))
+    assert (foot.left, foot.right) == pytest.approx((common + differential, common - differential))
+    foot = law.update(0.1, 0.6, 0.05, 0.0, 0.1)  # the rates change: seen unfiltered
+    assert foot.common == pytest.approx(2.0 * 0.1 + 1.0 * 0.02 + 0.5 * 0.6)
+    for _ in range(100):  # the I terms saturate at 0.2 each: common at 0.6, then clamped
+        foot = law.update(1.0, 0.0, 1.0, 0.0, 0.1)
+    assert law.pitch.integral == pytest.approx(0.2) and law.yaw.integral == pytest.approx(0.4)
+    assert (foot.common, foot.differential) == pytest.approx((0.6, 0.3))
+    assert (foot.left, foot.right) == pytest.approx((0.9, 0.3))
+    foot = law.update(10.0, 0.0, -1.0, 0.0, 0.1)
+    assert (foot.left, foot.right) == pytest.approx((0.3, 0.9))
+    off = law.update(0.1, 0.0, 0.1, 0.0, 0.1, pitch_enabled=False, yaw_enabled=False)
+    assert (off.common, off.differential, off.left, off.right) == (0.0, 0.0, 0.0, 0.0)
+    law.reset()
+    assert law.pitch.integral == 0.0 and law.yaw.integral == 0.0
+    wrapped = law.update(0.0, 0.0, 2 * math.pi + 0.01, 0.0, 0.1)  # yaw error wraps
+    assert wrapped.differential == pytest.approx(1.0 * 0.01 + 0.5 * 0.001)
+    narrow = TvcAttitudeLaw((5.0, 0.0, 0.0), (0.0, 0.0, 0.0), 0.0, 1.0, 1.0, (-0.2, 0.5))
+    foot = narrow.update(0.2, 0.0, 0.0, 0.0, 0.1)
+    assert (foot.common, foot.left, foot.right) == pytest.approx((1.0, 0.5, 0.5))
+    foot = narrow.update(-0.2, 0.0, 0.0, 0.0, 0.1)
+    assert (foot.left, foot.right) == pytest.approx((-0.2, -0.2))
+
+
+def test_attitude_law_filters_the_rates_of_the_d_terms():
+    law = TvcAttitudeLaw((0.0, 0.0, 1.0), (0.0, 0.0, 1.0), 0.0, 9.0, 9.0, (-9.0, 9.0), 10.0)
+    law.update(0.0, 0.0, 0.0, 0.0, 0.01)
+    foot = law.update(0.0, 1.0, 0.0, -1.0, 0.01)
+    alpha = 1.0 - math.exp(-2.0 * math.pi * 10.0 * 0.01)
+    assert (foot.common, foot.differential) == pytest.approx((alpha, -alpha))
+
+
+def test_euler_rates_exactly():
+    roll, pitch, wy, wz = 0.3, 0.2, 0.5, -0.4
+    got = euler_rates(roll, pitch, (9.0, wy, wz))
+    assert got == pytest.approx((math.cos(roll) * wy - math.sin(roll) * wz,
+                                 (math.sin(roll) * wy + math.cos(roll) * wz) / math.cos(pitch)))
+    assert euler_rates(0.0, math.pi / 2, (0.0, 0.0, 0.001))[1] == pytest.approx(1.0)  # clamped
+
+
+def test_thrust_profile_and_detector_edges():
+    assert ThrustProfile(40.0, 0.0).thrust(0.0) == 0.0  # not before takeoff, even unramped
+    assert ThrustProfile(40.0, 0.0).thrust(1e-6) == 40.0
+    assert ThrustProfile(40.0, 0.5).thrust(0.25) == pytest.approx(20.0)
+    assert ThrustProfile(40.0, 0.5).thrust(-0.1) == 0.0
+    detector = LiftoffDetector(0.3, 2)
+    assert not detector.update(GRAVITY + 0.3)  # the margin itself is not beyond it
+    assert [detector.update(GRAVITY + 0.31) for _ in range(2)] == [False, True]
+    assert GroundClearance(0.0).max_foot_pitch() == math.pi / 2
+
+
+def test_every_answer_and_reason_of_the_lifecycle(make):
+    controller = make()
+    assert controller.thrust_n == 0.0 and controller.emergency_stop is False
+    assert (controller.status.phase, controller.status.reason) == (Phase.DISARMED, 'not armed yet')
+    assert controller.takeoff() == (False, 'takeoff needs the armed phase, not disarmed')
+    assert controller.land() == (False, 'land needs the takeoff phase, not disarmed')
+    controller.update(sample(0), 0)
+    assert controller.arm(False, 0) == (True, 'disarmed')
+    assert controller.status.reason == 'disarmed on request' and controller.thrust_n == 0.0
+    assert controller.arm(True, 0) == (True, 'armed') and controller.status.reason == 'armed'
+    assert controller.arm(True, 0) == (True, 'cannot arm while armed')
+    controller.set_emergency_stop(False)  # a release while nothing is pressed changes nothing
+    assert controller.status.phase == Phase.ARMED
+    assert controller.land() == (False, 'land needs the takeoff phase, not armed')
+    assert controller.takeoff() == (True, 'takeoff started')
+    assert (controller.status.phase, controller.status.reason) == (Phase.TAKEOFF, 'takeoff')
+    assert controller.arm(True, 0) == (False, 'cannot arm while takeoff')
+    assert controller.land() == (True, 'landing: thrust ramps down')
+    assert (controller.status.phase, controller.status.reason) == (Phase.LANDING, 'landing')
+    controller.set_emergency_stop(True)
+    assert controller.emergency_stop is True and controller.thrust_n == 0.0
+    assert controller.status.reason == 'emergency stop'
+    assert controller.arm(True, 0) == (False, 'emergency stop is active: release it first')
+    controller.set_emergency_stop(False)
+    assert controller.emergency_stop is False and controller.status.phase == Phase.EMERGENCY_STOP
+
+
+def test_refusals_say_why_and_count_apart(make):
+    controller = make(imu_stamp_tolerance_s=1.0)
+    assert controller.update(sample(1, rates=(math.nan, 0, 0)), PERIOD_NS) is None
+    assert controller.last_rejection == 'IMU sample with non-finite values or a zero quaternion'
+    future = sample(250)  # 1.0 s ahead of the clock: just inside
+    assert controller.update(future, 0) is not None
+    late = ImuSample(future.stamp_ns + 1_500_000_001, future.orientation, (0, 0, 0),
+                     (0, 0, GRAVITY))
+    assert controller.update(late, future.stamp_ns) is None
+    assert controller.last_rejection == 'IMU stamp 2.500 s is +1.500 s from the clock'
+    assert controller.update(sample(249), 250 * PERIOD_NS) is None
+    assert controller.last_rejection == 'IMU sample older than the last one'
+    assert controller.status.counters == {'imu_samples': 1, 'imu_rejected': 1,
+                                          'imu_out_of_order': 1, 'imu_stamp_rejected': 1,
+                                          'failsafes': 0}
+    assert make(imu_stamp_tolerance_s=0.0).update(sample(10**6), 0) is not None  # no check
+    edge = make(imu_stamp_tolerance_s=1.0)
+    assert edge.update(sample(0), -1_000_000_000) is not None  # exactly the tolerance
+    assert edge.update(sample(1), PERIOD_NS - 1_000_000_001) is None
+
+
+def test_commands_carry_the_sample_stamp_and_the_feet_stay_flat_until_liftoff(make):
+    controller = armed(make(), 5)
+    assert controller.takeoff()[0]
+    commands = controller.update(sample(6, pitch=math.radians(4)), 6 * PERIOD_NS)
+    assert commands.stamp_ns == 6 * PERIOD_NS
+    assert feet(commands) == pytest.approx([0.0, 0.0], abs=1e-12)  # on the ground: flat
+    assert controller.status.foot is None
+
+
+def test_thrust_follows_the_profile_from_the_takeoff_stamp(make):
+    controller = armed(make(takeoff_thrust_n=40.0, thrust_ramp_time_s=0.5), 100)
+    controller.takeoff()  # at the stamp of sample 100
+    controller.update(sample(100 + 62), (100 + 62) * PERIOD_NS)
+    assert controller.thrust_n == pytest.approx(40.0 * 62 * 0.004 / 0.5)
+
+
+def test_liftoff_stamp_setpoints_and_the_law_in_the_air(make):
+    controller = armed(make(pitch_setpoint_deg=5.0, rate_filter_hz=0.0), 0)
+    controller.update(sample(1, yaw=0.3), PERIOD_NS)
+    controller.takeoff()  # the yaw setpoint is the yaw at takeoff
+    k, lifted = 2, None
+    while not controller.status.airborne:
+        assert k < 50, 'no liftoff'
+        controller.update(sample(k, yaw=0.3, accel_z=GRAVITY + 3.0), k * PERIOD_NS)
+        lifted, k = k, k + 1
+    assert controller.status.liftoff_stamp_ns == lifted * PERIOD_NS
+    for _ in range(200):  # climbed: the feet may pitch fully
+        commands = controller.update(sample(k, pitch=math.radians(5.0), yaw=0.3,
+                                            accel_z=GRAVITY + 3.0), k * PERIOD_NS)
+        k += 1
+    foot = controller.status.foot
+    assert foot.common == pytest.approx(0.0, abs=1e-9)  # at the pitch setpoint
+    assert foot.differential == pytest.approx(0.0, abs=1e-9)  # at the takeoff yaw
+    assert commands.stamp_ns == (k - 1) * PERIOD_NS
+
+
+def test_the_attitude_limit_holds_for_exactly_its_time_and_only_in_flight(make):
+    controller = armed(make(attitude_limit_deg=30.0, attitude_limit_time_s=0.1))
+    for i in range(1, 40):  # on the ground, tilted: no failsafe while armed
+        controller.update(sample(i, roll=math.radians(35)), i * PERIOD_NS)
+    assert controller.status.phase == Phase.ARMED
+    controller.update(sample(40), 40 * PERIOD_NS)
+    k = airborne(controller, 41)
+    for i in range(25):  # 24 periods beyond: 0.096 s
+        controller.update(sample(k + i, roll=math.radians(35)), (k + i) * PERIOD_NS)
+    assert controller.status.phase == Phase.TAKEOFF
+    controller.update(sample(k + 25, roll=math.radians(35)), (k + 25) * PERIOD_NS)  # 0.1 s
+    assert controller.status.phase == Phase.FAILSAFE and controller.status.airborne is True
+    assert controller.status.reason == ('failsafe: attitude roll 35.0 pitch 0.0 deg beyond '
+                                        '30.0 deg')
+    assert controller.status.counters['failsafes'] == 1
+
+
+def test_the_watchdog_holds_the_last_feet_and_says_for_how_long(make):
+    controller = armed(make(failsafe_ramp_n_per_s=100.0))
+    assert controller.check_watchdog(10**9) is None  # armed: the watchdog does not act
+    last = airborne(controller, 1, pitch=math.radians(3)) - 1
+    flying = controller.update(sample(last + 1, pitch=math.radians(3), accel_z=GRAVITY + 3.0),
+                               (last + 1) * PERIOD_NS)
+    now = (last + 1) * PERIOD_NS + 4 * PERIOD_NS
+    held = controller.check_watchdog(now)
+    assert controller.status.reason == 'failsafe: no IMU sample for 16.0 ms'
+    assert held.stamp_ns == now and held.joint_positions == flying.joint_positions
+    assert controller.check_watchdog(now + 2 * 10**9) is not None
+    assert controller.status.phase == Phase.DISARMED and controller.status.airborne is False
+    assert controller.status.reason == ('failsafe: no IMU sample for 16.0 ms; thrust at zero, '
+                                        'disarmed')
+    assert controller.check_watchdog(now + 3 * 10**9) is None  # disarmed: nothing to hold
+
+
+def test_landing_ramps_at_its_rate_then_says_landed(make):
+    controller = armed(make(landing_ramp_n_per_s=100.0))
+    k = airborne(controller)
+    thrust = controller.thrust_n
+    controller.land()
+    controller.update(sample(k), k * PERIOD_NS)
+    assert controller.status.phase == Phase.LANDING
+    assert controller.thrust_n == pytest.approx(thrust - 100.0 * 0.004)
+    for i in range(1, 200):
+        controller.update(sample(k + i), (k + i) * PERIOD_NS)
+    assert (controller.status.phase, controller.status.reason) == (
+        Phase.ARMED, 'landed: thrust at zero')
+    assert controller.status.airborne is False
+
+
+def test_the_failsafe_ramp_by_samples_ends_disarmed_with_its_reason(make):
+    controller = armed(make(attitude_limit_deg=30.0, attitude_limit_time_s=0.0,
+                            failsafe_ramp_n_per_s=100.0))
+    k = airborne(controller)
+    controller.update(sample(k, roll=math.radians(40)), k * PERIOD_NS)
+    thrust = controller.thrust_n
+    controller.update(sample(k + 1), (k + 1) * PERIOD_NS)
+    assert controller.thrust_n == pytest.approx(thrust - 100.0 * 0.004)
+    for i in range(2, 300):
+        controller.update(sample(k + i), (k + i) * PERIOD_NS)
+    assert controller.status.phase == Phase.DISARMED
+    assert controller.status.reason.endswith('; thrust at zero, disarmed')
+
+
+def test_arming_freshness_edges(make):
+    controller = make(joint_states_timeout_s=0.5)
+    controller.update(sample(0), 0)
+    controller.joint_states_received(2 * PERIOD_NS)
+    assert controller.arm(True, 3 * PERIOD_NS) == (True, 'armed')  # 12 ms: exactly fresh
+    stale = make(joint_states_timeout_s=0.5)
+    stale.update(sample(0), 0)
+    stale.joint_states_received(0)
+    assert stale.arm(True, 3 * PERIOD_NS + 1) == (False, 'IMU stream is stale')
+    late = make(joint_states_timeout_s=0.5)
+    late.update(sample(100), 100 * PERIOD_NS)
+    late.joint_states_received(100 * PERIOD_NS - 500_000_000)  # exactly 0.5 s old
+    assert late.arm(True, 100 * PERIOD_NS) == (True, 'armed')
+    older = make(joint_states_timeout_s=0.5)
+    older.update(sample(100), 100 * PERIOD_NS)
+    older.joint_states_received(100 * PERIOD_NS - 500_000_001)
+    assert older.arm(True, 100 * PERIOD_NS) == (
+        False, 'no fresh joint_states: are the joints (or the plant) running?')
+    tight = make(joint_states_timeout_s=1e-9)  # any limit above zero asks for joint_states
+    tight.update(sample(0), 0)
+    assert tight.arm(True, 0)[0] is False
+    tilted = make(attitude_limit_deg=30.0)
+    tilted.update(sample(0, pitch=math.radians(31)), 0)
+    assert tilted.arm(True, 0) == (False, 'attitude beyond 30.0 deg')
+
+
+def exactly_at_the_limit(orientation, axis):
+    """A limit in degrees whose radians equal, to the bit, the angle the controller reads."""
+    angle = abs(euler_from_quaternion(orientation)[axis])
+    limit = math.degrees(angle)
+    for _ in range(100):
+        if math.radians(limit) == angle:
+            return limit
+        limit = math.nextafter(limit, math.inf if math.radians(limit) < angle else -math.inf)
+    pytest.skip('no limit in degrees meets this angle to the bit')
+
+
+def test_counts_thrust_and_the_law_s_settings_reach_the_controller(make):
+    controller = make()
+    assert controller.last_rejection is None
+    controller.update(sample(0), 0)
+    controller.update(sample(1), PERIOD_NS)
+    assert controller.status.counters['imu_samples'] == 2
+    controller.arm(True, PERIOD_NS)
+    assert controller.thrust_n == 0.0
+    integrating = armed(make(pitch_ki=4.0, integral_limit_deg=1.0, rate_filter_hz=0.0))
+    k = airborne(integrating, pitch=math.radians(2))
+    assert integrating.law.pitch.integral == pytest.approx(math.radians(1.0) / 4.0)
+    filtered = armed(make(pitch_kp=0.0, pitch_kd=1.0, rate_filter_hz=15.0))
+    direct = armed(make(pitch_kp=0.0, pitch_kd=1.0, rate_filter_hz=0.0))
+    for controller in (filtered, direct):
+        k = airborne(controller)
+        controller.update(sample(k, rates=(0.0, 0.0, 0.0), accel_z=GRAVITY + 3.0), k * PERIOD_NS)
+        controller.update(sample(k + 1, rates=(0.0, -0.1, 0.0), accel_z=GRAVITY + 3.0),
+                          (k + 1) * PERIOD_NS)
+    alpha = 1.0 - math.exp(-2.0 * math.pi * 15.0 * 0.004)
+    assert filtered.status.foot.common == pytest.approx(alpha * direct.status.foot.common)
+
+
+def test_two_failsafes_count_two(make):
+    controller = armed(make())
+    k = airborne(controller)
+    controller.check_watchdog(k * PERIOD_NS + 10**9)
+    controller.check_watchdog(k * PERIOD_NS + 2 * 10**9)
+    controller.update(sample(k + 500), (k + 500) * PERIOD_NS)
+    assert controller.arm(True, (k + 500) * PERIOD_NS)[0]
+    k = airborne(controller, k + 501)
+    controller.check_watchdog(k * PERIOD_NS + 10**9)
+    assert controller.status.counters['failsafes'] == 2
+
+
+def test_long_timeouts_are_exact_to_the_nanosecond(make):
+    slow = make(imu_period_s=0.1, imu_timeout_periods=100.0, joint_states_timeout_s=10.0)
+    slow.update(sample(0), 0)
+    slow.joint_states_received(0)
+    assert slow.arm(True, 10**10 + 5) == (False, 'IMU stream is stale')
+    slow = make(imu_period_s=0.1, imu_timeout_periods=100.0, joint_states_timeout_s=10.0)
+    slow.update(sample(2500), 10**10)
+    slow.joint_states_received(0)
+    assert slow.arm(True, 10**10 + 5)[1] == ('no fresh joint_states: are the joints (or the '
+                                             'plant) running?')
+    watched = armed(make(imu_period_s=0.1, imu_timeout_periods=100.0, imu_stamp_tolerance_s=0.0))
+    k = airborne(watched)
+    last = (k - 1) * PERIOD_NS
+    assert watched.check_watchdog(last + 10**10 + 5) is not None
+
+
+@pytest.mark.parametrize('axis', [0, 1])  # roll, pitch
+def test_attitude_exactly_at_the_limit_is_within_it(make, axis):
+    tilt = [0.0, 0.0, 0.0]
+    tilt[axis] = math.radians(20.0)
+    orientation = tuple(quaternion_from_euler(*tilt))
+    limit = exactly_at_the_limit(orientation, axis)
+    controller = make(attitude_limit_deg=limit, attitude_limit_time_s=0.0)
+    controller.update(ImuSample(0, orientation, (0, 0, 0), (0, 0, GRAVITY)), 0)
+    assert controller.arm(True, 0) == (True, 'armed')
+    k = airborne(controller, 1)
+    for i in range(5):
+        controller.update(ImuSample((k + i) * PERIOD_NS, orientation, (0, 0, 0),
+                                    (0, 0, GRAVITY + 3.0)), (k + i) * PERIOD_NS)
+    assert controller.status.phase == Phase.TAKEOFF  # at the limit is not beyond it
+
+
+def test_a_reset_detector_needs_every_confirming_sample_again():
+    detector = LiftoffDetector(0.3, 3)
+    detector.update(GRAVITY + 1)
+    detector.reset()
+    assert [detector.update(GRAVITY + 1) for _ in range(3)] == [False, False, True]

@@ -4,6 +4,7 @@ e-stops). The node and the Maestro emulator: test_fan_bridge.py."""
 import math
 
 import pytest
+import yaml
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -208,3 +209,158 @@ def test_property_pulses_stay_in_limits_and_never_rise_while_estop_latched(event
 
 
 # -- through the emulator ---------------------------------------------------------------------
+
+
+# -- every rule pinned down: exact answers, reasons and boundaries --------------------------
+def test_load_curves_reads_every_fan_exactly(tmp_path):
+    curves = load_curves(resources.config_path('fans.yaml'), FANS)  # in the test: mutable
+    data = yaml.safe_load(resources.config_path('fans.yaml').read_text())
+    for fan in FANS:
+        assert curves[fan].pulse_us == tuple(float(p) for p in data['fans'][fan]['pulse_us'])
+        assert curves[fan].thrust_n == tuple(float(t) for t in data['fans'][fan]['thrust_n'])
+        assert curves[fan].reference_voltage_v == 48.0
+    path = tmp_path / 'fans.yaml'
+    path.write_text('reference_voltage_v: 48\nfans: {}\n')
+    with pytest.raises(ValueError) as error:
+        load_curves(path, FANS[:1])
+    assert str(error.value) == f'{path}: no calibration for {FANS[0]}'
+    path.write_text(f'reference_voltage_v: 48\nfans:\n  {FANS[0]}: {{pulse_us: [1000, 2000]}}\n')
+    with pytest.raises(ValueError) as error:
+        load_curves(path, FANS[:1])
+    assert str(error.value) == f"{path}: {FANS[0]}: 'thrust_n'"
+    path.write_text(f'reference_voltage_v: 48\nfans:\n  {FANS[0]}: '
+                    '{pulse_us: [1000, 2000], thrust_n: [0, 5]}\n')
+    assert load_curves(path, FANS[:1])[FANS[0]].thrust_n == (0.0, 5.0)
+
+
+@pytest.mark.parametrize('pulses, thrusts, message', [
+    ((1000,), (0,), 'a calibration needs as many pulses as thrusts, at least two'),
+    ((1000, 2000), (0, 5, 9), 'a calibration needs as many pulses as thrusts, at least two'),
+    ((1000, 1000, 2000), (0, 5, 9), 'calibration pulse_us must rise strictly'),
+    ((1000, 1500, 2000), (0, 5, 5), 'calibration thrust_n must rise strictly'),
+    ((1000, 2000), (1, 5), 'the first calibration point must be zero thrust (the idle pulse)'),
+])
+def test_bad_calibrations_are_refused_with_the_reason(pulses, thrusts, message):
+    with pytest.raises(ValueError) as error:
+        ThrustCurve(pulses, thrusts, 48.0)
+    assert str(error.value) == message
+
+
+def test_the_smallest_calibration_and_its_ends():
+    curve = ThrustCurve((1000.0, 2000.0), (0.0, 10.0), 48.0)  # two points are enough
+    assert curve.idle_pulse_us == 1000.0 and curve.max_thrust_n == 10.0
+    assert curve.thrust_at(900.0) == 0.0 and curve.thrust_at(2100.0) == 10.0
+    three = ThrustCurve((1000.0, 1400.0, 2000.0), (0.0, 2.0, 10.0), 48.0)
+    assert three.thrust_at(1700.0) == pytest.approx(6.0)  # between the last two points
+    assert three.pulse_for(6.0) == pytest.approx(1700.0)
+    assert three.thrust_at(1400.0) == 2.0 and three.pulse_for(2.0) == 1400.0
+
+
+def test_voltage_compensation_both_ways():
+    curve = CURVES[contract.LEFT_FOOT_FAN]
+    pulse = curve.pulse_for(20.0)
+    assert curve.thrust_at(pulse, 48.0) == pytest.approx(20.0)
+    assert curve.thrust_at(pulse, 44.0) == pytest.approx(20.0 * (44 / 48) ** 2)
+    assert curve.thrust_at(curve.pulse_for(20.0, 44.0), 44.0) == pytest.approx(20.0)
+
+
+def test_a_new_safety_is_disarmed_idle_and_uncompensated():
+    s = safety()
+    assert s.phase == FanPhase.DISARMED and s.reason == 'not armed yet'
+    assert s.target_n == zero() and s.output_n == zero()
+    assert s.emergency_stop_active is False and s.battery_voltage_v is None
+    with pytest.raises(ValueError) as error:
+        safety(pwm_min_us=1500.0, pwm_max_us=1500.0)
+    assert str(error.value) == 'pwm_min_us 1500.0 must be below pwm_max_us 1500.0'
+
+
+def test_arm_answers_and_reasons():
+    s = safety()
+    s.command(zero(), 0.0)
+    s.set_emergency_stop(True)
+    assert s.emergency_stop_active is True and s.reason == 'emergency stop'
+    assert s.arm(True, 0.0) == (False, 'emergency stop is active')
+    assert s.phase == FanPhase.EMERGENCY_STOP
+    assert s.arm(False, 0.0) == (True, 'disarmed')  # answered, but the latch holds
+    assert s.phase == FanPhase.EMERGENCY_STOP and s.reason == 'emergency stop'
+    s.set_emergency_stop(False)
+    assert s.emergency_stop_active is False
+    assert s.arm(False, 0.0) == (True, 'disarmed')
+    assert s.phase == FanPhase.DISARMED and s.reason == 'disarmed on request'
+    assert s.arm(True, 0.0) == (True, 'armed') and s.reason == 'armed'
+    assert s.arm(True, 0.0) == (True, 'already armed')
+    assert s.phase == FanPhase.ARMED
+
+
+def test_the_first_step_after_arming_does_not_jump():
+    s = safety(slew_limit_n_per_s=100.0)
+    s.command(zero(), 0.0)
+    s.arm(True, 0.0)
+    s.command({fan: 30.0 for fan in FANS}, 0.0)
+    first = s.step(0.0)
+    assert s.output_n == zero()
+    assert all(pulse == CURVES[fan].idle_pulse_us for fan, (_, pulse) in first.items())
+
+
+def test_the_timeout_starts_after_exactly_command_timeout():
+    s = safety(command_timeout_s=0.2)
+    s.command(zero(), 0.0)
+    s.arm(True, 0.0)
+    s.step(0.0)
+    s.command({fan: 10.0 for fan in FANS}, 0.0)
+    s.step(0.2)
+    assert s.phase == FanPhase.ARMED  # 0.2 s of silence is not yet beyond 0.2 s
+    s.step(0.2001)
+    assert s.phase == FanPhase.TIMEOUT_RAMP
+    assert s.reason == 'no fan_commands for 0.2 s: ramping down'
+    s.step(1.0)
+    assert s.phase == FanPhase.DISARMED and s.reason == 'command timeout: ramped down, disarmed'
+    assert s.output_n == zero() and all(type(v) is float for v in s.output_n.values())
+
+
+def test_armed_pulses_are_the_compensated_curve_within_the_limits():
+    s = safety(slew_limit_n_per_s=1e6)
+    s.battery_voltage_v = 44.0
+    s.command(zero(), 0.0)
+    s.arm(True, 0.0)
+    s.step(0.0)
+    s.command({fan: 20.0 for fan in FANS}, 0.01)
+    for fan, (thrust, pulse) in s.step(0.01).items():
+        assert pulse == pytest.approx(CURVES[fan].pulse_for(20.0, 44.0))
+        assert thrust == pytest.approx(20.0)
+    narrow = safety(slew_limit_n_per_s=1e6, pwm_max_us=1500.0)
+    narrow.command(zero(), 0.0)
+    narrow.arm(True, 0.0)
+    narrow.step(0.0)
+    narrow.command({fan: 40.0 for fan in FANS}, 0.01)
+    for fan, (thrust, pulse) in narrow.step(0.01).items():
+        assert pulse == 1500.0 and thrust == pytest.approx(CURVES[fan].thrust_at(1500.0))
+
+
+def test_a_lost_device_disarms_but_keeps_an_emergency_stop():
+    s = safety()
+    s.command(zero(), 0.0)
+    s.arm(True, 0.0)
+    s.device_lost('unplugged')
+    assert s.phase == FanPhase.DISARMED and s.reason == 'output device lost: unplugged'
+    s.set_emergency_stop(True)
+    s.device_lost('unplugged again')
+    assert s.phase == FanPhase.EMERGENCY_STOP and s.reason == 'emergency stop'
+
+
+def test_command_errors_say_why():
+    s = safety()
+    with pytest.raises(CommandError) as error:
+        s.command({'tail_fan': 1.0}, 0.0)
+    assert str(error.value) == "unknown fan 'tail_fan'"
+    with pytest.raises(CommandError) as error:
+        s.command({FANS[0]: -1.0}, 0.0)
+    assert str(error.value) == f'{FANS[0]} thrust -1.0 N is not a thrust'
+    s.command({FANS[0]: 0.0}, 0.0)  # zero is a thrust
+    assert s.last_command_s == 0.0
+
+
+def test_arming_takes_a_command_exactly_command_timeout_old():
+    s = safety(command_timeout_s=0.25)
+    s.command(zero(), 1.0)
+    assert s.arm(True, 1.25) == (True, 'armed')

@@ -1,7 +1,9 @@
 """INS550 codec: frame sync, checksums, scales, polled fields, the FRD/NED -> FLU/ENU
 conversion (checked against rotation matrices built independently), the device clock,
 and a fuzz test of the parser on arbitrary bytes."""
+import functools
 import math
+import operator
 import struct
 
 import numpy as np
@@ -248,16 +250,20 @@ RAW_FIELDS = st.fixed_dictionaries({
     'time_of_week': U32, 'poll_type': U8, 'gps_week': U32})
 
 
+def reference_xor(data):
+    return functools.reduce(operator.xor, data, 0)
+
+
 def raw_frame(fields, length, byte_order):
     order = protocol.BYTE_ORDERS[byte_order]
     body = struct.pack(order + REFERENCE_LAYOUT, protocol.HEADER, *fields['attitude'],
                        *fields['gyro'], *fields['accel'], *fields['position'],
                        *fields['velocity'], fields['status'], bytes(6), *fields['poll_data'],
                        fields['time_of_week'], fields['poll_type'])
-    data = body + bytes([protocol.xor(body)])
+    data = body + bytes([reference_xor(body)])
     if length == 63:
         data += struct.pack(order + 'I', fields['gps_week'])
-        data += bytes([protocol.xor(data)])
+        data += bytes([reference_xor(data)])
     return data
 
 
@@ -353,3 +359,156 @@ def test_a_device_that_changes_its_format_is_detected_again():
     out = parser.feed(b''.join(long))
     assert parser.locked_length == 63 and parser.locks == 2
     assert out[-20:] == long[-20:]
+
+
+# -- every rule pinned down: clamps, wraps, lock and unlock at their counts, exact clocks ---
+def level_frames(count, length=58, **fields):
+    return [protocol.encode(frame(time_of_week_s=100 + k * 0.004, gps_week=2400, length=length,
+                                  **fields)) for k in range(count)]
+
+
+def test_the_checksum_is_a_plain_xor():
+    assert protocol.xor(b'') == 0 and protocol.xor(b'\x01\x02\x04') == 7
+    assert protocol.xor(protocol.HEADER) == 0xBD ^ 0xDB ^ 0x0B
+
+
+def test_encode_clamps_and_wraps_to_what_the_fields_hold():
+    def raw(**fields):
+        return struct.unpack_from('<3x9h3i', protocol.encode(frame(**fields)))
+    assert raw(gyro_deg_s=(1e6, -1e6, 0))[3:5] == (32767, -32768)
+    assert raw(latitude_deg=300.0, longitude_deg=-300.0)[9:11] == (2**31 - 1, -2**31)
+    assert raw(altitude_m=1e7)[11] == 2**31 - 1 and raw(altitude_m=-1e7)[11] == -2**31
+    lsb = protocol.ANGLE_SCALE
+    for angle, expected in ((360.0, 0), (-360.0, -32768), (360.5, round(0.5 / lsb)),
+                            (-360.5, round(-0.5 / lsb)), (365.0, round(5.0 / lsb)),
+                            (359.99, 32767), (-725.0, round(-5.0 / lsb))):
+        assert raw(roll_deg=angle)[0] == expected, angle
+    week_s = 2**32 * protocol.TIME_SCALE_S
+    decoded = protocol.decode(protocol.encode(frame(time_of_week_s=week_s + 1.0)))
+    assert decoded.time_of_week_s == pytest.approx(1.0)
+
+
+def test_a_fixed_length_parser_takes_one_frame_at_once():
+    with pytest.raises(ValueError) as error:
+        protocol.FrameParser(60)
+    assert str(error.value) == 'frame_length must be 0 (auto), 58 or 63, not 60'
+    parser = protocol.FrameParser(58)
+    assert parser.frame_length == 58 and parser.locked_length == 58
+    one = level_frames(1)[0]
+    assert parser.feed(one) == [one] and parser.frames == 1
+    assert parser.feed(one + one) == [one, one] and parser.frames == 3
+
+
+def test_detection_needs_exactly_lock_frames_confirmed():
+    frames = level_frames(5)
+    parser = protocol.FrameParser()
+    assert parser.feed(b''.join(frames[:2]) + protocol.HEADER) == []  # two confirmed: not yet
+    assert parser.locked_length is None and parser.locks == 0
+    out = parser.feed(frames[2][3:])  # the third frame, whose header came already
+    assert out == [] and parser.locked_length is None  # its own header is still to come
+    out = parser.feed(protocol.HEADER)
+    assert out == frames[:3] and parser.locked_length == 58 and parser.locks == 1
+    assert parser.feed(frames[3][3:]) == [frames[3]]  # locked: no wait for the next header
+
+
+def test_unlock_after_exactly_ten_failures():
+    good = level_frames(4)
+    parser = protocol.FrameParser()
+    parser.feed(b''.join(good))
+    bad = bytearray(good[0])
+    bad[30] ^= 0xFF
+    parser.feed(bytes(bad) * 9)
+    assert parser.locked_length == 58 and parser.checksum_failures == 9
+    parser.feed(bytes(bad))
+    assert parser.locked_length is None and parser.checksum_failures == 10
+    relocked = protocol.FrameParser()
+    relocked.feed(b''.join(good))
+    for frame_bytes in level_frames(9):  # each followed by noise, not by a header
+        relocked.feed(frame_bytes + b'\x01\x02')
+    assert relocked.locked_length == 58
+    relocked.feed(level_frames(1)[0] + b'\x01\x02')
+    assert relocked.locked_length is None
+
+
+def test_noise_is_counted_to_the_byte():
+    parser = protocol.FrameParser()
+    parser.feed(b'\x01\x02\x03')
+    assert parser.bytes_discarded == 3 and bytes(parser.buffer) == b''
+    parser.feed(b'\x04\xbd')
+    assert parser.bytes_discarded == 4 and bytes(parser.buffer) == b'\xbd'
+    locked = protocol.FrameParser(58)
+    bad = bytearray(level_frames(1)[0])
+    bad[20] ^= 1
+    assert locked.feed(bytes(bad) + level_frames(1)[0]) == level_frames(1)
+    assert locked.checksum_failures == 1 and locked.bytes_discarded == 58
+
+
+def test_the_buffer_is_capped_to_exactly_max_buffer():
+    parser = protocol.FrameParser()
+    parser.feed(protocol.HEADER + bytes(protocol.MAX_BUFFER + 100))
+    assert len(parser.buffer) == protocol.MAX_BUFFER
+    assert parser.bytes_discarded == 103
+
+
+def test_polled_fields_each_in_its_place():
+    polled = protocol.PolledFields()
+    for poll_type, data in ((0, (0, 100, 200)), (1, (-100, 0, 100)), (2, (10, 20, 30))):
+        polled.update(frame(poll_type=poll_type, poll_data=data))
+    assert polled.position_sigma_m == pytest.approx((1.0, math.e, math.e ** 2))
+    assert polled.velocity_sigma_m_s == pytest.approx((1 / math.e, 1.0, math.e))
+    assert polled.attitude_sigma_deg == pytest.approx(tuple(math.exp(d / 100) for d in (10, 20, 30)))
+    polled.update(frame(poll_type=22, poll_data=(32767, 0, 0)))
+    assert polled.temperature_c == 32767 * 200.0 / 32768
+    polled.update(frame(poll_type=99, poll_data=(1, 2, 3)))  # unknown: no field changes
+    assert polled.solution is None
+
+
+def test_covariances_exactly():
+    f = parse_one(protocol.encode(frame()))
+    polled = protocol.PolledFields()
+    polled.update(frame(poll_type=2, poll_data=(0, 100, 200)))
+    sample = protocol.to_imu_sample(f, 123, polled, 0.0, 0.5, 0.25)
+    assert sample.stamp_ns == 123
+    r = [math.radians(s) for s in (1.0, math.e, math.e ** 2)]
+    assert sample.orientation_covariance == pytest.approx(
+        (r[0] ** 2, 0, 0, 0, r[1] ** 2, 0, 0, 0, r[2] ** 2))
+    assert sample.angular_velocity_covariance == (0.25, 0, 0, 0, 0.25, 0, 0, 0, 0.25)
+    assert sample.linear_acceleration_covariance == (0.0625, 0, 0, 0, 0.0625, 0, 0, 0, 0.0625)
+    small = protocol.to_imu_sample(f, 0, protocol.PolledFields(), 0.5)
+    assert small.orientation_covariance == (0.25, 0, 0, 0, 0.25, 0, 0, 0, 0.25)
+
+
+def test_device_clock_exact_values():
+    clock = protocol.DeviceClock(gain=0.5, max_slew_ns=1000, jump_ns=10_000)
+    assert clock.stamp(1.0, 5_000_000_000) == 5_000_000_000  # offset 4 s
+    # 800 ns later by the host than the device: half of it, within the slew
+    assert clock.stamp(1.000001, 5_000_001_800) == 5_000_001_400
+    assert clock.offset_ns == 4_000_000_400
+    # 3000 ns: half is 1500, slewed to 1000
+    assert clock.stamp(1.000002, 5_000_005_400) == 5_000_003_400
+    # a host 10 us off the filter: not yet a jump; one more ns is
+    assert clock.stamp(1.000003, 4_000_001_400 + 1_000_003_000 + 10_000) == 5_000_005_400
+    assert clock.resets == 0
+    clock.stamp(1.000004, 4_000_002_400 + 1_000_004_000 + 10_001)
+    assert clock.resets == 1 and clock.offset_ns == 4_000_002_400 + 10_001
+    clock.reset()
+    assert clock.offset_ns is None and clock.last_device_ns is None
+    assert clock.stamp(0.5, 6_000_000_000) == 6_000_000_000 and clock.resets == 1
+    assert clock.stamp(0.5, 6_000_000_100) == 6_000_000_100 and clock.resets == 2  # repeated
+    assert clock.monotonic(6_000_000_050) == 6_000_000_101
+    assert clock.monotonic(6_000_000_102) == 6_000_000_102
+
+
+def test_device_clock_defaults_and_equal_stamps():
+    clock = protocol.DeviceClock()  # the driver's: gain 0.01, slew 10 us, jump 1 s
+    clock.stamp(1.0, 5_000_000_000)
+    clock.stamp(1.004, 5_004_100_000)  # 100 us late: 1 us of it
+    assert clock.offset_ns == 4_000_001_000
+    clock.stamp(1.008, 5_010_001_000)  # 2 ms late: slewed to 10 us
+    assert clock.offset_ns == 4_000_011_000
+    clock.stamp(1.012, 1_012_000_000 + 4_000_011_000 + 1_000_000_000)  # 1 s off: not a jump
+    assert clock.resets == 0 and clock.offset_ns == 4_000_021_000
+    clock.stamp(1.016, 1_016_000_000 + 4_000_021_000 + 1_000_000_001)  # beyond 1 s: a jump
+    assert clock.resets == 1
+    last = clock.last_stamp_ns
+    assert clock.monotonic(last) == last + 1  # an equal stamp is moved on too

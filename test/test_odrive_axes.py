@@ -1,5 +1,6 @@
 """AxisBook, the bridge's knowledge of its axes, fed with CAN frames as data: no ROS, no bus."""
 import math
+import struct
 
 import pytest
 from hypothesis import given, settings
@@ -192,3 +193,177 @@ def test_property_no_frame_on_the_bus_breaks_the_book(firmware, frames):
     for axis in (KNEE, ANKLE):
         status = book.status[axis.name]
         assert (status.heartbeat.state if status.heartbeat else None) == expected.get(axis.node_id)
+
+
+# -- every rule pinned down: exact reports, counters and boundaries --------------------------
+def exact_book(timeout_s=0.25, firmware='0.5.6'):
+    return AxisBook({'left_knee': KNEE, 'left_ankle_pitch': ANKLE}, firmware, timeout_s)
+
+
+def test_a_new_book_knows_nothing_and_says_so():
+    book = exact_book()
+    assert book.urgent is False and book.foreign_frames == 0 and book.invalid_frames == 0
+    assert not book.in_closed_loop('left_knee')
+    assert book.report('left_knee', 1.0) == ('ERROR', 'stale: no heartbeat', {
+        'node_id': 3, 'state': 'unknown', 'errors': 'none', 'heartbeat_age_s': 'never',
+        'commanded': False})
+
+
+def test_report_of_a_healthy_and_of_a_failing_axis_exactly():
+    book = exact_book()
+    heartbeat(KNEE, AxisState.CLOSED_LOOP_CONTROL, 1.0, book)
+    feed(book, cs.encode_encoder_estimates(KNEE.node_id, 2.0, 0.0), 1.0)
+    book.set_enabled(['left_knee'], True)
+    assert book.report('left_knee', 1.125) == ('OK', 'CLOSED_LOOP_CONTROL', {
+        'node_id': 3, 'state': 'CLOSED_LOOP_CONTROL', 'errors': 'none',
+        'heartbeat_age_s': '0.125', 'commanded': True,
+        'position_rad': f'{KNEE.to_joint_angle(2.0):.4f}'})
+    heartbeat(KNEE, AxisState.IDLE, 1.2, book, axis_error=0x40 | 0x800, motor_flag=True)
+    level, message, values = book.report('left_knee', 1.2)
+    assert (level, message) == ('ERROR', 'MOTOR_FAILED, WATCHDOG_TIMER_EXPIRED')
+    assert values['errors'] == message and values['commanded'] is False
+
+
+def test_counters_count_each_bad_frame_once():
+    book = exact_book()
+    for node in (20, 21):
+        book.receive(node << 5 | Cmd.HEARTBEAT, bytes(8), 0.0)
+    assert book.foreign_frames == 2
+    short = [(Cmd.HEARTBEAT, bytes(4)), (Cmd.GET_ENCODER_ESTIMATES, bytes(7)),
+             (Cmd.GET_ENCODER_ERROR, bytes(3)), (Cmd.GET_CONTROLLER_ERROR, bytes(2)),
+             (Cmd.GET_IQ, bytes(4)), (Cmd.GET_MOTOR_ERROR, bytes(7)),
+             (Cmd.GET_ENCODER_COUNT, bytes(5))]
+    for cmd, data in short:
+        book.receive(KNEE.node_id << 5 | cmd, data, 0.0)
+    assert book.invalid_frames == len(short)
+    feed(book, cs.encode_encoder_estimates(KNEE.node_id, math.inf, 0.0), 0.0)
+    feed(book, cs.encode_iq(KNEE.node_id, 0.0, math.nan), 0.0)
+    assert book.invalid_frames == len(short) + 2
+    # a command another host sends to the axis, and a reply no one asked for: not invalid
+    feed(book, cs.set_input_pos(KNEE.node_id, 1.0), 0.0)
+    feed(book, cs.encode_bus_voltage_current(KNEE.node_id, 24.0, 1.0), 0.0)
+    assert book.invalid_frames == len(short) + 2
+    assert book.status['left_knee'].controller_error == 0
+
+
+def test_the_shortest_frames_each_kind_accepts():
+    book = exact_book()
+    assert feed(book, (cs.arbitration_id(KNEE.node_id, Cmd.HEARTBEAT),
+                       struct.pack('<IB', 0, AxisState.IDLE), False), 0.0) == []
+    assert book.status['left_knee'].heartbeat.state == AxisState.IDLE
+    feed(book, cs.encode_u32_reply(KNEE.node_id, Cmd.GET_ENCODER_ERROR, 0x4), 0.0)
+    assert book.status['left_knee'].encoder_error == 0x4 and book.invalid_frames == 0
+
+
+def test_error_requests_and_their_resets():
+    book = exact_book()
+    hb = cs.Heartbeat(0, AxisState.CLOSED_LOOP_CONTROL, controller_error_flag=True)
+    assert feed(book, cs.encode_heartbeat(KNEE.node_id, hb), 0.0) == [
+        cs.get_request(KNEE.node_id, Cmd.GET_CONTROLLER_ERROR)]
+    hb = cs.Heartbeat(0x200, AxisState.IDLE)  # CONTROLLER_FAILED, no flag
+    assert cs.get_request(KNEE.node_id, Cmd.GET_CONTROLLER_ERROR) in feed(
+        book, cs.encode_heartbeat(KNEE.node_id, hb), 0.1)
+    feed(book, cs.encode_u32_reply(KNEE.node_id, Cmd.GET_CONTROLLER_ERROR, 0x1), 0.11)
+    assert book.status['left_knee'].controller_error == 0x1
+    heartbeat(KNEE, AxisState.IDLE, 0.2, book)  # clean again
+    assert book.status['left_knee'].errors() == []
+    old = exact_book(firmware='0.5.5')
+    hb = cs.Heartbeat(0x200, AxisState.IDLE)
+    assert feed(old, cs.encode_heartbeat(KNEE.node_id, hb, '0.5.5'), 0.0) == [
+        cs.get_request(KNEE.node_id, Cmd.GET_MOTOR_ERROR, '0.5.5'),
+        cs.get_request(KNEE.node_id, Cmd.GET_ENCODER_ERROR, '0.5.5')]
+
+
+def test_urgency_is_kept_until_reported():
+    book = exact_book()
+    heartbeat(KNEE, AxisState.IDLE, 0.0, book, axis_error=0x40, motor_flag=True)
+    assert book.urgent is True
+    feed(book, cs.encode_motor_error(KNEE.node_id, 0), 0.01)  # no change: still urgent
+    assert book.urgent is True
+    book.urgent = False
+    feed(book, cs.encode_motor_error(KNEE.node_id, 0x8), 0.02)
+    assert book.urgent is True
+
+
+def test_enabled_survives_other_states_but_not_idle():
+    book = exact_book()
+    heartbeat(KNEE, AxisState.CLOSED_LOOP_CONTROL, 0.0, book)
+    book.set_enabled(['left_knee'], True)
+    heartbeat(KNEE, AxisState.ENCODER_OFFSET_CALIBRATION, 0.01, book)
+    assert book.status['left_knee'].enabled is True
+    heartbeat(KNEE, AxisState.IDLE, 0.02, book)
+    assert book.status['left_knee'].enabled is False
+
+
+def test_staleness_estimates_and_iq_at_exactly_their_limits():
+    book = exact_book(timeout_s=0.25)
+    heartbeat(KNEE, AxisState.CLOSED_LOOP_CONTROL, 1.0, book)
+    heartbeat(ANKLE, AxisState.CLOSED_LOOP_CONTROL, 1.0, book)
+    assert not book.stale('left_knee', 1.25) and book.stale('left_knee', 1.2500001)
+    feed(book, cs.encode_encoder_estimates(ANKLE.node_id, 1.0, 0.5), 1.0)  # knee: none
+    feed(book, cs.encode_iq(ANKLE.node_id, 0.0, 2.0), 1.0)
+    names, positions, velocities, efforts, newest = book.joint_sample(1.25, iq_age_limit_s=0.25)
+    assert names == ['left_ankle_pitch'] and newest == 1.0
+    assert efforts == [pytest.approx(ANKLE.joint_torque_from_iq(2.0))]  # exactly 0.25 s old
+    assert velocities == [pytest.approx(ANKLE.to_joint_velocity(0.5))]
+    assert book.joint_sample(1.2500001)[0] == []
+    _, _, _, efforts, _ = book.joint_sample(1.2, iq_age_limit_s=0.125)
+    assert math.isnan(efforts[0])
+
+
+def test_the_encoder_count_reads_still():
+    book = exact_book()
+    heartbeat(KNEE, AxisState.IDLE, 0.0, book)
+    feed(book, cs.encode_encoder_count(KNEE.node_id, 16384, 0), 0.0)
+    _, positions, velocities, _, _ = book.joint_sample(0.0)
+    assert positions == [pytest.approx(KNEE.to_joint_angle(1.0))] and velocities == [0.0]
+
+
+def test_hold_and_keepalive_at_exactly_the_period():
+    book = exact_book()
+    heartbeat(KNEE, AxisState.CLOSED_LOOP_CONTROL, 1.0, book)
+    book.set_enabled(['left_knee'], True)
+    assert book.keepalive(1.0, 0.125) == ([], [])  # enabled, no setpoint yet: nothing due
+    assert book.hold_position('left_knee', 1.0) is None  # no estimate yet
+    feed(book, cs.encode_encoder_estimates(KNEE.node_id, 3.0, 0.0), 1.0)
+    assert book.hold_position('left_knee', 1.0) == 3.0
+    assert book.status['left_knee'].setpoint_turns == 3.0
+    assert book.keepalive(1.125, 0.125) == ([], [])
+    assert book.keepalive(1.1250001, 0.125) == ([], [('left_knee', 3.0)])
+    book.urgent = False
+    assert book.keepalive(1.5, 0.125)[0] == [('left_knee', True)] and book.urgent is True
+
+
+def test_traffic_rate_over_its_window():
+    book = exact_book()
+    book.count_frame(8, 1.0)
+    for _ in range(3):
+        book.receive(KNEE.node_id << 5 | Cmd.GET_ENCODER_ESTIMATES, bytes(8), 1.5)
+    assert book.traffic(2.0, 10.0) == {8: 4.0}  # 4 frames in the 1 s since the first
+    assert book.traffic(3.0, 1.0) == {8: 2.0}  # the same 4 in 2 s; the window renews
+    assert book.traffic(3.5, 1.0) == {}
+    assert exact_book().traffic(5.0, 1.0) == {}
+
+
+def test_in_closed_loop_means_the_state_and_no_error():
+    book = exact_book()
+    heartbeat(KNEE, AxisState.CLOSED_LOOP_CONTROL, 0.0, book)
+    assert book.in_closed_loop('left_knee') is True
+    heartbeat(KNEE, AxisState.CLOSED_LOOP_CONTROL, 0.01, book, axis_error=0x800)
+    assert book.in_closed_loop('left_knee') is False
+    heartbeat(KNEE, AxisState.IDLE, 0.02, book)
+    assert book.in_closed_loop('left_knee') is False
+
+
+def test_heartbeats_are_read_for_the_book_s_firmware_and_urgent_only_on_change():
+    old = exact_book(firmware='0.5.5')
+    # bytes 5 and 6 mean nothing before 0.5.6: no flag, so no error request
+    assert old.receive(KNEE.node_id << 5 | Cmd.HEARTBEAT, bytes([0, 0, 0, 0, 1, 1, 1, 0]),
+                       0.0) == []
+    book = exact_book()
+    heartbeat(KNEE, AxisState.IDLE, 0.0, book)
+    book.urgent = False
+    heartbeat(KNEE, AxisState.IDLE, 0.1, book)  # nothing changed
+    assert book.urgent is False
+    heartbeat(KNEE, AxisState.CLOSED_LOOP_CONTROL, 0.2, book)
+    assert book.urgent is True

@@ -23,20 +23,49 @@ def test_feed_forwards_clamp_instead_of_wrapping():
     assert struct.unpack('<fhh', data)[1:] == (32767, -32768)
 
 
+# built in the test, not at collection: a mutation test must see the encoders run
 @pytest.mark.parametrize('frame, expected_id, expected_data', [
-    (cs.set_axis_requested_state(5, cs.AxisState.CLOSED_LOOP_CONTROL), 5 << 5 | 0x07,
+    (lambda: cs.set_axis_requested_state(5, cs.AxisState.CLOSED_LOOP_CONTROL), 5 << 5 | 0x07,
      struct.pack('<i', 8)),
-    (cs.set_controller_modes(1, cs.ControlMode.POSITION, cs.InputMode.PASSTHROUGH), 0x2B,
-     struct.pack('<ii', 3, 1)),
-    (cs.set_input_vel(2, 1.5, 0.25), 0x4D, struct.pack('<ff', 1.5, 0.25)),
-    (cs.set_input_torque(2, -0.5), 0x4E, struct.pack('<f', -0.5)),
-    (cs.set_limits(9, 40.0, 20.0), 9 << 5 | 0x0F, struct.pack('<ff', 40.0, 20.0)),
-    (cs.set_axis_node_id(0, 7), 0x06, struct.pack('<I', 7)),
-    (cs.estop(4), 4 << 5 | 0x02, b''), (cs.reboot(4), 4 << 5 | 0x16, b''),
-    (cs.clear_errors(6), 6 << 5 | 0x18, b''),
+    (lambda: cs.set_axis_requested_state(5, -1), 5 << 5 | 0x07, struct.pack('<i', -1)),
+    (lambda: cs.set_controller_modes(1, cs.ControlMode.POSITION, cs.InputMode.PASSTHROUGH),
+     0x2B, struct.pack('<ii', 3, 1)),
+    (lambda: cs.set_controller_modes(1, -2, 7), 0x2B, struct.pack('<ii', -2, 7)),
+    (lambda: cs.set_input_vel(2, 1.5, 0.25), 0x4D, struct.pack('<ff', 1.5, 0.25)),
+    (lambda: cs.set_input_torque(2, -0.5), 0x4E, struct.pack('<f', -0.5)),
+    (lambda: cs.set_limits(9, 40.0, 20.0), 9 << 5 | 0x0F, struct.pack('<ff', 40.0, 20.0)),
+    (lambda: cs.set_axis_node_id(0, 7), 0x06, struct.pack('<I', 7)),
+    (lambda: cs.set_axis_node_id(0, 2**32 - 1), 0x06, b'\xff\xff\xff\xff'),
+    (lambda: cs.estop(4), 4 << 5 | 0x02, b''), (lambda: cs.reboot(4), 4 << 5 | 0x16, b''),
+    (lambda: cs.clear_errors(6), 6 << 5 | 0x18, b''),
+    (lambda: cs.encode_bus_voltage_current(3, 24.0, 1.5), 3 << 5 | 0x17,
+     struct.pack('<ff', 24.0, 1.5)),
+    (lambda: cs.encode_motor_error(3, 1 << 63), 3 << 5 | 0x03, struct.pack('<Q', 1 << 63)),
+    (lambda: cs.encode_u32_reply(3, cs.Cmd.GET_ENCODER_ERROR, 1 << 31), 3 << 5 | 0x04,
+     struct.pack('<I', 1 << 31)),
 ])
 def test_host_commands(frame, expected_id, expected_data):
-    assert frame == (expected_id, expected_data, False)
+    assert frame() == (expected_id, expected_data, False)
+
+
+def test_error_fields_are_unsigned_and_ids_bounded():
+    assert cs.decode_motor_error(struct.pack('<Q', 1 << 63)) == 1 << 63
+    assert cs.decode_u32(struct.pack('<I', 1 << 31)) == 1 << 31
+    with pytest.raises(ValueError) as error:
+        cs.arbitration_id(64, cs.Cmd.HEARTBEAT)
+    assert str(error.value) == 'node id 64 is outside 0..63'
+    assert cs.arbitration_id(63, cs.Cmd.GET_CONTROLLER_ERROR) == 0x7FD
+    assert cs.arbitration_id(0, cs.Cmd.HEARTBEAT) == 0x001
+    with pytest.raises(ValueError) as error:
+        cs.arbitration_id(-1, cs.Cmd.HEARTBEAT)
+    with pytest.raises(ValueError) as error:
+        cs.get_request(2, cs.Cmd.SET_INPUT_POS)
+    assert str(error.value) == 'SET_INPUT_POS is not a request'
+    with pytest.raises(ValueError) as error:
+        cs.get_request(2, cs.Cmd.GET_CONTROLLER_ERROR, '0.5.4')
+    assert str(error.value) == 'Get_Controller_Error exists on firmware 0.5.6 only'
+    for request in cs.GET_COMMANDS:
+        assert cs.get_request(1, request) == (1 << 5 | int(request), b'', True)
 
 
 def test_requests_are_rtr_and_controller_error_needs_056():
@@ -182,3 +211,12 @@ def test_bad_joints_files_are_refused(tmp_path):
                    '  right_knee: {node_id: 1, gear_ratio: 1, direction: 1, limits_deg: [0, 1]}\n')
     with pytest.raises(ValueError, match='share a node_id'):
         load_joint_axes(bad, contract.JOINT_NAMES)
+
+
+def test_the_defaults_of_the_codec():
+    assert cs.decode_set_input_pos(cs.set_input_pos(3, 1.0)[1]) == (1.0, 0.0, 0.0)
+    assert struct.unpack('<ff', cs.set_input_vel(3, 2.0)[1]) == (2.0, 0.0)
+    flags = bytes([0x40, 0, 0, 0, 1, 1, 0, 0x81])
+    assert cs.decode_heartbeat(flags) == cs.Heartbeat(0x40, 1, True, False, True, True)
+    assert cs.decode_iq(struct.pack('<ff', 1.0, 2.0)) == cs.IqReply(1.0, 2.0)
+    assert cs.frame_bits(8) == 125 and cs.bus_load({8: 8000}, 1_000_000) == 1.0
