@@ -7,10 +7,12 @@ from rclpy.qos import (
     qos_profile_sensor_data,
 )
 
-# Publishers are reliable: that serves reliable and best-effort subscribers alike. The
-# deep history lets a reliable reader (the recorder) lag briefly without losing samples.
+# Publishers are reliable: that serves reliable and best-effort subscribers alike. A
+# reliable KEEP_LAST writer drops the oldest sample a reader has not acknowledged once its
+# history is full: 1000 samples (4 s at 250 Hz) let the recorder lag through a loaded
+# machine's stall without a gap in the bag (100 lost half a trial's samples on 2 busy cores).
 PUBLISH = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE)
+    history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 # Consumers of high-rate sensor streams prefer the newest sample over a blocked queue.
 SENSOR_SUBSCRIBE = qos_profile_sensor_data
 # Commands must not be lost: lockstep simulation waits for them.
@@ -21,4 +23,4 @@ LATCHED = QoSProfile(
     durability=DurabilityPolicy.TRANSIENT_LOCAL)
 # The recorder must see every message the publishers send.
 RECORD = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=200, reliability=ReliabilityPolicy.RELIABLE)
+    history=HistoryPolicy.KEEP_LAST, depth=2000, reliability=ReliabilityPolicy.RELIABLE)

@@ -51,14 +51,16 @@ def rig(tmp_path, spinner, ros_context):
     emulator = OdriveEmulator(device, [a.node_id for a in axes.values()],
                               initial_positions={a.node_id: a.zero_offset_turns for a in axes.values()})
     emulator.start()
-    # A heartbeat late by a loaded machine must not make an axis stale here: staleness has
-    # its own tests; this one is about every command crossing the processes and the bus.
+    # A heartbeat late by a loaded machine must not make an axis stale here, nor closed loop
+    # slow to come: staleness and enable have their own tests; this one is about every
+    # command crossing the processes and the bus.
     log = tmp_path / 'odrive_bridge.log'
     with open(log, 'wb') as output:  # a file: a pipe nobody reads would block its logging
         bridge = subprocess.Popen(
             [sys.executable, '-m', 'jethr2_hw.odrive.node', '--ros-args',
              '-p', 'can_interface:=slcan', '-p', f'can_channel:={device.pty.link}',
-             '-p', f'joints_file:={path}', '-p', 'heartbeat_timeout:=3.0'],
+             '-p', f'joints_file:={path}', '-p', 'heartbeat_timeout:=3.0',
+             '-p', 'enable_timeout:=20.0'],
             env=os.environ, stdout=output, stderr=subprocess.STDOUT)
     node = spinner.add(Node('tester', context=ros_context))
     bridge.log = log

@@ -92,7 +92,8 @@ def test_ctrl_c_stops_every_process_and_keeps_the_bag(tmp_path):
     wait_until(lambda: log.exists() and 'airborne' in log.read_text(), 60,
                lambda: f'liftoff\n{log_tails(tmp_path)}')
     runner.send_signal(signal.SIGINT)
-    assert runner.wait(30) == 130, log_tails(tmp_path)
+    output = runner.communicate(timeout=30)[0].decode(errors='replace')
+    assert runner.returncode == 130, f'{output}\n{log_tails(tmp_path)}'
     assert processes_with(marker) == []
     with AnyReader([tmp_path / 'bag']) as reader:
         # readable after Ctrl-C; how many samples it holds depends on the machine's speed
