@@ -7,7 +7,9 @@ maximum) instead of 3. With four busy Python processes on this 2-core machine th
 reaching the controller showed gaps of 56 ms (its own processes) to 111 ms (threads in this
 test's process), and once 202 ms in a full fresh-clone run; the default 12 ms watchdog then
 rightly ends the flight in its failsafe. The IMU chain still runs as processes of its own,
-as on the robot."""
+as on the robot. For the same reason fan_bridge's command timeout is 2 s instead of 0.2 s: a
+loaded run saw the controller's commands pause beyond 0.2 s, and the bridge rightly ramped
+the fans down. Both timeouts have tests of their own; issue 13 brings the gaps down."""
 import pytest
 import math
 import os
@@ -61,7 +63,8 @@ def test_controller_drives_the_hardware_bridges(spinner, ros_context, tmp_path):
             Parameter('can_interface', value='virtual'), Parameter('can_channel', value=channel),
             Parameter('publish_rate_hz', value=100.0)]))
         fans = spinner.add(FanBridgeNode(context=ros_context, parameter_overrides=[
-            Parameter('port', value=str(maestro_device.link))]))
+            Parameter('port', value=str(maestro_device.link)),
+            Parameter('command_timeout', value=2.0)]))
         operator = spinner.add(Node('operator', context=ros_context))
         reasons, phases = [], []
 

@@ -189,7 +189,7 @@ def test_a_vanished_adapter_is_reported_and_reopened(tmp_path, spinner, ros_cont
         assert spinner.call(enable, SetBool.Request(data=True)).success
 
         # a line the adapter garbled is counted; it is no reason to drop the bus
-        device.pty.write(b't06C8ZZ00a03ff4019cff\r')
+        device.inject_line(b't06C8ZZ00a03ff4019cff\r')
         spinner.until(lambda: bridge.link.malformed_frames == 1, 10.0, 'the garbled line')
         assert bridge.link.connected and bridge.link.reconnects == 0
 

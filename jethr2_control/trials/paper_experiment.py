@@ -13,7 +13,7 @@ from pathlib import Path
 from jethr2_control.controller import CONDITIONS
 from jethr2_control.trials.analysis import compute_metrics, load_trial
 from jethr2_control.trials.figures import attitude_figure, feet_figure
-from jethr2_control.trials.takeoff_trial import TrialError, run_trial
+from jethr2_control.trials.takeoff_trial import TrialError, run_trial, stop_on_signals
 
 # What the paper reports (Sec. IV), and what a trial must show to count as reproducing it.
 PAPER = {
@@ -121,7 +121,8 @@ def main(argv=None):
         parser.error('--repetitions must be at least 1')
     try:
         if not args.reanalyze:
-            run(args.out, args.repetitions, args.duration, args.seed)
+            with stop_on_signals():
+                run(args.out, args.repetitions, args.duration, args.seed)
     except KeyboardInterrupt:
         print('interrupted: every process stopped; the bags so far are kept', file=sys.stderr)
         return 130

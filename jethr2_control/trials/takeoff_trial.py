@@ -6,6 +6,7 @@ time, stops everything (also on Ctrl-C or when a node fails) and writes metrics.
 next to the bag. Exit status: 0 done, 1 the trial failed, 130 interrupted.
 """
 import argparse
+import contextlib
 import json
 import os
 import random
@@ -28,6 +29,7 @@ from jethr2_control.controller import CONDITIONS
 from jethr2_control.trials.analysis import compute_metrics, load_trial
 from jethr2_msgs_py import contract, qos
 from jethr2_msgs_py.convert import ns_from_time
+from jethr2_msgs_py.ros_node import StopRequest
 
 STARTUP_TIMEOUT_S = 60.0
 STOP_TIMEOUT_S = 10.0
@@ -93,6 +95,24 @@ class Processes:
             self.stop(name)
 
 
+# Ctrl-C and SIGTERM while stop_on_signals() is active: the first ends the trial at the next
+# wait (between two spins: raised inside rclpy it would surface as an unrelated
+# RuntimeError), a second at once.
+STOP = StopRequest()
+
+
+@contextlib.contextmanager
+def stop_on_signals():
+    """SIGINT and SIGTERM ask STOP to end the trial; the previous handlers come back after."""
+    STOP.requested = False
+    previous = {number: signal.signal(number, STOP) for number in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for number, handler in previous.items():
+            signal.signal(number, handler)
+
+
 class TrialClient:
     """The runner's own ROS node: service calls and sim time, all waits with deadlines."""
 
@@ -135,6 +155,8 @@ class TrialClient:
     def wait_for(self, condition, timeout_s, what, processes):
         deadline = time.monotonic() + timeout_s
         while not condition():
+            if STOP.requested:
+                raise KeyboardInterrupt
             if time.monotonic() > deadline:
                 raise TrialError(f'timed out after {timeout_s} s waiting for {what}')
             processes.check_alive()
@@ -224,10 +246,6 @@ def run_trial(condition='pitch_yaw', duration_s=3.0, out_dir=None, seed=0, pacin
     return metrics, bag
 
 
-def _terminate(signum, frame):
-    raise KeyboardInterrupt
-
-
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--condition', choices=tuple(CONDITIONS), default='pitch_yaw')
@@ -240,11 +258,10 @@ def main(argv=None):
     args = parser.parse_args(argv)
     if args.duration <= 0:
         parser.error('--duration must be positive')
-    signal.signal(signal.SIGINT, signal.default_int_handler)  # even when started in the background
-    signal.signal(signal.SIGTERM, _terminate)
     try:
-        metrics, bag = run_trial(args.condition, args.duration, args.out, args.seed,
-                                 args.pacing, args.posture)
+        with stop_on_signals():  # explicit: also when started in the background
+            metrics, bag = run_trial(args.condition, args.duration, args.out, args.seed,
+                                     args.pacing, args.posture)
     except KeyboardInterrupt:
         print('interrupted: every process stopped', file=sys.stderr)
         return 130

@@ -5,6 +5,7 @@ commands, frames as `tIIILDD..` (data) and `rIIIL` (remote) lines ended by CR. T
 offers send()/recv() like a python-can bus, so an emulator written for a `virtual` bus
 runs behind it unchanged.
 """
+import threading
 import time
 
 import can
@@ -52,6 +53,7 @@ class SlcanDevice:
         self._buffer = bytearray()
         self._pending = []
         self._out = bytearray()
+        self._out_lock = threading.Lock()  # the emulator's thread and inject_line()
         self.bad_lines = 0
         self.frames_dropped = 0  # the host did not read them in time
 
@@ -59,16 +61,23 @@ class SlcanDevice:
         if self.is_open:
             self._answer(encode_line(msg), frame=True)
 
+    def inject_line(self, line):
+        """Queue raw bytes as the adapter would send them (a garbled line, say), after the
+        lines queued before: from any thread."""
+        self._answer(line)
+
     def _answer(self, line, frame=False):
-        if len(self._out) + len(line) > OUT_QUEUE_BYTES:
-            self.frames_dropped += frame
-        else:
-            self._out += line
+        with self._out_lock:
+            if len(self._out) + len(line) > OUT_QUEUE_BYTES:
+                self.frames_dropped += frame
+            else:
+                self._out += line
         self._flush()
 
     def _flush(self):
-        if self._out:
-            del self._out[:self.pty.write_some(bytes(self._out))]
+        with self._out_lock:
+            if self._out:
+                del self._out[:self.pty.write_some(bytes(self._out))]
 
     def recv(self, timeout=None):
         """The next frame from the host, or None after timeout seconds."""
@@ -123,7 +132,8 @@ class SlcanDevice:
         self.is_open = False
         self._buffer.clear()
         self._pending.clear()
-        self._out.clear()
+        with self._out_lock:
+            self._out.clear()
 
     def plug(self):
         self.pty.plug()
