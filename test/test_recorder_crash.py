@@ -87,7 +87,8 @@ def test_bag_recover_rebuilds_lost_metadata(tmp_path, spinner, ros_context):
     listed = len(recorded_stamps(bag))
     (bag / 'metadata.yaml').unlink()
     report = segmented_bag.recover(bag)
-    assert report['messages'] == listed == len(recorded_stamps(bag))
+    # a kill inside a rotation leaves a complete file unlisted: recover lists it too
+    assert report['messages'] == len(recorded_stamps(bag)) >= listed
     assert report['unreadable'] == [] and report['files'] >= 2
     assert listed <= len(published)
 
