@@ -2,6 +2,7 @@
 with descriptors and ranges, diagnostics messages, and the main() of the ROS 2 examples."""
 import signal
 import sys
+import time
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -12,6 +13,8 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
 SIGNAL_POLL_S = 0.1
+DRAIN_LIMIT_S = 1.0  # how long a stopping node may keep taking what has arrived
+DRAIN_QUIET_S = 0.1  # no new message for this long: everything that had arrived is taken
 LEVELS = {'OK': DiagnosticStatus.OK, 'WARN': DiagnosticStatus.WARN,
           'ERROR': DiagnosticStatus.ERROR, 'STALE': DiagnosticStatus.STALE}
 
@@ -88,10 +91,20 @@ class StopRequest:
         self.requested = True
 
 
-def run_node(node_factory, args=None):
+def drain(executor, progress, limit_s=DRAIN_LIMIT_S):
+    """Spin until progress() stops changing (what had arrived is taken) or limit_s passes."""
+    deadline = time.monotonic() + limit_s
+    before = None
+    while time.monotonic() < deadline and progress() != before:
+        before = progress()
+        executor.spin_once(timeout_sec=DRAIN_QUIET_S)
+
+
+def run_node(node_factory, args=None, drain_progress=None):
     """main() of ros2/examples: init, spin, and on Ctrl-C, SIGTERM or an external
     shutdown destroy the node (its destroy_node puts devices in their safe state) and
-    try_shutdown."""
+    try_shutdown. drain_progress(node): a node that must not lose what has already reached
+    its process (the recorder) takes it first, for as long as that count grows."""
     # rclpy's own SIGINT handler would invalidate the context before destroy_node runs;
     # with ours the node still logs and reaches its devices there.
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
@@ -108,6 +121,8 @@ def run_node(node_factory, args=None):
         # signal (a node on sim time without /clock has no timer firing).
         while rclpy.ok() and not stop.requested:
             executor.spin_once(timeout_sec=SIGNAL_POLL_S)
+        if drain_progress is not None and rclpy.ok():
+            drain(executor, lambda: drain_progress(node))
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (ValueError, OSError, ParameterException) as error:

@@ -4,6 +4,7 @@ Children of a trial are found by a marker in their environment, to prove that no
 left behind, whatever ends the trial."""
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -96,5 +97,10 @@ def test_ctrl_c_stops_every_process_and_keeps_the_bag(tmp_path):
     assert runner.returncode == 130, f'{output}\n{log_tails(tmp_path)}'
     assert processes_with(marker) == []
     with AnyReader([tmp_path / 'bag']) as reader:
-        # readable after Ctrl-C; how many samples it holds depends on the machine's speed
-        assert {c.topic: c.msgcount for c in reader.connections}['/imu/data'] > 0
+        # readable after Ctrl-C with every topic; how many samples depends on the machine's
+        # speed, but what reached the recorder is in it
+        assert {c.topic for c in reader.connections} >= {f'/{t}' for t in contract.RECORDED_TOPICS}
+    closed = (tmp_path / 'trial_recorder.log').read_text()
+    assert 'bag closed' in closed and ' 0 dropped' in closed and 'dropped, ' in closed
+    for line in re.findall(r'(\d+) received, (\d+) written', closed):
+        assert line[0] == line[1]

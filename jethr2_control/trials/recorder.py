@@ -113,7 +113,9 @@ class TrialRecorderNode(Node):
 
 
 def main(args=None):
-    run_node(TrialRecorderNode, args)
+    # on SIGINT/SIGTERM, what already reached the recorder goes into the bag before it closes
+    run_node(TrialRecorderNode, args, drain_progress=lambda node: sum(
+        counts['received'] for counts in node.counts.values()))
 
 
 if __name__ == '__main__':
