@@ -48,7 +48,7 @@ class TvcControllerNode(Node):
             Imu, contract.TOPIC_IMU, self.on_imu, qos.SENSOR_SUBSCRIBE)
         self.create_subscription(
             JointState, contract.TOPIC_JOINT_STATES, self.on_joint_states,
-            qos.SENSOR_SUBSCRIBE)
+            qos.STATES_SUBSCRIBE)
         self.create_subscription(
             Bool, contract.TOPIC_EMERGENCY_STOP, self.on_emergency_stop, qos.LATCHED)
         self.create_service(SetBool, contract.SERVICE_ARM, self.on_arm)

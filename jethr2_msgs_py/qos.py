@@ -15,6 +15,10 @@ PUBLISH = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 # Consumers of high-rate sensor streams prefer the newest sample over a blocked queue.
 SENSOR_SUBSCRIBE = qos_profile_sensor_data
+# Arming needs fresh joint_states, and a paused plant publishes them only until its first
+# sample is answered: a best-effort reader that drops that one never sees the joints.
+STATES_SUBSCRIBE = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE)
 # Commands must not be lost: lockstep simulation waits for them.
 COMMANDS = PUBLISH
 # A late joiner must still learn that the robot is e-stopped.
