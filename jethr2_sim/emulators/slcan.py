@@ -63,8 +63,10 @@ class SlcanDevice:
 
     def inject_line(self, line):
         """Queue raw bytes as the adapter would send them (a garbled line, say), after the
-        lines queued before: from any thread."""
-        self._answer(line)
+        lines queued before, even into a full queue: from any thread."""
+        with self._out_lock:
+            self._out += line
+        self._flush()
 
     def _answer(self, line, frame=False):
         with self._out_lock:
