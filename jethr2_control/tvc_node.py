@@ -77,7 +77,7 @@ class TvcControllerNode(Node):
 
     # -- inputs --------------------------------------------------------------------
     def on_imu(self, msg):
-        frame = self.get_parameter('imu_frame_id').value
+        frame = self.controller.config['imu_frame_id']  # rebuilt on every parameter change
         if frame and msg.header.frame_id != frame:
             self.rejected['imu_wrong_frame'] += 1
             self.get_logger().warn(f'IMU sample in frame {msg.header.frame_id!r}, not {frame!r}: '
