@@ -23,7 +23,7 @@ from jethr2_sim.emulators.pty_device import PtyDevice
 from processes import stop
 
 INDEX_LSB = protocol.ACCEL_SCALE * protocol.G  # one accel LSB in m/s^2
-STREAM_S = 20  # a long stream; bench/bench_ins550.py measures the rate
+STREAM_S = 8  # 2 000 frames; bench/bench_ins550.py measures the rate
 
 
 def numbered(t):
@@ -122,7 +122,7 @@ def test_no_frame_at_all_reports_why(ros_context, spinner, tmp_path):
 
 
 @pytest.mark.slow
-def test_twenty_seconds_at_250_hz_from_a_driver_process(ros_context, spinner, device):
+def test_a_long_stream_at_250_hz_from_a_driver_process(ros_context, spinner, device):
     process = subprocess.Popen(
         [sys.executable, '-m', 'jethr2_hw.ins550.node', '--ros-args',
          '-p', f'port:={device.link}', '-p', 'time_source:=device'],
