@@ -11,12 +11,12 @@ EXECUTABLES = {
     'imu_driver': 'jethr2_hw.ins550.node:main',
     'odrive_bridge': 'jethr2_hw.odrive.node:main',
     'fan_bridge': 'jethr2_hw.fans.node:main',
-    'trial_recorder': 'jethr2_control.trials.recorder:main',
-    'takeoff_trial': 'jethr2_control.trials.takeoff_trial:main',
+    'trial_recorder': 'jethr2_trials.recorder:main',
+    'takeoff_trial': 'jethr2_trials.takeoff_trial:main',
     'torque_bounds': 'jethr2_control.torque_bounds:main',
-    'bag_recover': 'jethr2_control.trials.segmented_bag:main',
-    'analyze_trial': 'jethr2_control.trials.analyze_trial:main',
-    'paper_experiment': 'jethr2_control.trials.paper_experiment:main',
+    'bag_recover': 'jethr2_trials.segmented_bag:main',
+    'analyze_trial': 'jethr2_trials.analyze_trial:main',
+    'paper_experiment': 'jethr2_trials.paper_experiment:main',
 }
 
 setup(

@@ -6,7 +6,7 @@ import statistics
 import time
 
 from jethr2_control.controller import TvcController
-from jethr2_control.robot_model import RobotModel, load_postures
+from jethr2_msgs_py.robot_model import RobotModel, load_postures
 from jethr2_control.takeoff import GRAVITY
 from jethr2_msgs_py import resources
 from jethr2_msgs_py.samples import ImuSample

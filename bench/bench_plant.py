@@ -8,8 +8,8 @@ import time
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 
-from jethr2_control.robot_model import load_postures  # noqa: E402
-from jethr2_control.trials.takeoff_trial import run_trial  # noqa: E402
+from jethr2_msgs_py.robot_model import load_postures  # noqa: E402
+from jethr2_trials.takeoff_trial import run_trial  # noqa: E402
 from jethr2_msgs_py import contract, resources  # noqa: E402
 from jethr2_sim.physics import JetHR2Physics  # noqa: E402
 

@@ -1,1 +1,1 @@
-"""Jet-HR2 thrust-vector attitude control: force model, control laws, takeoff logic, nodes."""
+"""Jet-HR2 thrust-vector attitude control: force model, control laws, takeoff logic, the node."""

@@ -11,8 +11,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from jethr2_control.attitude import TvcAttitudeLaw, clamp, euler_rates
-from jethr2_control.params import ParamSpec, defaults
-from jethr2_control.robot_model import foot_pitch
+from jethr2_msgs_py.params import ParamSpec, defaults
+from jethr2_msgs_py.robot_model import foot_pitch
 from jethr2_control.takeoff import (
     GroundClearance, LiftoffDetector, Phase, ThrustProfile, ramp_down)
 from jethr2_msgs_py import contract

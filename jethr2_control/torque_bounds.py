@@ -12,7 +12,7 @@ import sys
 import numpy as np
 
 from jethr2_control.model import METHODS, ForceModelParameters, pitch_torque_bounds
-from jethr2_control.robot_model import RobotModel, load_postures
+from jethr2_msgs_py.robot_model import RobotModel, load_postures
 from jethr2_msgs_py import resources
 
 POSTURES = ('P1', 'P2', 'P3')

@@ -15,7 +15,7 @@ from std_msgs.msg import Bool
 from std_srvs.srv import SetBool, Trigger
 
 from jethr2_control.controller import PARAMETERS, TvcController
-from jethr2_control.robot_model import RobotModel, load_postures
+from jethr2_msgs_py.robot_model import RobotModel, load_postures
 from jethr2_control.takeoff import Phase
 from jethr2_msgs_py import contract, qos, resources
 from jethr2_msgs_py.convert import fan_thrusts_msg, imu_from_msg, joint_state_msg, named_values

@@ -1,1 +1,2 @@
-"""Jet-HR2 interface contract: names, topics, QoS, frames and message conversions."""
+"""Jet-HR2 ground package: the interface contract (names, topics, QoS), message conversions,
+rotations, parameter specs, node helpers and the robot description."""

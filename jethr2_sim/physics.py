@@ -20,8 +20,8 @@ from pathlib import Path
 import numpy as np
 import pybullet
 
-from jethr2_control.params import ParamSpec, defaults
-from jethr2_control.robot_model import RobotModel
+from jethr2_msgs_py.params import ParamSpec, defaults
+from jethr2_msgs_py.robot_model import RobotModel
 from jethr2_msgs_py import contract
 from jethr2_msgs_py.samples import BodyState, ImuSample
 from jethr2_msgs_py.rotations import quaternion_from_euler, quaternion_multiply, rotation_matrix

@@ -23,8 +23,8 @@ from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Bool
 from std_srvs.srv import SetBool
 
-from jethr2_control.params import ParamSpec
-from jethr2_control.robot_model import load_postures
+from jethr2_msgs_py.params import ParamSpec
+from jethr2_msgs_py.robot_model import load_postures
 from jethr2_msgs_py import contract, qos, resources
 from jethr2_msgs_py.convert import (
     fan_thrusts_msg, imu_to_msg, joint_state_msg, named_values, ns_from_time,

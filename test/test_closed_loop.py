@@ -1,9 +1,9 @@
-"""The paper's strategy against the plant, without ROS (jethr2_sim.offline): the issue's
+"""The paper's strategy against the plant, without ROS (jethr2_trials.offline): the issue's
 flight acceptance with as-built disturbances, quickly, for several seeds."""
 import numpy as np
 import pytest
 
-from jethr2_sim.offline import fly
+from jethr2_trials.offline import fly
 
 
 @pytest.mark.parametrize('seed', [0, 1, 2])

@@ -6,7 +6,7 @@ import yaml
 from rclpy.context import Context
 
 from jethr2_control.controller import PARAMETERS as CONTROLLER
-from jethr2_control.trials.recorder import PARAMETERS as RECORDER
+from jethr2_trials.recorder import PARAMETERS as RECORDER
 from jethr2_control.tvc_node import TvcControllerNode
 from jethr2_hw.fans.node import PARAMETERS as FAN_BRIDGE
 from jethr2_hw.ins550.node import PARAMETERS as IMU_DRIVER

@@ -5,7 +5,7 @@ import pytest
 
 from jethr2_control.attitude import LowPass, Pid, TvcAttitudeLaw, euler_rates
 from jethr2_control.controller import TvcController
-from jethr2_control.robot_model import foot_pitch
+from jethr2_msgs_py.robot_model import foot_pitch
 from jethr2_control.takeoff import GRAVITY, GroundClearance, LiftoffDetector, Phase, ThrustProfile
 from jethr2_msgs_py import contract
 from jethr2_msgs_py.samples import ImuSample

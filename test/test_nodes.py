@@ -15,7 +15,7 @@ from std_msgs.msg import Bool
 from std_srvs.srv import SetBool, Trigger
 
 from jethr2_control.takeoff import Phase
-from jethr2_control.trials.recorder import TrialRecorderNode
+from jethr2_trials.recorder import TrialRecorderNode
 from jethr2_control.tvc_node import TvcControllerNode
 from jethr2_msgs_py import contract, qos
 from jethr2_msgs_py.convert import fan_thrusts_msg, joint_state_msg

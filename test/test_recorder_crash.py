@@ -15,7 +15,7 @@ from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 from sensor_msgs.msg import Imu
 
-from jethr2_control.trials import segmented_bag
+from jethr2_trials import segmented_bag
 from jethr2_msgs_py import contract, qos
 from jethr2_msgs_py.convert import time_from_ns
 from processes import stop
@@ -27,7 +27,7 @@ RATE_HZ = 250
 
 def start_recorder(bag, storage, extra=()):
     return subprocess.Popen(
-        [sys.executable, '-m', 'jethr2_control.trials.recorder', '--ros-args',
+        [sys.executable, '-m', 'jethr2_trials.recorder', '--ros-args',
          '-p', f'output:={bag}', '-p', f"topics:=['{contract.TOPIC_IMU}']",
          '-p', f'storage:={storage}', *extra],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=os.environ)

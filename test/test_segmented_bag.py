@@ -3,8 +3,8 @@ moving a segment into the bag and listing it) that close() still lists."""
 import pytest
 from rosbags.highlevel import AnyReader
 
-from jethr2_control.trials import segmented_bag
-from jethr2_control.trials.segmented_bag import SegmentedBagWriter
+from jethr2_trials import segmented_bag
+from jethr2_trials.segmented_bag import SegmentedBagWriter
 
 TOPIC, MSGTYPE = '/emergency_stop', 'std_msgs/msg/Bool'
 PAYLOAD = bytes([0, 1, 0, 0, 1])  # CDR of std_msgs/Bool true

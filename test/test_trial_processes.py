@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 from rosbags.highlevel import AnyReader
 
-from jethr2_control.trials.takeoff_trial import TrialError, run_trial
+from jethr2_trials.takeoff_trial import TrialError, run_trial
 from jethr2_msgs_py import contract
 
 pytestmark = pytest.mark.slow  # processes of many seconds: `pytest -m "not slow"` skips them
@@ -86,7 +86,7 @@ def test_a_failing_node_ends_the_trial_cleanly(tmp_path):
 def test_ctrl_c_stops_every_process_and_keeps_the_bag(tmp_path):
     marker, env = marked_env()
     runner = subprocess.Popen(
-        [sys.executable, '-m', 'jethr2_control.trials.takeoff_trial', '--out', str(tmp_path),
+        [sys.executable, '-m', 'jethr2_trials.takeoff_trial', '--out', str(tmp_path),
          '--duration', '60', '--pacing', 'realtime'], env=env,
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
     log = tmp_path / 'tvc_controller.log'

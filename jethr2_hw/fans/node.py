@@ -14,7 +14,7 @@ from sensor_msgs.msg import BatteryState, JointState
 from std_msgs.msg import Bool
 from std_srvs.srv import SetBool
 
-from jethr2_control.params import ParamSpec
+from jethr2_msgs_py.params import ParamSpec
 from jethr2_hw.fans.maestro import MaestroBackend
 from jethr2_hw.fans.safety import FanPhase, FanSafety
 from jethr2_hw.fans.thrust_curve import load_curves

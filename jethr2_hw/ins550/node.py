@@ -11,7 +11,7 @@ from geometry_msgs.msg import TwistWithCovarianceStamped
 from rclpy.node import Node
 from sensor_msgs.msg import Imu, NavSatFix, NavSatStatus
 
-from jethr2_control.params import ParamSpec
+from jethr2_msgs_py.params import ParamSpec
 from jethr2_hw.ins550 import protocol
 from jethr2_hw.links import SerialLink
 from jethr2_msgs_py import contract, qos

@@ -21,7 +21,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
 from std_srvs.srv import SetBool
 
-from jethr2_control.params import ParamSpec
+from jethr2_msgs_py.params import ParamSpec
 from jethr2_hw.links import CanLink
 from jethr2_hw.odrive import cansimple as cs
 from jethr2_hw.odrive.cansimple import AxisState, Cmd

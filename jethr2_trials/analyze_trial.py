@@ -6,8 +6,8 @@ import json
 import sys
 from pathlib import Path
 
-from jethr2_control.trials.analysis import compute_metrics, load_trial
-from jethr2_control.trials.figures import attitude_figure, feet_figure
+from jethr2_trials.analysis import compute_metrics, load_trial
+from jethr2_trials.figures import attitude_figure, feet_figure
 
 
 def main(argv=None):

@@ -11,9 +11,9 @@ import sys
 from pathlib import Path
 
 from jethr2_control.controller import CONDITIONS
-from jethr2_control.trials.analysis import compute_metrics, load_trial
-from jethr2_control.trials.figures import attitude_figure, feet_figure
-from jethr2_control.trials.takeoff_trial import TrialError, run_trial, stop_on_signals
+from jethr2_trials.analysis import compute_metrics, load_trial
+from jethr2_trials.figures import attitude_figure, feet_figure
+from jethr2_trials.takeoff_trial import TrialError, run_trial, stop_on_signals
 
 # What the paper reports (Sec. IV), and what a trial must show to count as reproducing it.
 PAPER = {

@@ -6,7 +6,7 @@ matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from jethr2_control.trials.analysis import ANGLES, attitude_after_liftoff, liftoff_and_takeoff  # noqa: E402
+from jethr2_trials.analysis import ANGLES, attitude_after_liftoff, liftoff_and_takeoff  # noqa: E402
 
 
 def attitude_figure(path, trials_by_condition, angles=('pitch', 'yaw')):

@@ -26,7 +26,7 @@ from rosgraph_msgs.msg import Clock
 from std_srvs.srv import SetBool, Trigger
 
 from jethr2_control.controller import CONDITIONS
-from jethr2_control.trials.analysis import compute_metrics, load_trial
+from jethr2_trials.analysis import compute_metrics, load_trial
 from jethr2_msgs_py import contract, qos
 from jethr2_msgs_py.convert import ns_from_time
 from jethr2_msgs_py.ros_node import StopRequest
@@ -206,7 +206,7 @@ def run_trial(condition='pitch_yaw', duration_s=3.0, out_dir=None, seed=0, pacin
         processes.start('tvc_controller', 'jethr2_control.tvc_node', ros_args(
             use_sim_time=True, enable_pitch_control=pitch, enable_yaw_control=yaw,
             posture=posture, **(controller_parameters or {})))
-        processes.start('trial_recorder', 'jethr2_control.trials.recorder', ros_args(
+        processes.start('trial_recorder', 'jethr2_trials.recorder', ros_args(
             use_sim_time=True, output=str(bag)))
         client = TrialClient(env['ROS_DOMAIN_ID'])
         for service in (client.arm, client.takeoff, client.pause):

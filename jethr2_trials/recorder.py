@@ -3,7 +3,7 @@
 Subscriptions are raw: the CDR bytes that arrive are the bytes written, with no
 deserialise/serialise on the way. Topic types come from the contract, or from the graph
 for topics outside it (recorded from when they first appear). The bag is written in
-segments of segment_duration_s (jethr2_control.trials.segmented_bag): killed, the
+segments of segment_duration_s (jethr2_trials.segmented_bag): killed, the
 recorder loses at most the open segment; SIGINT/SIGTERM close the bag completely.
 """
 import importlib
@@ -13,8 +13,8 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
-from jethr2_control.params import ParamSpec
-from jethr2_control.trials.segmented_bag import STORAGE, SegmentedBagWriter
+from jethr2_msgs_py.params import ParamSpec
+from jethr2_trials.segmented_bag import STORAGE, SegmentedBagWriter
 from jethr2_msgs_py import contract, qos
 from jethr2_msgs_py.ros_node import declare_parameters, diagnostic_array, run_node
 

@@ -1,1 +1,0 @@
-"""Trial tools: the recorder node, the takeoff trial runner and bag analysis."""
