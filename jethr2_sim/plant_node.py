@@ -1,18 +1,10 @@
 """sim_plant: the PyBullet plant as a ROS 2 node (crazyflie_sim style).
 
 The node orchestrates: commands in -> JetHR2Physics.step() -> publish. The backend owns
-the clock; this node publishes it on /clock, so the other nodes run on sim time.
-
-Pacing:
-- lockstep: after publishing an IMU sample, wait until joint_commands and fan_commands
-  stamped with that sample's stamp have arrived, then step (as PX4 SITL does). An
-  unanswered sample is sent again every lockstep_resend_s; after lockstep_timeout_s the
-  plant steps anyway and counts it. Until the first answer ever arrives it runs in real
-  time, so that a plant started alone still moves.
-- realtime: one IMU period per IMU period of wall time.
-- fast: as fast as the physics goes.
+the clock; this node publishes it on /clock, so the other nodes run on sim time. When to
+step (lockstep, realtime, fast) is jethr2_sim.pacing's decision: the node tells its Pacer
+what it published and what was answered, and does what the Pacer says.
 """
-import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
@@ -31,6 +23,7 @@ from jethr2_msgs_py.convert import (
     odometry_msg, time_from_ns)
 from jethr2_msgs_py.ros_node import declare_parameters, diagnostic_array, run_node
 from jethr2_msgs_py.samples import CommandError
+from jethr2_sim.pacing import MODES, Action, Pacer
 from jethr2_sim.physics import PLANT_PARAMETERS, JetHR2Physics, plant_config
 
 NODE_PARAMETERS = (
@@ -38,7 +31,7 @@ NODE_PARAMETERS = (
     ParamSpec('postures_file', 'postures.yaml', 'posture table: a path or a name in config/'),
     ParamSpec('seed', 0, 'seed of every random draw (noise, biases)', 0, 2**31 - 1),
     ParamSpec('pacing', 'lockstep', 'how simulation time advances',
-              choices=('lockstep', 'realtime', 'fast')),
+              choices=MODES),
     ParamSpec('start_paused', False, 'start with simulation time frozen (service pause)'),
     ParamSpec('lockstep_resend_s', 0.05, 'wall time before an unanswered sample is resent [s]',
               0.001, 10.0),
@@ -48,7 +41,7 @@ NODE_PARAMETERS = (
               'may be before it is rejected [rad]', 0.0, 0.1),
 )
 POLL_PERIOD_S = 0.001
-FAST_BUDGET_S = 0.02  # wall time per poll spent stepping in fast pacing
+FAST_BUDGET_NS = 20_000_000  # wall time per poll spent stepping (fast pacing)
 DIAGNOSTICS_PERIOD_S = 1.0
 
 
@@ -64,16 +57,12 @@ class SimPlantNode(Node):
         self.model = self.physics.model
         self.paused = values['start_paused']
         self.emergency_stop = False
-        self.counters = {'steps': 0, 'rejected_joint_commands': 0, 'rejected_fan_commands': 0,
-                         'lockstep_resends': 0, 'lockstep_timeouts': 0,
-                         'commands_stamped_ahead': 0}
+        self.counters = {'steps': 0, 'rejected_joint_commands': 0, 'rejected_fan_commands': 0}
+        self.pacer = Pacer(values['pacing'], self.physics.imu_period_ns,
+                           round(values['lockstep_resend_s'] * 1e9),
+                           round(values['lockstep_timeout_s'] * 1e9))
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
-        self._awaiting_stamp_ns = None  # stamp of the sample the plant waits an answer for
-        self._answered = {contract.TOPIC_JOINT_COMMANDS: -1, contract.TOPIC_FAN_COMMANDS: -1}
-        self._ever_answered = False
         self._last_sample = None
-        self._sent_wall_ns = 0
-        self._next_wall_ns = 0
 
         pub = qos.PUBLISH
         # Latched, so a late joiner learns the sim time even while the plant is paused.
@@ -91,7 +80,7 @@ class SimPlantNode(Node):
         self.create_subscription(Bool, contract.TOPIC_EMERGENCY_STOP, self.on_emergency_stop,
                                  qos.LATCHED)
         self.create_service(SetBool, contract.SERVICE_PAUSE, self.on_pause)
-        self.create_timer(POLL_PERIOD_S, self.on_poll, clock=self._wall)
+        self.create_timer(POLL_PERIOD_S, self.pace, clock=self._wall)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics, clock=self._wall)
 
     def destroy_node(self):
@@ -112,7 +101,7 @@ class SimPlantNode(Node):
             self._reject('rejected_joint_commands', 'joint_commands', error)
             return
         self.physics.set_joint_targets(targets)
-        self._answer(contract.TOPIC_JOINT_COMMANDS, msg)
+        self._answer('joint_commands', msg)
 
     def on_fan_commands(self, msg):
         try:
@@ -126,7 +115,7 @@ class SimPlantNode(Node):
             return
         if not self.emergency_stop:
             self.physics.set_fan_commands(thrusts)
-        self._answer(contract.TOPIC_FAN_COMMANDS, msg)
+        self._answer('fan_commands', msg)
 
     def _reject(self, counter, topic, error):
         self.counters[counter] += 1
@@ -134,23 +123,8 @@ class SimPlantNode(Node):
                                 throttle_duration_sec=1.0)
 
     def _answer(self, topic, msg):
-        stamp = ns_from_time(msg.header.stamp)
-        if self._last_sample is None or stamp > self._last_sample.stamp_ns:
-            # answers no sample published yet: one such stamp must not let lockstep run ahead
-            self.counters['commands_stamped_ahead'] += 1
-            return
-        self._answered[topic] = max(self._answered[topic], stamp)
-        if self._lockstep_answered():
-            self._ever_answered = True
-            if not self.paused:
-                self.step_and_publish()
-
-    def _answered_latest(self):
-        return (self._awaiting_stamp_ns is not None
-                and min(self._answered.values()) >= self._awaiting_stamp_ns)
-
-    def _lockstep_answered(self):
-        return self.values['pacing'] == 'lockstep' and self._answered_latest()
+        if self.pacer.answer(topic, ns_from_time(msg.header.stamp)):
+            self.pace()
 
     def on_emergency_stop(self, msg):
         self.emergency_stop = bool(msg.data)
@@ -167,40 +141,29 @@ class SimPlantNode(Node):
         response.message = 'paused' if self.paused else 'running'
         self.get_logger().info(f'simulation {response.message} at '
                                f'{self.physics.time_ns * 1e-9:.3f} s')
-        if not self.paused and self._lockstep_answered():
-            self.step_and_publish()
+        self.pace()
         return response
 
     # -- stepping ------------------------------------------------------------------
-    def on_poll(self):
-        now = self._wall.now().nanoseconds
-        if self._last_sample is None:
-            self._publish(self.physics.step())  # first sample, paused or not
-            return
-        pacing = self.values['pacing']
-        waiting = pacing == 'lockstep' and self._ever_answered
-        if self.paused or waiting:
-            since = (now - self._sent_wall_ns) * 1e-9
-            if waiting and not self.paused and since >= self.values['lockstep_timeout_s']:
-                self.counters['lockstep_timeouts'] += 1
-                self.get_logger().warn(
-                    f'lockstep: no answer to the sample at {self._awaiting_stamp_ns * 1e-9:.3f} s '
-                    f'within {self.values["lockstep_timeout_s"]} s; stepping anyway',
-                    throttle_duration_sec=5.0)
-                self.step_and_publish()
-            elif since >= self.values['lockstep_resend_s'] and not self._answered_latest():
-                self.counters['lockstep_resends'] += 1
+    def pace(self):
+        """Does what the pacer says until it says wait (fast pacing: within a budget)."""
+        deadline_ns = self._wall_ns() + FAST_BUDGET_NS
+        while (action := self.pacer.poll(self._wall_ns(), self.paused)) is not Action.WAIT:
+            if action is Action.RESEND:
                 self._publish(self._last_sample, resend=True)
-            return
-        if pacing == 'fast':
-            deadline = time.monotonic() + FAST_BUDGET_S
-            while time.monotonic() < deadline:
-                self.step_and_publish()
-            return
-        period_ns = self.physics.imu_period_ns
-        if now >= self._next_wall_ns:
-            self._next_wall_ns = max(self._next_wall_ns + period_ns, now - 5 * period_ns)
+                return
+            if action is Action.STEP_UNANSWERED:
+                self.get_logger().warn(
+                    f'lockstep: no answer to the sample at '
+                    f'{self.pacer.awaiting_stamp_ns * 1e-9:.3f} s within '
+                    f'{self.values["lockstep_timeout_s"]} s; stepping anyway',
+                    throttle_duration_sec=5.0)
             self.step_and_publish()
+            if self._wall_ns() >= deadline_ns:
+                return
+
+    def _wall_ns(self):
+        return self._wall.now().nanoseconds
 
     def step_and_publish(self):
         sample = self.physics.step()
@@ -214,8 +177,7 @@ class SimPlantNode(Node):
         if sample is not None:
             self.imu_pub.publish(imu_to_msg(sample))
             self._last_sample = sample
-            self._awaiting_stamp_ns = sample.stamp_ns
-        self._sent_wall_ns = self._wall.now().nanoseconds
+            self.pacer.published(sample.stamp_ns, self._wall_ns())
         states = physics.joint_states()
         self.joint_pub.publish(joint_state_msg(
             physics.time_ns, states.keys(), *zip(*states.values())))
@@ -225,11 +187,12 @@ class SimPlantNode(Node):
 
     def publish_diagnostics(self):
         rejected = self.counters['rejected_joint_commands'] + self.counters['rejected_fan_commands']
-        level = 'WARN' if rejected or self.counters['lockstep_timeouts'] else 'OK'
+        level = 'WARN' if rejected or self.pacer.counters['lockstep_timeouts'] else 'OK'
         message = 'paused' if self.paused else f'{self.values["pacing"]} pacing'
         if self.emergency_stop:
             level, message = 'WARN', 'emergency stop: fans idle'
-        values = {'sim_time_s': f'{self.physics.time_ns * 1e-9:.3f}', **self.counters}
+        values = {'sim_time_s': f'{self.physics.time_ns * 1e-9:.3f}', **self.counters,
+                  **self.pacer.counters}
         self.diagnostics_pub.publish(diagnostic_array(
             self.get_clock().now().to_msg(),
             [('sim_plant', self.get_fully_qualified_name(), level, message, values)]))

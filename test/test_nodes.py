@@ -257,10 +257,10 @@ def test_plant_survives_hostile_commands(plant, tester, spinner):
     assert set(plant.physics.fan_commands.values()) == {0.0}
     # valid values under stamps far in the past and future: applied, and the future one
     # answers no sample, so lockstep pacing cannot be fooled into running ahead
-    steps = plant.counters['commands_stamped_ahead']
+    steps = plant.pacer.counters['commands_stamped_ahead']
     for msg in hostile.timed_joint_states(contract.FAN_NAMES, 'effort', 1.0):
         fans.publish(msg)
-    spinner.until(lambda: plant.counters['commands_stamped_ahead'] == steps + 1, what='the stamp')
+    spinner.until(lambda: plant.pacer.counters['commands_stamped_ahead'] == steps + 1, what='the stamp')
     assert plant.physics.fan_commands[contract.WAIST_FRONT_FAN] == 1.0
     assert spinner.call(pause, SetBool.Request(data=True)).success
     time_ns = plant.physics.time_ns

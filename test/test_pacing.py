@@ -1,0 +1,166 @@
+"""sim_plant's pacing rules (jethr2_sim.pacing), without ROS: a small stand-in plant does
+what the Pacer says, as the node does."""
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from jethr2_sim.pacing import REALTIME_CATCH_UP, Action, Pacer
+
+PERIOD = 4_000_000  # 250 Hz
+RESEND = 50_000_000
+TIMEOUT = 2_000_000_000
+STEPS = (Action.STEP, Action.STEP_UNANSWERED)
+
+
+class Plant:
+    """Publishes a sample per step, stamped one period later than the last."""
+
+    def __init__(self, mode):
+        self.pacer = Pacer(mode, PERIOD, RESEND, TIMEOUT)
+        self.stamp_ns = 0
+        self.steps = 0
+        self.resends = 0
+
+    def poll(self, wall_ns, paused=False):
+        action = self.pacer.poll(wall_ns, paused)
+        if action in STEPS:
+            self.steps += 1
+            self.stamp_ns += PERIOD
+            self.pacer.published(self.stamp_ns, wall_ns)
+        elif action is Action.RESEND:
+            self.resends += 1
+            self.pacer.published(self.stamp_ns, wall_ns)
+        return action
+
+    def answer_both(self, stamp_ns=None):
+        stamp = self.stamp_ns if stamp_ns is None else stamp_ns
+        return [self.pacer.answer(topic, stamp) for topic in ('joint_commands', 'fan_commands')]
+
+
+def started(mode):
+    """A plant that published its first sample at wall 0 and got it answered (lockstep)."""
+    plant = Plant(mode)
+    assert plant.poll(0, paused=True) is Action.STEP  # the first sample, even paused
+    plant.answer_both()
+    return plant
+
+
+def test_unknown_mode_is_refused():
+    with pytest.raises(ValueError, match='warp'):
+        Pacer('warp', PERIOD, RESEND, TIMEOUT)
+
+
+def test_lockstep_steps_only_once_both_commands_answered_the_sample():
+    plant = started('lockstep')
+    assert plant.poll(1) is Action.STEP
+    stamp = plant.stamp_ns
+    assert plant.poll(2) is Action.WAIT
+    assert plant.pacer.answer('joint_commands', stamp)
+    assert plant.poll(3) is Action.WAIT  # fan_commands still owes its answer
+    assert plant.pacer.answer('fan_commands', stamp - PERIOD)  # an old answer does not count
+    assert plant.poll(4) is Action.WAIT
+    assert plant.pacer.answer('fan_commands', stamp)
+    assert plant.poll(5) is Action.STEP
+    assert plant.poll(6) is Action.WAIT
+    assert plant.pacer.counters == {'lockstep_resends': 0, 'lockstep_timeouts': 0,
+                                    'commands_stamped_ahead': 0}
+
+
+def test_an_answer_to_no_published_sample_is_counted_and_lets_nothing_run_ahead():
+    plant = started('lockstep')
+    plant.poll(1)
+    assert plant.answer_both(plant.stamp_ns + PERIOD) == [False, False]
+    assert plant.pacer.counters['commands_stamped_ahead'] == 2
+    assert plant.poll(2) is Action.WAIT
+
+
+def test_before_the_first_answer_lockstep_runs_in_real_time():
+    plant = Plant('lockstep')
+    for wall in range(0, 100 * PERIOD, PERIOD // 4):
+        plant.poll(wall)
+    assert plant.steps == 100
+    assert plant.resends == 0
+
+
+def test_a_lost_answer_is_resent_then_stepped_over_never_deadlocked():
+    plant = started('lockstep')
+    plant.poll(0)
+    waited = [plant.poll(wall) for wall in range(RESEND // 2, TIMEOUT, RESEND // 2)]
+    assert Action.STEP not in waited and Action.STEP_UNANSWERED not in waited
+    assert plant.resends == waited.count(Action.RESEND) >= TIMEOUT // RESEND - 1
+    assert plant.pacer.counters['lockstep_resends'] == plant.resends
+    # the resends restart the resend clock, not the timeout: the plant steps on
+    assert plant.poll(TIMEOUT) is Action.STEP_UNANSWERED
+    assert plant.pacer.counters['lockstep_timeouts'] == 1
+
+
+def test_a_resend_that_is_answered_steps():
+    plant = started('lockstep')
+    plant.poll(0)
+    assert plant.poll(RESEND) is Action.RESEND
+    plant.answer_both()
+    assert plant.poll(RESEND + 1) is Action.STEP
+
+
+@pytest.mark.parametrize('mode', ['lockstep', 'realtime', 'fast'])
+def test_paused_nothing_steps_and_an_unanswered_sample_is_resent(mode):
+    plant = started(mode)
+    assert plant.poll(PERIOD) is Action.STEP  # a sample nobody answers
+    actions = {plant.poll(wall, paused=True)
+               for wall in range(PERIOD + 1, 10 * TIMEOUT, RESEND // 3)}
+    assert actions == {Action.WAIT, Action.RESEND}
+    plant.answer_both()
+    assert plant.poll(10 * TIMEOUT, paused=True) is Action.WAIT  # answered: nothing to resend
+    assert plant.poll(10 * TIMEOUT + 1) in STEPS  # released
+
+
+def test_fast_steps_whenever_asked():
+    plant = started('fast')
+    assert all(plant.poll(wall) is Action.STEP for wall in range(1, 1000))
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.integers(0, 30 * PERIOD), min_size=1, max_size=300))
+def test_realtime_never_runs_ahead_of_the_wall_clock(gaps):
+    plant = Plant('realtime')
+    wall = 0
+    assert plant.poll(wall) is Action.STEP
+    for gap in gaps:
+        wall += gap
+        while plant.poll(wall) is Action.STEP:
+            pass  # the node steps until told to wait
+        assert plant.steps <= wall // PERIOD + 1
+        # and it keeps up, dropping at most the catch-up allowance after a stall
+        assert plant.steps >= min(wall // PERIOD + 1, REALTIME_CATCH_UP)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.tuples(
+    st.integers(0, 3 * RESEND),  # wall time to the next event
+    st.sampled_from(['poll', 'joint_commands', 'fan_commands', 'pause', 'resume']),
+    st.integers(-2, 1)), max_size=200))  # answered stamp, in periods from the latest sample
+def test_lockstep_never_steps_ahead_of_an_answer(events):
+    plant = started('lockstep')
+    answered = {'joint_commands': plant.stamp_ns, 'fan_commands': plant.stamp_ns}
+    wall, paused, sent_wall = 0, False, 0
+    for gap, what, offset in events:
+        wall += gap
+        if what in answered:
+            stamp = plant.stamp_ns + offset * PERIOD
+            if plant.pacer.answer(what, stamp):
+                answered[what] = max(answered[what], stamp)
+            else:
+                assert stamp > plant.stamp_ns
+            continue
+        if what in ('pause', 'resume'):
+            paused = what == 'pause'
+            continue
+        stamp_before = plant.stamp_ns
+        action = plant.poll(wall, paused)
+        if action is Action.STEP:
+            assert not paused
+            assert min(answered.values()) >= stamp_before
+        elif action is Action.STEP_UNANSWERED:
+            assert not paused and wall - sent_wall >= TIMEOUT
+        if action in STEPS:
+            sent_wall = wall
