@@ -5,14 +5,17 @@ the Commands that come back. Time comes only from the IMU stamps (and, for the I
 watchdog, the caller's clock), so the controller does not know whether a simulation
 or the robot is on the other side.
 """
+import enum
 import math
 from dataclasses import dataclass, field
+from typing import Optional, Union
 
 import numpy as np
 
-from jethr2_control.attitude import TvcAttitudeLaw, clamp, euler_rates
+from jethr2_control.attitude import FootPitch, TvcAttitudeLaw, clamp, euler_rates
 from jethr2_msgs_py.params import ParamSpec, defaults
-from jethr2_msgs_py.robot_model import foot_pitch
+from jethr2_msgs_py.robot_model import Posture, RobotModel, foot_pitch
+from jethr2_msgs_py.samples import ImuSample
 from jethr2_control.takeoff import (
     GroundClearance, LiftoffDetector, Phase, ThrustProfile, ramp_down)
 from jethr2_msgs_py import contract
@@ -81,8 +84,21 @@ PARAMETERS = (
 @dataclass
 class Commands:
     stamp_ns: int
-    joint_positions: dict
-    fan_thrusts_n: dict
+    joint_positions: dict[str, float]
+    fan_thrusts_n: dict[str, float]
+
+
+class Refusal(enum.Enum):
+    """Why an IMU sample was refused; the value names its counter in Status.counters."""
+    INVALID = 'imu_rejected'  # non-finite values or a zero quaternion
+    STAMP = 'imu_stamp_rejected'  # stamp too far from the caller's clock
+    OUT_OF_ORDER = 'imu_out_of_order'  # older than the last accepted sample
+
+
+@dataclass
+class Refused:
+    kind: Refusal
+    reason: str
 
 
 @dataclass
@@ -90,15 +106,14 @@ class Status:
     phase: Phase = Phase.DISARMED
     airborne: bool = False
     reason: str = 'not armed yet'
-    liftoff_stamp_ns: int = None
-    foot: object = None
-    counters: dict = field(default_factory=lambda: {
-        'imu_samples': 0, 'imu_rejected': 0, 'imu_out_of_order': 0, 'imu_stamp_rejected': 0,
-        'failsafes': 0})
+    liftoff_stamp_ns: Optional[int] = None
+    foot: Optional[FootPitch] = None
+    counters: dict[str, int] = field(default_factory=lambda: {
+        'imu_samples': 0, **{kind.value: 0 for kind in Refusal}, 'failsafes': 0})
 
 
 class TvcController:
-    def __init__(self, config, postures, model):
+    def __init__(self, config: dict, postures: dict[str, Posture], model: RobotModel):
         self.config = {**defaults(PARAMETERS), **config}
         for spec in PARAMETERS:
             problem = spec.check(self.config[spec.name])
@@ -121,19 +136,18 @@ class TvcController:
         self.status = Status()
         self.thrust_n = 0.0
         self.emergency_stop = False
-        self.last_sample = None
-        self.last_rejection = None  # why the latest refused sample was refused
-        self.last_imu_receive_ns = None
-        self.last_joint_states_ns = None
-        self._takeoff_stamp_ns = None
+        self.last_sample: Optional[ImuSample] = None
+        self.last_imu_receive_ns: Optional[int] = None
+        self.last_joint_states_ns: Optional[int] = None
+        self._takeoff_stamp_ns: Optional[int] = None
         self._yaw_setpoint = 0.0
-        self._beyond_limit_since = None
-        self._commands = None
+        self._beyond_limit_since: Optional[int] = None
+        self._commands: Optional[Commands] = None
         self._failsafe_by_timer = False  # True once the watchdog drives the ramp-down
         self._watchdog_last_ns = 0
 
     # -- requests ------------------------------------------------------------------
-    def arm(self, enable, now_ns):
+    def arm(self, enable: bool, now_ns: int) -> tuple[bool, str]:
         """(success, message) of the arm service."""
         if not enable:
             self._set_phase(Phase.DISARMED, 'disarmed on request')
@@ -150,7 +164,7 @@ class TvcController:
         self._set_phase(Phase.ARMED, 'armed')
         return True, 'armed'
 
-    def takeoff(self):
+    def takeoff(self) -> tuple[bool, str]:
         if self.status.phase != Phase.ARMED:
             return False, f'takeoff needs the armed phase, not {self.status.phase.value}'
         # The profile starts at the newest sample's stamp: deterministic in lockstep.
@@ -161,42 +175,44 @@ class TvcController:
         self._set_phase(Phase.TAKEOFF, 'takeoff')
         return True, 'takeoff started'
 
-    def land(self):
+    def land(self) -> tuple[bool, str]:
         if self.status.phase != Phase.TAKEOFF:
             return False, f'land needs the takeoff phase, not {self.status.phase.value}'
         self._set_phase(Phase.LANDING, 'landing')
         return True, 'landing: thrust ramps down'
 
-    def set_emergency_stop(self, active):
+    def set_emergency_stop(self, active: bool) -> None:
         self.emergency_stop = bool(active)
         if active and self.status.phase != Phase.EMERGENCY_STOP:
             self.thrust_n = 0.0
             self._set_phase(Phase.EMERGENCY_STOP, 'emergency stop')
 
-    def joint_states_received(self, now_ns):
+    def joint_states_received(self, now_ns: int) -> None:
         self.last_joint_states_ns = now_ns
 
     # -- the loop ------------------------------------------------------------------
-    def update(self, sample, now_ns):
+    def update(self, sample: ImuSample, now_ns: int) -> Union[Commands, Refused]:
         """One control step for a new IMU sample; Commands stamped with its stamp.
 
-        A sample with non-finite values or a zero quaternion, one older than the last, and
-        one whose stamp is beyond imu_stamp_tolerance_s from now_ns are refused: None, each
-        counted apart, the reason in last_rejection; the watchdog then acts."""
+        A sample with non-finite values or a zero quaternion, one whose stamp is beyond
+        imu_stamp_tolerance_s from now_ns, and one older than the last are Refused, each
+        kind counted apart; the watchdog then acts. A repeat of the last sample (a lockstep
+        resend) gets the same Commands again."""
         values = (*sample.orientation, *sample.angular_velocity, *sample.linear_acceleration)
         if not all(math.isfinite(v) for v in values) or not any(sample.orientation):
-            return self._refuse('imu_rejected', 'IMU sample with non-finite values or a zero '
+            return self._refuse(Refusal.INVALID, 'IMU sample with non-finite values or a zero '
                                 'quaternion')
         tolerance_ns = self.config['imu_stamp_tolerance_s'] * 1e9
         if tolerance_ns and abs(sample.stamp_ns - now_ns) > tolerance_ns:
-            return self._refuse('imu_stamp_rejected', f'IMU stamp {sample.stamp_ns * 1e-9:.3f} s '
+            return self._refuse(Refusal.STAMP, f'IMU stamp {sample.stamp_ns * 1e-9:.3f} s '
                                 f'is {(sample.stamp_ns - now_ns) * 1e-9:+.3f} s from the clock')
         dt = 0.0
         if self.last_sample is not None:
             if sample.stamp_ns == self.last_sample.stamp_ns:
-                return self._commands  # a repeated sample (lockstep resend): the same answer
+                assert self._commands is not None  # set together with last_sample
+                return self._commands
             if sample.stamp_ns < self.last_sample.stamp_ns:
-                return self._refuse('imu_out_of_order', 'IMU sample older than the last one')
+                return self._refuse(Refusal.OUT_OF_ORDER, 'IMU sample older than the last one')
             dt = (sample.stamp_ns - self.last_sample.stamp_ns) * 1e-9
         self.last_sample = sample
         self.last_imu_receive_ns = now_ns
@@ -218,38 +234,47 @@ class TvcController:
         self._commands = self._make_commands(sample.stamp_ns, feet)
         return self._commands
 
-    def check_watchdog(self, now_ns):
+    def check_watchdog(self, now_ns: int) -> Optional[Commands]:
         """Called by a timer. On IMU silence, the failsafe ramps thrust down on its own
         clock and the last foot angles are held. Returns Commands while it does."""
-        if self.last_imu_receive_ns is None or self.status.phase in (
-                Phase.DISARMED, Phase.ARMED, Phase.EMERGENCY_STOP):
+        if self.status.phase in (Phase.DISARMED, Phase.ARMED, Phase.EMERGENCY_STOP):
             return None
-        timeout_ns = self.config['imu_timeout_periods'] * self.config['imu_period_s'] * 1e9
-        silence_ns = now_ns - self.last_imu_receive_ns
-        if silence_ns <= timeout_ns:
+        silence_ns = self._imu_silence_ns(now_ns)
+        if silence_ns is None:
             return None
         if self.status.phase != Phase.FAILSAFE:
             self._enter_failsafe(f'no IMU sample for {silence_ns * 1e-6:.1f} ms')
         dt = (now_ns - self._watchdog_last_ns) * 1e-9 if self._failsafe_by_timer else 0.0
         self._failsafe_by_timer = True
         self._watchdog_last_ns = now_ns
-        self.thrust_n = ramp_down(self.thrust_n, self.config['failsafe_ramp_n_per_s'], dt)
-        if self.thrust_n == 0.0:
-            self._set_phase(Phase.DISARMED, f'{self.status.reason}; thrust at zero, disarmed')
+        self._ramp_down_failsafe(dt)
         held = self._commands.joint_positions if self._commands else self.posture.joint_positions
         return Commands(now_ns, dict(held), self._fan_thrusts())
 
     # -- internals -----------------------------------------------------------------
-    def _refuse(self, counter, reason):
-        self.status.counters[counter] += 1
-        self.last_rejection = reason
-        return None
+    def _refuse(self, kind: Refusal, reason: str) -> Refused:
+        self.status.counters[kind.value] += 1
+        return Refused(kind, reason)
 
-    def _arming_problem(self, now_ns):
+    def _imu_silence_ns(self, now_ns: int) -> Optional[int]:
+        """How long the IMU has been silent when that is beyond imu_timeout_periods, else
+        None (also before the first sample: there is no stream to lose yet)."""
+        if self.last_imu_receive_ns is None:
+            return None
+        silence_ns = now_ns - self.last_imu_receive_ns
+        timeout_ns = self.config['imu_timeout_periods'] * self.config['imu_period_s'] * 1e9
+        return silence_ns if silence_ns > timeout_ns else None
+
+    def _ramp_down_failsafe(self, dt: float) -> None:
+        """The failsafe's thrust ramp; at zero thrust it disarms."""
+        self.thrust_n = ramp_down(self.thrust_n, self.config['failsafe_ramp_n_per_s'], dt)
+        if self.thrust_n == 0.0:
+            self._set_phase(Phase.DISARMED, f'{self.status.reason}; thrust at zero, disarmed')
+
+    def _arming_problem(self, now_ns: int) -> Optional[str]:
         if self.last_sample is None:
             return 'no IMU sample received yet'
-        timeout_ns = self.config['imu_timeout_periods'] * self.config['imu_period_s'] * 1e9
-        if now_ns - self.last_imu_receive_ns > timeout_ns:
+        if self._imu_silence_ns(now_ns) is not None:
             return 'IMU stream is stale'
         limit_ns = self.config['joint_states_timeout_s'] * 1e9
         if limit_ns > 0 and (self.last_joint_states_ns is None
@@ -306,9 +331,7 @@ class TvcController:
             if self.thrust_n == 0.0:
                 self._set_phase(Phase.ARMED, 'landed: thrust at zero')
         elif phase == Phase.FAILSAFE:
-            self.thrust_n = ramp_down(self.thrust_n, cfg['failsafe_ramp_n_per_s'], dt)
-            if self.thrust_n == 0.0:
-                self._set_phase(Phase.DISARMED, f'{self.status.reason}; thrust at zero, disarmed')
+            self._ramp_down_failsafe(dt)
         else:
             self.thrust_n = 0.0
 

@@ -14,7 +14,7 @@ from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Bool
 from std_srvs.srv import SetBool, Trigger
 
-from jethr2_control.controller import PARAMETERS, TvcController
+from jethr2_control.controller import PARAMETERS, Refusal, Refused, TvcController
 from jethr2_msgs_py.robot_model import RobotModel, load_postures
 from jethr2_control.takeoff import Phase
 from jethr2_msgs_py import contract, qos, resources
@@ -37,6 +37,9 @@ class TvcControllerNode(Node):
         self._postures = postures
         self._last_phase = None
         self.rejected = {'imu_wrong_frame': 0, 'joint_states_rejected': 0}
+        # a logger per kind of refused sample, so that one kind's throttle hides no other
+        self._refusal_loggers = {kind: self.get_logger().get_child(kind.value)
+                                 for kind in Refusal}
 
         self.joint_pub = self.create_publisher(
             JointState, contract.TOPIC_JOINT_COMMANDS, qos.COMMANDS)
@@ -83,12 +86,12 @@ class TvcControllerNode(Node):
             self.get_logger().warn(f'IMU sample in frame {msg.header.frame_id!r}, not {frame!r}: '
                                    'dropped', throttle_duration_sec=1.0)
             return
-        commands = self.controller.update(imu_from_msg(msg), self._now_ns())
-        if commands is None:
-            self.get_logger().warn(f'{self.controller.last_rejection}: dropped',
-                                   throttle_duration_sec=1.0)
+        result = self.controller.update(imu_from_msg(msg), self._now_ns())
+        if isinstance(result, Refused):
+            self._refusal_loggers[result.kind].warn(f'{result.reason}: dropped',
+                                                    throttle_duration_sec=1.0)
         else:
-            self.publish(commands)
+            self.publish(result)
         self._log_phase()
 
     def on_joint_states(self, msg):

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from jethr2_control.controller import CONDITIONS, TvcController
+from jethr2_control.controller import CONDITIONS, Commands, TvcController
 from jethr2_msgs_py.robot_model import RobotModel, foot_pitch, load_postures
 from jethr2_msgs_py import resources
 from jethr2_msgs_py.rotations import euler_from_quaternion, wrap_angle
@@ -54,7 +54,7 @@ def fly(condition='pitch_yaw', duration_s=3.0, seed=0, posture='P1', plant=None,
         feet = (0.0, 0.0)
         while physics.time_ns - t0 < duration_s * 1e9:
             commands = controller.update(sample, sample.stamp_ns)
-            if commands is not None:
+            if isinstance(commands, Commands):
                 physics.set_joint_targets(commands.joint_positions)
                 physics.set_fan_commands(commands.fan_thrusts_n)
                 feet = tuple(math.degrees(foot_pitch(commands.joint_positions, leg))

@@ -4,7 +4,7 @@ import math
 import pytest
 
 from jethr2_control.attitude import LowPass, Pid, TvcAttitudeLaw, euler_rates
-from jethr2_control.controller import TvcController
+from jethr2_control.controller import Commands, Refusal, Refused, TvcController
 from jethr2_msgs_py.robot_model import foot_pitch
 from jethr2_control.takeoff import GRAVITY, GroundClearance, LiftoffDetector, Phase, ThrustProfile
 from jethr2_msgs_py import contract
@@ -12,6 +12,12 @@ from jethr2_msgs_py.samples import ImuSample
 from jethr2_msgs_py.rotations import euler_from_quaternion, quaternion_from_euler
 
 PERIOD_NS = 4_000_000
+INVALID = Refusal.INVALID
+
+
+def refused(result):
+    """The kind of refusal, or None for Commands."""
+    return result.kind if isinstance(result, Refused) else None
 
 
 def sample(k, roll=0.0, pitch=0.0, yaw=0.0, rates=(0.0, 0.0, 0.0), accel_z=GRAVITY):
@@ -204,13 +210,14 @@ def test_land_ramps_down_to_armed(make):
 
 def test_bad_samples_are_dropped_and_repeats_answered_alike(make):
     controller = armed(make())
-    assert controller.update(sample(1, rates=(math.nan, 0, 0)), PERIOD_NS) is None
+    assert refused(controller.update(sample(1, rates=(math.nan, 0, 0)), PERIOD_NS)) is INVALID
     zero_quaternion = ImuSample(2 * PERIOD_NS, (0, 0, 0, 0), (0, 0, 0), (0, 0, GRAVITY))
-    assert controller.update(zero_quaternion, 2 * PERIOD_NS) is None
+    assert refused(controller.update(zero_quaternion, 2 * PERIOD_NS)) is INVALID
     assert controller.status.counters['imu_rejected'] == 2
     first = controller.update(sample(3), 3 * PERIOD_NS)
+    assert isinstance(first, Commands)
     assert controller.update(sample(3), 3 * PERIOD_NS) is first
-    assert controller.update(sample(2), 4 * PERIOD_NS) is None  # older than the last
+    assert refused(controller.update(sample(2), 4 * PERIOD_NS)) is Refusal.OUT_OF_ORDER
 
 
 def test_out_of_range_configuration_is_refused(make):
@@ -342,23 +349,23 @@ def test_every_answer_and_reason_of_the_lifecycle(make):
 
 def test_refusals_say_why_and_count_apart(make):
     controller = make(imu_stamp_tolerance_s=1.0)
-    assert controller.update(sample(1, rates=(math.nan, 0, 0)), PERIOD_NS) is None
-    assert controller.last_rejection == 'IMU sample with non-finite values or a zero quaternion'
+    assert controller.update(sample(1, rates=(math.nan, 0, 0)), PERIOD_NS) == Refused(
+        INVALID, 'IMU sample with non-finite values or a zero quaternion')
     future = sample(250)  # 1.0 s ahead of the clock: just inside
-    assert controller.update(future, 0) is not None
+    assert isinstance(controller.update(future, 0), Commands)
     late = ImuSample(future.stamp_ns + 1_500_000_001, future.orientation, (0, 0, 0),
                      (0, 0, GRAVITY))
-    assert controller.update(late, future.stamp_ns) is None
-    assert controller.last_rejection == 'IMU stamp 2.500 s is +1.500 s from the clock'
-    assert controller.update(sample(249), 250 * PERIOD_NS) is None
-    assert controller.last_rejection == 'IMU sample older than the last one'
+    assert controller.update(late, future.stamp_ns) == Refused(
+        Refusal.STAMP, 'IMU stamp 2.500 s is +1.500 s from the clock')
+    assert controller.update(sample(249), 250 * PERIOD_NS) == Refused(
+        Refusal.OUT_OF_ORDER, 'IMU sample older than the last one')
     assert controller.status.counters == {'imu_samples': 1, 'imu_rejected': 1,
                                           'imu_out_of_order': 1, 'imu_stamp_rejected': 1,
                                           'failsafes': 0}
-    assert make(imu_stamp_tolerance_s=0.0).update(sample(10**6), 0) is not None  # no check
+    assert isinstance(make(imu_stamp_tolerance_s=0.0).update(sample(10**6), 0), Commands)
     edge = make(imu_stamp_tolerance_s=1.0)
-    assert edge.update(sample(0), -1_000_000_000) is not None  # exactly the tolerance
-    assert edge.update(sample(1), PERIOD_NS - 1_000_000_001) is None
+    assert isinstance(edge.update(sample(0), -1_000_000_000), Commands)  # exactly the tolerance
+    assert refused(edge.update(sample(1), PERIOD_NS - 1_000_000_001)) is Refusal.STAMP
 
 
 def test_commands_carry_the_sample_stamp_and_the_feet_stay_flat_until_liftoff(make):
@@ -499,7 +506,6 @@ def exactly_at_the_limit(orientation, axis):
 
 def test_counts_thrust_and_the_law_s_settings_reach_the_controller(make):
     controller = make()
-    assert controller.last_rejection is None
     controller.update(sample(0), 0)
     controller.update(sample(1), PERIOD_NS)
     assert controller.status.counters['imu_samples'] == 2
