@@ -8,10 +8,10 @@ import time
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 
-from jethr2_msgs_py.robot_model import load_postures  # noqa: E402
-from jethr2_trials.takeoff_trial import run_trial  # noqa: E402
 from jethr2_msgs_py import contract, resources  # noqa: E402
+from jethr2_msgs_py.robot_model import load_postures  # noqa: E402
 from jethr2_sim.physics import JetHR2Physics  # noqa: E402
+from jethr2_trials.takeoff_trial import run_trial  # noqa: E402
 
 FREE_RUN_S = 10.0
 TRIAL_S = 3.0

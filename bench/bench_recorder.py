@@ -16,9 +16,9 @@ from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.serialization import serialize_message  # noqa: E402
 from sensor_msgs.msg import Imu  # noqa: E402
 
+from jethr2_msgs_py import contract, qos  # noqa: E402
 from jethr2_trials.recorder import TrialRecorderNode  # noqa: E402
 from jethr2_trials.segmented_bag import SegmentedBagWriter  # noqa: E402
-from jethr2_msgs_py import contract, qos  # noqa: E402
 
 MESSAGES = 20000
 SEGMENT_MESSAGES = 1250  # 0.5 s of the five 250 Hz topics of a trial

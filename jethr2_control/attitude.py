@@ -11,7 +11,9 @@ so a positive (counter-clockwise) yaw error is corrected by theta_L > theta_R:
     delta        = PD_yaw(yaw - yaw_setpoint)            theta_R = theta_common - delta
 """
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Optional
 
 from jethr2_msgs_py.rotations import wrap_angle
 
@@ -19,14 +21,14 @@ from jethr2_msgs_py.rotations import wrap_angle
 class LowPass:
     """First-order low-pass filter with cut-off cutoff_hz (0 = pass-through)."""
 
-    def __init__(self, cutoff_hz):
+    def __init__(self, cutoff_hz: float):
         self.cutoff_hz = cutoff_hz
+        self.value: Optional[float] = None
+
+    def reset(self) -> None:
         self.value = None
 
-    def reset(self):
-        self.value = None
-
-    def update(self, x, dt):
+    def update(self, x: float, dt: float) -> float:
         if self.value is None or self.cutoff_hz <= 0.0:
             self.value = x
         else:
@@ -38,15 +40,15 @@ class Pid:
     """PID with the derivative taken from a measured rate (no derivative kick) and a
     clamped integral (anti-windup)."""
 
-    def __init__(self, kp, ki, kd, integral_limit):
+    def __init__(self, kp: float, ki: float, kd: float, integral_limit: float):
         self.kp, self.ki, self.kd = kp, ki, kd
         self.integral_limit = integral_limit
         self.integral = 0.0
 
-    def reset(self):
+    def reset(self) -> None:
         self.integral = 0.0
 
-    def update(self, error, rate, dt):
+    def update(self, error: float, rate: float, dt: float) -> float:
         if self.ki > 0.0 and dt > 0.0:
             limit = self.integral_limit / self.ki
             self.integral = max(-limit, min(limit, self.integral + error * dt))
@@ -61,15 +63,17 @@ class FootPitch:
     differential: float
 
 
-def clamp(value, low, high):
+def clamp(value: float, low: float, high: float) -> float:
     return max(low, min(high, value))
 
 
 class TvcAttitudeLaw:
     """Body attitude -> foot pitch angles."""
 
-    def __init__(self, pitch_gains, yaw_gains, integral_limit, max_common, max_differential,
-                 foot_range, rate_filter_hz=0.0):
+    def __init__(self, pitch_gains: tuple[float, float, float],
+                 yaw_gains: tuple[float, float, float], integral_limit: float,
+                 max_common: float, max_differential: float, foot_range: tuple[float, float],
+                 rate_filter_hz: float = 0.0):
         self.pitch = Pid(*pitch_gains, integral_limit)
         self.yaw = Pid(*yaw_gains, integral_limit)
         # The D terms see the body rate through a low-pass: unfiltered, the ankles' own
@@ -80,12 +84,12 @@ class TvcAttitudeLaw:
         self.max_differential = max_differential
         self.foot_range = foot_range
 
-    def reset(self):
+    def reset(self) -> None:
         for part in (self.pitch, self.yaw, self.pitch_rate, self.yaw_rate):
             part.reset()
 
-    def update(self, pitch_error, pitch_rate, yaw_error, yaw_rate, dt,
-               pitch_enabled=True, yaw_enabled=True):
+    def update(self, pitch_error: float, pitch_rate: float, yaw_error: float, yaw_rate: float,
+               dt: float, pitch_enabled: bool = True, yaw_enabled: bool = True) -> FootPitch:
         pitch_rate = self.pitch_rate.update(pitch_rate, dt)
         yaw_rate = self.yaw_rate.update(yaw_rate, dt)
         common = 0.0
@@ -103,7 +107,7 @@ class TvcAttitudeLaw:
             common=common, differential=differential)
 
 
-def euler_rates(roll, pitch, body_rate):
+def euler_rates(roll: float, pitch: float, body_rate: Sequence[float]) -> tuple[float, float]:
     """(pitch rate, yaw rate) in rad/s from body angular velocity (ZYX Euler kinematics)."""
     _, wy, wz = body_rate
     cr, sr = math.cos(roll), math.sin(roll)

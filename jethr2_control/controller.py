@@ -13,13 +13,12 @@ from typing import Optional, Union
 import numpy as np
 
 from jethr2_control.attitude import FootPitch, TvcAttitudeLaw, clamp, euler_rates
+from jethr2_control.takeoff import GroundClearance, LiftoffDetector, Phase, ThrustProfile, ramp_down
+from jethr2_msgs_py import contract
 from jethr2_msgs_py.params import ParamSpec, defaults
 from jethr2_msgs_py.robot_model import Posture, RobotModel, foot_pitch
-from jethr2_msgs_py.samples import ImuSample
-from jethr2_control.takeoff import (
-    GroundClearance, LiftoffDetector, Phase, ThrustProfile, ramp_down)
-from jethr2_msgs_py import contract
 from jethr2_msgs_py.rotations import euler_from_quaternion, rotation_matrix
+from jethr2_msgs_py.samples import ImuSample
 
 CONDITIONS = {
     # the paper's three experimental conditions: (pitch control, yaw control)
@@ -139,7 +138,7 @@ class TvcController:
         self.last_sample: Optional[ImuSample] = None
         self.last_imu_receive_ns: Optional[int] = None
         self.last_joint_states_ns: Optional[int] = None
-        self._takeoff_stamp_ns: Optional[int] = None
+        self._takeoff_stamp_ns = 0  # set by takeoff()
         self._yaw_setpoint = 0.0
         self._beyond_limit_since: Optional[int] = None
         self._commands: Optional[Commands] = None
@@ -167,9 +166,11 @@ class TvcController:
     def takeoff(self) -> tuple[bool, str]:
         if self.status.phase != Phase.ARMED:
             return False, f'takeoff needs the armed phase, not {self.status.phase.value}'
+        sample = self.last_sample
+        assert sample is not None  # arming needs one
         # The profile starts at the newest sample's stamp: deterministic in lockstep.
-        self._takeoff_stamp_ns = self.last_sample.stamp_ns
-        _, _, self._yaw_setpoint = euler_from_quaternion(self.last_sample.orientation)
+        self._takeoff_stamp_ns = sample.stamp_ns
+        _, _, self._yaw_setpoint = euler_from_quaternion(sample.orientation)
         self.liftoff.reset()
         self.law.reset()
         self._set_phase(Phase.TAKEOFF, 'takeoff')
@@ -286,18 +287,18 @@ class TvcController:
             return f'attitude beyond {self.config["attitude_limit_deg"]} deg'
         return None
 
-    def _set_phase(self, phase, reason):
+    def _set_phase(self, phase: Phase, reason: str) -> None:
         self.status.phase = phase
         self.status.reason = reason
         if phase in (Phase.DISARMED, Phase.ARMED, Phase.EMERGENCY_STOP):
             self.status.airborne = False
             self._failsafe_by_timer = False
 
-    def _enter_failsafe(self, reason):
+    def _enter_failsafe(self, reason: str) -> None:
         self.status.counters['failsafes'] += 1
         self._set_phase(Phase.FAILSAFE, f'failsafe: {reason}')
 
-    def _check_attitude_limit(self, roll, pitch, stamp_ns):
+    def _check_attitude_limit(self, roll: float, pitch: float, stamp_ns: int) -> None:
         limit = math.radians(self.config['attitude_limit_deg'])
         if abs(roll) <= limit and abs(pitch) <= limit:
             self._beyond_limit_since = None
@@ -311,7 +312,7 @@ class TvcController:
                 f'attitude roll {math.degrees(roll):.1f} pitch {math.degrees(pitch):.1f} deg '
                 f'beyond {self.config["attitude_limit_deg"]} deg')
 
-    def _update_thrust(self, sample, dt):
+    def _update_thrust(self, sample: ImuSample, dt: float) -> None:
         phase = self.status.phase
         cfg = self.config
         if phase == Phase.TAKEOFF:
@@ -335,10 +336,10 @@ class TvcController:
         else:
             self.thrust_n = 0.0
 
-    def _fan_thrusts(self):
+    def _fan_thrusts(self) -> dict[str, float]:
         return {name: self.thrust_n for name in contract.FAN_NAMES}
 
-    def _make_commands(self, stamp_ns, feet):
+    def _make_commands(self, stamp_ns: int, feet: tuple[float, float]) -> Commands:
         joints = dict(self.posture.joint_positions)
         for leg, pitch in zip(contract.LEGS, feet):
             name = f'{leg}_ankle_pitch'

@@ -14,12 +14,21 @@ eqs. (2)-(3) as printed once the left foot is taken at +y (the paper's Table 2 p
 and T_y > 0 is nose-down. Rotating about y leaves the y component alone, so body pitch
 changes the pitch torque not at all, only the world-vertical force (eq. 1).
 """
+from __future__ import annotations
+
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Optional
 
 import numpy as np
 
 from jethr2_msgs_py import contract
+
+if TYPE_CHECKING:
+    from jethr2_msgs_py.robot_model import Posture, RobotModel
+
+Range = tuple[float, float]  # (min, max)
 
 GRAVITY = 9.81
 MAX_FAN_THRUST_N = 50.0
@@ -31,12 +40,13 @@ class ForceModelParameters:
     mass: float  # kg
     waist_fan_spacing: float  # L, m
     foot_fan_spacing: float  # L_f, m
-    com: tuple  # (x_c, z_c) in base_link, m
-    foot_fan: tuple  # (p_fx, p_fz) in base_link, m
-    foot_pitch_range: tuple  # rad
+    com: tuple[float, float]  # (x_c, z_c) in base_link, m
+    foot_fan: tuple[float, float]  # (p_fx, p_fz) in base_link, m
+    foot_pitch_range: tuple[float, float]  # rad
 
     @classmethod
-    def from_robot(cls, model, posture, waist_fan_spacing=None):
+    def from_robot(cls, model: RobotModel, posture: Posture,
+                   waist_fan_spacing: Optional[float] = None) -> ForceModelParameters:
         """Parameters of a posture, read from the URDF (robot_model.RobotModel)."""
         joints = posture.joint_positions
         com = model.center_of_mass(joints)
@@ -53,12 +63,14 @@ class ForceModelParameters:
             foot_pitch_range=posture.foot_pitch_range)
 
 
-def _rot_y(theta):
+def _rot_y(theta: float) -> np.ndarray:
     c, s = math.cos(theta), math.sin(theta)
     return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
 
 
-def net_wrench(params, f_front, f_rear, f_left, f_right, theta_left, theta_right, body_pitch):
+def net_wrench(params: ForceModelParameters, f_front: float, f_rear: float, f_left: float,
+               f_right: float, theta_left: float, theta_right: float,
+               body_pitch: float) -> tuple[np.ndarray, np.ndarray]:
     """Eqs. (1)-(2): net force (gravity included) and torque about the CoM, world frame."""
     x_c, z_c = params.com
     p_fx, p_fz = params.foot_fan
@@ -75,7 +87,8 @@ def net_wrench(params, f_front, f_rear, f_left, f_right, theta_left, theta_right
     return rotation @ force_body - np.array([0.0, 0.0, params.mass * GRAVITY]), rotation @ torque_body
 
 
-def pitch_torque(params, f_front, f_rear, f_left, f_right, theta_left, theta_right):
+def pitch_torque(params: ForceModelParameters, f_front: float, f_rear: float, f_left: float,
+                 f_right: float, theta_left: float, theta_right: float) -> float:
     """T_y1 + T_y2 + T_y3 of eq. (3), N m, + nose down."""
     x_c, z_c = params.com
     p_fx, p_fz = params.foot_fan
@@ -86,7 +99,8 @@ def pitch_torque(params, f_front, f_rear, f_left, f_right, theta_left, theta_rig
     return t1 + t2 + t3
 
 
-def _linear_program_range(cost, lift, need, upper):
+def _linear_program_range(cost: Sequence[float], lift: Sequence[float], need: float,
+                          upper: float) -> Optional[Range]:
     """(min, max) of cost . x over {0 <= x <= upper, lift . x >= need}, exactly, or None
     when nothing is feasible. The optimum of a linear program lies at a vertex: a box
     corner, or a point of lift . x = need with all but one variable at a bound."""
@@ -110,7 +124,7 @@ def _linear_program_range(cost, lift, need, upper):
     return (min(values), max(values)) if values else None
 
 
-def _dt_range(params, body_pitch):
+def _dt_range(params: ForceModelParameters, body_pitch: float) -> Optional[Range]:
     """Thrust difference: foot angles 0; front, rear and (equal) foot thrusts free."""
     x_c, _ = params.com
     p_fx, _ = params.foot_fan
@@ -120,7 +134,8 @@ def _dt_range(params, body_pitch):
     return _linear_program_range(cost, [c, c, 2 * c], params.mass * GRAVITY, MAX_FAN_THRUST_N)
 
 
-def _tvc_range_at(params, body_pitch, foot_pitch):
+def _tvc_range_at(params: ForceModelParameters, body_pitch: float,
+                  foot_pitch: float) -> Optional[Range]:
     """Thrust vectoring at one common foot pitch: front = rear and the feet's thrusts free."""
     x_c, z_c = params.com
     p_fx, p_fz = params.foot_fan
@@ -134,7 +149,8 @@ def _tvc_range_at(params, body_pitch, foot_pitch):
 GRID_STEP_RAD = math.radians(0.05)
 
 
-def _refine(objective, lower, upper, best):
+def _refine(objective: Callable[[float], float], lower: float, upper: float,
+            best: float) -> float:
     """Golden-section search for a maximum of objective near best, within one grid step."""
     a, b = max(lower, best - GRID_STEP_RAD), min(upper, best + GRID_STEP_RAD)
     ratio = (math.sqrt(5) - 1) / 2
@@ -147,7 +163,8 @@ def _refine(objective, lower, upper, best):
     return max(objective(best), objective((a + b) / 2))
 
 
-def pitch_torque_bounds(params, method, body_pitch):
+def pitch_torque_bounds(params: ForceModelParameters, method: str,
+                        body_pitch: float) -> Optional[Range]:
     """(tau_min, tau_max) in N m about the CoM, or None when the constraints admit no
     thrust (e.g. too steep for the fans to hold the weight)."""
     if method == 'dt':
@@ -161,11 +178,11 @@ def pitch_torque_bounds(params, method, body_pitch):
     if not feasible:
         return None
 
-    def upper_at(phi):
+    def upper_at(phi: float) -> float:
         r = _tvc_range_at(params, body_pitch, phi)
         return r[1] if r else -math.inf
 
-    def lower_at(phi):
+    def lower_at(phi: float) -> float:
         r = _tvc_range_at(params, body_pitch, phi)
         return -r[0] if r else -math.inf
     best_max = max(feasible, key=lambda item: item[1][1])[0]

@@ -12,8 +12,8 @@ import sys
 import numpy as np
 
 from jethr2_control.model import METHODS, ForceModelParameters, pitch_torque_bounds
-from jethr2_msgs_py.robot_model import RobotModel, load_postures
 from jethr2_msgs_py import resources
+from jethr2_msgs_py.robot_model import RobotModel, load_postures
 
 POSTURES = ('P1', 'P2', 'P3')
 PLOT_PITCH_DEG = np.arange(-30, 31, 2.5)

@@ -15,10 +15,10 @@ from std_msgs.msg import Bool
 from std_srvs.srv import SetBool, Trigger
 
 from jethr2_control.controller import PARAMETERS, Refusal, Refused, TvcController
-from jethr2_msgs_py.robot_model import RobotModel, load_postures
 from jethr2_control.takeoff import Phase
 from jethr2_msgs_py import contract, qos, resources
 from jethr2_msgs_py.convert import fan_thrusts_msg, imu_from_msg, joint_state_msg, named_values
+from jethr2_msgs_py.robot_model import RobotModel, load_postures
 from jethr2_msgs_py.ros_node import declare_parameters, diagnostic_array, run_node
 from jethr2_msgs_py.samples import CommandError
 

@@ -12,8 +12,9 @@ from nav_msgs.msg import Odometry
 from sensor_msgs.msg import Imu, JointState
 
 from jethr2_msgs_py import contract
-from jethr2_msgs_py.samples import CommandError, ImuSample
 from jethr2_msgs_py.rotations import rotation_matrix
+from jethr2_msgs_py.samples import CommandError, ImuSample
+
 
 def time_from_ns(stamp_ns):
     return Time(sec=int(stamp_ns // 1_000_000_000), nanosec=int(stamp_ns % 1_000_000_000))

@@ -3,20 +3,22 @@
 Pure modules define their parameters with these; node shells turn them into
 ROS parameter declarations with descriptors (jethr2_msgs_py.ros_node).
 """
+from collections.abc import Iterable
 from dataclasses import dataclass
+from typing import Any, Optional
 
 
 @dataclass(frozen=True)
 class ParamSpec:
     name: str
-    default: object
+    default: Any
     description: str
-    min: float = None
-    max: float = None
+    min: Optional[float] = None
+    max: Optional[float] = None
     choices: tuple = ()
     read_only: bool = False
 
-    def check(self, value):
+    def check(self, value: Any) -> Optional[str]:
         """The reason value is not acceptable, or None."""
         if self.choices and value not in self.choices:
             return f'{self.name} must be one of {", ".join(map(str, self.choices))}, not {value!r}'
@@ -28,5 +30,5 @@ class ParamSpec:
         return None
 
 
-def defaults(specs):
+def defaults(specs: Iterable[ParamSpec]) -> dict[str, Any]:
     return {spec.name: spec.default for spec in specs}

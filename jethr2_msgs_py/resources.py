@@ -14,8 +14,7 @@ PACKAGE = 'jethr2_control'
 def share_dir():
     candidates = []
     try:
-        from ament_index_python.packages import (
-            PackageNotFoundError, get_package_share_directory)
+        from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
         try:
             candidates.append(Path(get_package_share_directory(PACKAGE)))
         except (PackageNotFoundError, OSError):  # OSError: AMENT_PREFIX_PATH unset

@@ -4,11 +4,15 @@ Euler angles are intrinsic Z-Y-X (yaw, then pitch, then roll), REP-103: positive
 turns the nose down, positive yaw turns counter-clockwise seen from above.
 """
 import math
+from collections.abc import Sequence
+from typing import Union
 
 import numpy as np
 
+Quaternion = Union[Sequence[float], np.ndarray]  # (x, y, z, w)
 
-def quaternion_from_euler(roll, pitch, yaw):
+
+def quaternion_from_euler(roll: float, pitch: float, yaw: float) -> np.ndarray:
     cr, sr = math.cos(roll / 2), math.sin(roll / 2)
     cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
     cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
@@ -20,7 +24,7 @@ def quaternion_from_euler(roll, pitch, yaw):
     ])
 
 
-def euler_from_quaternion(q):
+def euler_from_quaternion(q: Quaternion) -> tuple[float, float, float]:
     """(roll, pitch, yaw) in rad of a unit quaternion (x, y, z, w)."""
     x, y, z, w = q
     roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
@@ -29,7 +33,7 @@ def euler_from_quaternion(q):
     return roll, pitch, yaw
 
 
-def quaternion_multiply(a, b):
+def quaternion_multiply(a: Quaternion, b: Quaternion) -> np.ndarray:
     ax, ay, az, aw = a
     bx, by, bz, bw = b
     return np.array([
@@ -40,7 +44,7 @@ def quaternion_multiply(a, b):
     ])
 
 
-def rotation_matrix(q):
+def rotation_matrix(q: Quaternion) -> np.ndarray:
     """3x3 matrix that takes body vectors to the parent frame."""
     x, y, z, w = q
     return np.array([
@@ -50,6 +54,6 @@ def rotation_matrix(q):
     ])
 
 
-def wrap_angle(angle):
+def wrap_angle(angle: float) -> float:
     """Angle in (-pi, pi]."""
     return math.atan2(math.sin(angle), math.cos(angle))

@@ -1,6 +1,8 @@
 """Domain values exchanged with the pure logic: plain dataclasses, no messages, no rclpy."""
 from dataclasses import dataclass
 
+Vector = tuple[float, ...]
+
 NOT_REPORTED = (-1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 """REP-145 covariance of a field that the sensor does not report."""
 
@@ -14,12 +16,12 @@ class ImuSample:
     """One IMU sample in the sensor frame (FLU), REP-145 units."""
 
     stamp_ns: int
-    orientation: tuple  # quaternion (x, y, z, w) of the sensor in the world (ENU)
-    angular_velocity: tuple  # rad/s
-    linear_acceleration: tuple  # specific force, m/s^2, gravity included
-    orientation_covariance: tuple = NOT_REPORTED
-    angular_velocity_covariance: tuple = NOT_REPORTED
-    linear_acceleration_covariance: tuple = NOT_REPORTED
+    orientation: Vector  # quaternion (x, y, z, w) of the sensor in the world (ENU)
+    angular_velocity: Vector  # rad/s
+    linear_acceleration: Vector  # specific force, m/s^2, gravity included
+    orientation_covariance: Vector = NOT_REPORTED
+    angular_velocity_covariance: Vector = NOT_REPORTED
+    linear_acceleration_covariance: Vector = NOT_REPORTED
 
 
 @dataclass
@@ -27,7 +29,7 @@ class BodyState:
     """Ground-truth pose and twist of base_link in the world frame."""
 
     stamp_ns: int
-    position: tuple
-    orientation: tuple
-    linear_velocity: tuple  # world frame
-    angular_velocity: tuple  # world frame
+    position: Vector
+    orientation: Vector
+    linear_velocity: Vector  # world frame
+    angular_velocity: Vector  # world frame

@@ -92,6 +92,7 @@ class Pacer:
 
     def _realtime(self, wall_ns: int) -> Action:
         period = self.imu_period_ns
+        assert self._next_wall_ns is not None  # set by the first published()
         if wall_ns < self._next_wall_ns:
             return Action.WAIT
         self._next_wall_ns = max(self._next_wall_ns + period,

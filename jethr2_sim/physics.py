@@ -11,20 +11,24 @@ Modelled error sources of the paper, with as-built defaults in PlantConfig:
 - fan_thrust_error: per-fan relative thrust error (fan-to-fan mismatch).
 Fans have first-order spool-up lag and a rotor reaction torque about their axis.
 """
+from __future__ import annotations
+
 import math
 import tempfile
 import xml.etree.ElementTree as ET
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any, Optional
 
 import numpy as np
 import pybullet
 
+from jethr2_msgs_py import contract
 from jethr2_msgs_py.params import ParamSpec, defaults
 from jethr2_msgs_py.robot_model import RobotModel
-from jethr2_msgs_py import contract
-from jethr2_msgs_py.samples import BodyState, ImuSample
 from jethr2_msgs_py.rotations import quaternion_from_euler, quaternion_multiply, rotation_matrix
+from jethr2_msgs_py.samples import BodyState, ImuSample
 
 GRAVITY = 9.81
 SOLE_DEPTH_M = 0.13  # foot frame to sole, from the URDF's foot collision box
@@ -42,10 +46,10 @@ class PlantConfig:
     orientation_noise_rad: float
     gyro_bias_rad_s: float
     accel_bias_m_s2: float
-    com_offset_m: tuple
+    com_offset_m: tuple[float, float, float]
     ankle_position_error_deg: float
-    fan_thrust_error: dict
-    fan_spin_direction: dict  # +1: rotor counter-clockwise about the fan's +z (thrust) axis
+    fan_thrust_error: dict[str, float]
+    fan_spin_direction: dict[str, float]  # +1: rotor counter-clockwise about the fan's +z (thrust) axis
     fan_time_constant_s: float
     fan_reaction_torque_m: float
     max_fan_thrust_n: float
@@ -53,7 +57,7 @@ class PlantConfig:
     settle_time_s: float
 
     @classmethod
-    def as_built(cls, **overrides):
+    def as_built(cls, **overrides: Any) -> PlantConfig:
         return plant_config({**defaults(PLANT_PARAMETERS), **overrides})
 
 
@@ -87,7 +91,7 @@ PLANT_PARAMETERS = (
 )
 
 
-def plant_config(values):
+def plant_config(values: Mapping[str, Any]) -> PlantConfig:
     """PlantConfig from {parameter: value} (lists per fan in contract.FAN_NAMES order)."""
     values = dict(values)
     for name in ('fan_thrust_error', 'fan_spin_direction'):
@@ -105,12 +109,12 @@ def plant_config(values):
 class FanModel:
     """First-order spool-up lag and a fixed relative thrust error, per fan."""
 
-    def __init__(self, time_constant_s, thrust_error):
+    def __init__(self, time_constant_s: float, thrust_error: Mapping[str, float]):
         self.time_constant_s = time_constant_s
         self.thrust_error = dict(thrust_error)
         self.thrust_n = {name: 0.0 for name in contract.FAN_NAMES}
 
-    def step(self, commanded_n, dt):
+    def step(self, commanded_n: Mapping[str, float], dt: float) -> dict[str, float]:
         alpha = 1.0 - math.exp(-dt / self.time_constant_s) if self.time_constant_s > 0 else 1.0
         for name in contract.FAN_NAMES:
             target = commanded_n.get(name, 0.0) * (1.0 + self.thrust_error.get(name, 0.0))
@@ -118,14 +122,21 @@ class FanModel:
         return self.thrust_n
 
 
-def _with_com_offset(urdf_text, offset, robot_mass):
+def _child(element: ET.Element, tag: str) -> ET.Element:
+    child = element.find(tag)
+    if child is None:
+        raise ValueError(f'URDF: <{element.tag} name={element.get("name")!r}> has no <{tag}>')
+    return child
+
+
+def _with_com_offset(urdf_text: str, offset: Sequence[float], robot_mass: float) -> str:
     """URDF text whose base_link inertial origin is moved so the whole-robot CoM moves by offset."""
     root = ET.fromstring(urdf_text)
     base = next(link for link in root.findall('link') if link.get('name') == contract.BASE_FRAME)
-    inertial = base.find('inertial')
-    base_mass = float(inertial.find('mass').get('value'))
-    origin = inertial.find('origin')
-    xyz = np.array([float(v) for v in origin.get('xyz').split()])
+    inertial = _child(base, 'inertial')
+    base_mass = float(_child(inertial, 'mass').get('value', 'nan'))
+    origin = _child(inertial, 'origin')
+    xyz = np.array([float(v) for v in origin.get('xyz', '').split()])
     xyz += np.asarray(offset) * robot_mass / base_mass
     origin.set('xyz', ' '.join(f'{v:.6f}' for v in xyz))
     return ET.tostring(root, encoding='unicode')
@@ -134,7 +145,8 @@ def _with_com_offset(urdf_text, offset, robot_mass):
 class JetHR2Physics:
     """One PyBullet world with Jet-HR2 standing on the ground in a posture."""
 
-    def __init__(self, urdf_path, posture_joint_positions, config=None, seed=0):
+    def __init__(self, urdf_path: str | Path, posture_joint_positions: Mapping[str, float],
+                 config: Optional[PlantConfig] = None, seed: int = 0):
         self.config = config or PlantConfig.as_built()
         cfg = self.config
         self.dt = 1.0 / cfg.physics_rate_hz
@@ -176,14 +188,14 @@ class JetHR2Physics:
         dyn = p.getDynamicsInfo(self.robot, -1)
         self._base_inertial_pos, self._base_inertial_orn = dyn[3], dyn[4]
 
-        self.joint_targets = {}
+        self.joint_targets: dict[str, float] = {}
         self.set_joint_targets(posture_joint_positions)
         self.fan_commands = {name: 0.0 for name in contract.FAN_NAMES}
         self.fans = FanModel(cfg.fan_time_constant_s, cfg.fan_thrust_error)
         self._place_standing(posture_joint_positions)
         self.gyro_bias = self.rng.normal(0, cfg.gyro_bias_rad_s, 3)
         self.accel_bias = self.rng.normal(0, cfg.accel_bias_m_s2, 3)
-        self._imu_queue = []
+        self._imu_queue: list[ImuSample] = []
         self._latency_samples = round(cfg.imu_latency_s * cfg.imu_rate_hz)
         self._prev_imu_velocity = np.zeros(3)
         for _ in range(round(cfg.settle_time_s / self.dt)):
@@ -191,13 +203,13 @@ class JetHR2Physics:
         self.time_ns = 0  # simulation time starts once the robot stands settled
         self._prev_imu_velocity = self._imu_link_velocity()[0]
 
-    def close(self):
+    def close(self) -> None:
         if self.client is not None:
             pybullet.disconnect(self.client)
             self.client = None
 
     # -- set-up --------------------------------------------------------------------
-    def _place_standing(self, joint_positions):
+    def _place_standing(self, joint_positions: Mapping[str, float]) -> None:
         p = self._p
         for name, index in self.joint_index.items():
             p.resetJointState(self.robot, index, joint_positions.get(name, 0.0))
@@ -207,7 +219,7 @@ class JetHR2Physics:
         self.set_base_pose((0.0, 0.0, base_z), (0.0, 0.0, 0.0, 1.0))
         self.initial_base_height = base_z
 
-    def set_base_pose(self, position, orientation):
+    def set_base_pose(self, position: Sequence[float], orientation: Sequence[float]) -> None:
         """Place base_link (the URDF frame, not PyBullet's inertial frame)."""
         p = self._p
         pos, orn = pybullet.multiplyTransforms(
@@ -215,7 +227,7 @@ class JetHR2Physics:
         p.resetBasePositionAndOrientation(self.robot, pos, orn)
 
     # -- inputs --------------------------------------------------------------------
-    def set_joint_targets(self, targets):
+    def set_joint_targets(self, targets: Mapping[str, float]) -> None:
         """Position targets {joint: rad}; PyBullet keeps motor settings until changed."""
         self.joint_targets.update(targets)
         half_error = math.radians(self.config.ankle_position_error_deg) / 2
@@ -230,11 +242,11 @@ class JetHR2Physics:
                 targetPosition=target, force=joint.effort, maxVelocity=joint.velocity,
                 positionGain=0.3, velocityGain=1.0)
 
-    def set_fan_commands(self, thrusts_n):
+    def set_fan_commands(self, thrusts_n: Mapping[str, float]) -> None:
         self.fan_commands.update(thrusts_n)
 
     # -- stepping ------------------------------------------------------------------
-    def step(self):
+    def step(self) -> Optional[ImuSample]:
         """Advance one IMU period. Returns the IMU sample due now (None while the
         latency queue fills)."""
         for _ in range(self.substeps):
@@ -244,7 +256,7 @@ class JetHR2Physics:
             return self._imu_queue.pop(0)
         return None
 
-    def _physics_step(self):
+    def _physics_step(self) -> None:
         p, cfg = self._p, self.config
         thrusts = self.fans.step(self.fan_commands, self.dt)
         links = p.getLinkStates(self.robot, self._fan_link_indices, computeForwardKinematics=True)
@@ -262,12 +274,12 @@ class JetHR2Physics:
         self.time_ns += round(self.dt * 1e9)
 
     # -- outputs -------------------------------------------------------------------
-    def _imu_link_velocity(self):
+    def _imu_link_velocity(self) -> tuple[np.ndarray, np.ndarray, Any]:
         state = self._p.getLinkState(self.robot, self.link_index[contract.IMU_FRAME],
                                      computeLinkVelocity=True, computeForwardKinematics=True)
         return np.array(state[6]), np.array(state[7]), state[5]
 
-    def _measure_imu(self):
+    def _measure_imu(self) -> ImuSample:
         cfg = self.config
         velocity, angular, orientation = self._imu_link_velocity()
         period = self.substeps * self.dt
@@ -293,12 +305,12 @@ class JetHR2Physics:
             linear_acceleration_covariance=_diagonal(accel_var),
         )
 
-    def joint_states(self):
+    def joint_states(self) -> dict[str, tuple[float, float, float]]:
         """{name: (position rad, velocity rad/s, effort N m)} of the ten joints."""
         states = self._p.getJointStates(self.robot, list(self.joint_index.values()))
         return {name: (s[0], s[1], s[3]) for name, s in zip(self.joint_index, states)}
 
-    def body_state(self):
+    def body_state(self) -> BodyState:
         p = self._p
         pos, orn = p.getBasePositionAndOrientation(self.robot)
         inv_pos, inv_orn = pybullet.invertTransform(
@@ -311,23 +323,23 @@ class JetHR2Physics:
         return BodyState(self.time_ns, tuple(link_pos), tuple(link_orn),
                          tuple(linear), tuple(angular))
 
-    def fan_thrusts(self):
+    def fan_thrusts(self) -> dict[str, float]:
         return dict(self.fans.thrust_n)
 
 
-def _diagonal(variance):
+def _diagonal(variance: float) -> tuple[float, ...]:
     return (variance, 0.0, 0.0, 0.0, variance, 0.0, 0.0, 0.0, variance)
 
 
 class _ClientBound:
     """pybullet functions with physicsClientId filled in."""
 
-    def __init__(self, client):
+    def __init__(self, client: int):
         self._client = client
 
-    def __getattr__(self, name):
+    def __getattr__(self, name: str) -> Callable[..., Any]:
         function = getattr(pybullet, name)
 
-        def bound(*args, **kwargs):
+        def bound(*args: Any, **kwargs: Any) -> Any:
             return function(*args, physicsClientId=self._client, **kwargs)
         return bound

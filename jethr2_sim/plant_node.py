@@ -15,12 +15,18 @@ from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Bool
 from std_srvs.srv import SetBool
 
-from jethr2_msgs_py.params import ParamSpec
-from jethr2_msgs_py.robot_model import load_postures
 from jethr2_msgs_py import contract, qos, resources
 from jethr2_msgs_py.convert import (
-    fan_thrusts_msg, imu_to_msg, joint_state_msg, named_values, ns_from_time,
-    odometry_msg, time_from_ns)
+    fan_thrusts_msg,
+    imu_to_msg,
+    joint_state_msg,
+    named_values,
+    ns_from_time,
+    odometry_msg,
+    time_from_ns,
+)
+from jethr2_msgs_py.params import ParamSpec
+from jethr2_msgs_py.robot_model import load_postures
 from jethr2_msgs_py.ros_node import declare_parameters, diagnostic_array, run_node
 from jethr2_msgs_py.samples import CommandError
 from jethr2_sim.pacing import MODES, Action, Pacer

@@ -13,10 +13,10 @@ from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
 from jethr2_control.controller import PARAMETERS as CONTROLLER_PARAMETERS
-from jethr2_msgs_py.params import defaults
-from jethr2_msgs_py.robot_model import foot_pitch
 from jethr2_control.takeoff import LiftoffDetector
 from jethr2_msgs_py import contract
+from jethr2_msgs_py.params import defaults
+from jethr2_msgs_py.robot_model import foot_pitch
 from jethr2_msgs_py.rotations import euler_from_quaternion, rotation_matrix, wrap_angle
 
 LIFTOFF_HEIGHT_M = 0.01  # ground-truth climb that counts as liftoff

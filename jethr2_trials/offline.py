@@ -7,8 +7,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from jethr2_control.controller import CONDITIONS, Commands, TvcController
-from jethr2_msgs_py.robot_model import RobotModel, foot_pitch, load_postures
 from jethr2_msgs_py import resources
+from jethr2_msgs_py.robot_model import RobotModel, foot_pitch, load_postures
 from jethr2_msgs_py.rotations import euler_from_quaternion, wrap_angle
 from jethr2_sim.physics import JetHR2Physics, PlantConfig
 

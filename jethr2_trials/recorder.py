@@ -13,10 +13,10 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
-from jethr2_msgs_py.params import ParamSpec
-from jethr2_trials.segmented_bag import STORAGE, SegmentedBagWriter
 from jethr2_msgs_py import contract, qos
+from jethr2_msgs_py.params import ParamSpec
 from jethr2_msgs_py.ros_node import declare_parameters, diagnostic_array, run_node
+from jethr2_trials.segmented_bag import STORAGE, SegmentedBagWriter
 
 PARAMETERS = (
     ParamSpec('output', '', 'bag directory to create; it must not exist yet'),

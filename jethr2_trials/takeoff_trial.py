@@ -26,10 +26,10 @@ from rosgraph_msgs.msg import Clock
 from std_srvs.srv import SetBool, Trigger
 
 from jethr2_control.controller import CONDITIONS
-from jethr2_trials.analysis import compute_metrics, load_trial
 from jethr2_msgs_py import contract, qos
 from jethr2_msgs_py.convert import ns_from_time
 from jethr2_msgs_py.ros_node import StopRequest
+from jethr2_trials.analysis import compute_metrics, load_trial
 
 STARTUP_TIMEOUT_S = 60.0
 STOP_TIMEOUT_S = 10.0

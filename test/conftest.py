@@ -13,8 +13,8 @@ import rclpy  # noqa: E402
 from rclpy.context import Context  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 
-from jethr2_msgs_py.robot_model import RobotModel, load_postures  # noqa: E402
 from jethr2_msgs_py import resources  # noqa: E402
+from jethr2_msgs_py.robot_model import RobotModel, load_postures  # noqa: E402
 
 
 @pytest.fixture

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pytest
 import rclpy
+
 from processes import stop
 
 pytestmark = pytest.mark.slow  # processes of many seconds: `pytest -m "not slow"` skips them

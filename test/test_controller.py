@@ -5,11 +5,11 @@ import pytest
 
 from jethr2_control.attitude import LowPass, Pid, TvcAttitudeLaw, euler_rates
 from jethr2_control.controller import Commands, Refusal, Refused, TvcController
-from jethr2_msgs_py.robot_model import foot_pitch
 from jethr2_control.takeoff import GRAVITY, GroundClearance, LiftoffDetector, Phase, ThrustProfile
 from jethr2_msgs_py import contract
-from jethr2_msgs_py.samples import ImuSample
+from jethr2_msgs_py.robot_model import foot_pitch
 from jethr2_msgs_py.rotations import euler_from_quaternion, quaternion_from_euler
+from jethr2_msgs_py.samples import ImuSample
 
 PERIOD_NS = 4_000_000
 INVALID = Refusal.INVALID

@@ -8,8 +8,8 @@ from rosbags.highlevel import AnyReader
 from rosbags.rosbag2 import Writer
 from rosbags.typesys import Stores, get_typestore
 
-from jethr2_trials import analyze_trial, paper_experiment
 from jethr2_msgs_py import contract
+from jethr2_trials import analyze_trial, paper_experiment
 
 pytestmark = pytest.mark.slow  # processes of many seconds: `pytest -m "not slow"` skips them
 

@@ -6,7 +6,6 @@ import subprocess
 import sys
 import time
 
-import hostile
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.node import Node
@@ -15,6 +14,7 @@ from sensor_msgs.msg import BatteryState, JointState
 from std_msgs.msg import Bool
 from std_srvs.srv import SetBool
 
+import hostile
 from jethr2_hw.fans import maestro
 from jethr2_hw.fans.node import FanBridgeNode
 from jethr2_hw.fans.safety import FanPhase
@@ -91,7 +91,7 @@ def test_thrust_maps_to_pulses_within_a_microsecond(rig):
     arm_and_fly(rig, commands, arm, 3.0)
     _, emulator, spinner, _ = rig
     for thrust in (17.5, 42.0, 8.25):
-        def close():
+        def close(thrust=thrust):
             send(commands, thrust)
             return all(abs(emulator.pulse_us(4 + i) - CURVES[fan].pulse_for(thrust)) <= 1.0
                        for i, fan in enumerate(FANS))
@@ -270,7 +270,7 @@ def test_hostile_inputs_are_refused_and_the_fans_stay_safe(rig):
     spinner.until(lambda: battery.get_subscription_count(), 10.0, 'the battery subscription')
     for k, msg in enumerate(hostile.battery_states(), 1):  # one at a time: a 5-deep queue
         battery.publish(msg)
-        spinner.until(lambda: bridge.rejected_battery == k, 10.0, f'battery refusal {k}')
+        spinner.until(lambda k=k: bridge.rejected_battery == k, 10.0, f'battery refusal {k}')
     assert bridge.safety.battery_voltage_v is None  # nothing good came: uncompensated
     device.write(hostile.random_bytes(7, 5000))  # the Maestro side of the port
     spinner.until(lambda: bridge.backend.unexpected_bytes > 0, 10.0, 'the stray bytes counted')

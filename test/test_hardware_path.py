@@ -10,7 +10,6 @@ rightly ends the flight in its failsafe. The IMU chain still runs as processes o
 as on the robot. For the same reason fan_bridge's command timeout is 2 s instead of 0.2 s: a
 loaded run saw the controller's commands pause beyond 0.2 s, and the bridge rightly ramped
 the fans down. Both timeouts have tests of their own; issue 13 brings the gaps down."""
-import pytest
 import math
 import os
 import subprocess
@@ -18,6 +17,7 @@ import sys
 import uuid
 
 import can
+import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from rclpy.parameter import Parameter

@@ -6,7 +6,6 @@ import os
 import subprocess
 import sys
 
-import hostile
 import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -14,6 +13,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import Imu
 
+import hostile
 from jethr2_hw.ins550 import protocol
 from jethr2_hw.ins550.node import ImuDriverNode
 from jethr2_msgs_py import contract, qos

@@ -8,7 +8,13 @@ import pytest
 
 from jethr2_control import torque_bounds
 from jethr2_control.model import (
-    GRAVITY, ForceModelParameters, _tvc_range_at, net_wrench, pitch_torque, pitch_torque_bounds)
+    GRAVITY,
+    ForceModelParameters,
+    _tvc_range_at,
+    net_wrench,
+    pitch_torque,
+    pitch_torque_bounds,
+)
 
 SIMPLE = ForceModelParameters(mass=17.0, waist_fan_spacing=0.3, foot_fan_spacing=0.2,
                               com=(0.0, -0.25), foot_fan=(0.0, -0.6),

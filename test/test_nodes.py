@@ -3,24 +3,24 @@ plant, services, e-stop and parameters of the controller, and the recorder's ref
 import math
 import signal
 
-import hostile
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
-from rosbags.highlevel import AnyReader
 from rclpy.parameter import Parameter
+from rosbags.highlevel import AnyReader
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Bool
 from std_srvs.srv import SetBool, Trigger
 
+import hostile
 from jethr2_control.takeoff import Phase
-from jethr2_trials.recorder import TrialRecorderNode
 from jethr2_control.tvc_node import TvcControllerNode
 from jethr2_msgs_py import contract, qos
 from jethr2_msgs_py.convert import fan_thrusts_msg, joint_state_msg
 from jethr2_msgs_py.ros_node import StopRequest
 from jethr2_sim.plant_node import SimPlantNode
+from jethr2_trials.recorder import TrialRecorderNode
 
 
 def parameters(**values):
@@ -193,7 +193,8 @@ def test_controller_survives_hostile_inputs_and_keeps_its_safe_state(ros_context
         for msg in messages:  # one at a time: the sensor-data queue is 5 deep
             before = refused()
             publisher.publish(msg)
-            spinner.until(lambda: refused() == before + 1, 10.0, lambda: f'a refusal of {msg}')
+            spinner.until(lambda before=before: refused() == before + 1, 10.0,
+                          lambda msg=msg: f'a refusal of {msg}')
 
     def good_sample():
         msg = hostile.imu_samples(now())[0]

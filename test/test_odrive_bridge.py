@@ -6,7 +6,6 @@ import time
 import uuid
 
 import can
-import hostile
 import pytest
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -16,6 +15,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
 from std_srvs.srv import SetBool
 
+import hostile
 from jethr2_hw.odrive.cansimple import AxisState
 from jethr2_hw.odrive.joints import load_joint_axes
 from jethr2_hw.odrive.node import OdriveBridgeNode

@@ -24,8 +24,8 @@ from jethr2_msgs_py import contract, qos
 from jethr2_msgs_py.convert import joint_state_msg
 from jethr2_sim.emulators.odrive import OdriveEmulator
 from jethr2_sim.emulators.slcan import SlcanDevice
-from test_odrive_bridge import joints_file
 from processes import stop
+from test_odrive_bridge import joints_file
 
 pytestmark = pytest.mark.slow  # processes of many seconds: `pytest -m "not slow"` skips them
 
@@ -114,7 +114,7 @@ def test_every_command_reaches_the_ten_axes_over_slcan(rig, spinner):
     next_send = time.monotonic()
     for k, angles in enumerate(sent):
         if k >= IN_FLIGHT:  # flow control: never more than IN_FLIGHT ahead of the axes
-            spinner.until(lambda: arrived_up_to(k - IN_FLIGHT), 30.0, lambda: (
+            spinner.until(lambda k=k: arrived_up_to(k - IN_FLIGHT), 30.0, lambda k=k: (
                 f'command {k - IN_FLIGHT} at every axis; missing at nodes '
                 + ', '.join(f'{i} (expected {expected[i][k - IN_FLIGHT]!r}, last got '
                             f'{received[i][-3:]})' for i in received

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from jethr2_msgs_py import contract, resources
-from jethr2_msgs_py.rotations import euler_from_quaternion
 from jethr2_msgs_py.params import defaults
+from jethr2_msgs_py.rotations import euler_from_quaternion
 from jethr2_sim.physics import PLANT_PARAMETERS, FanModel, JetHR2Physics, PlantConfig, plant_config
 
 QUIET = dict(gyro_noise_rad_s=0.0, accel_noise_m_s2=0.0, orientation_noise_rad=0.0,

@@ -15,9 +15,9 @@ from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 from sensor_msgs.msg import Imu
 
-from jethr2_trials import segmented_bag
 from jethr2_msgs_py import contract, qos
 from jethr2_msgs_py.convert import time_from_ns
+from jethr2_trials import segmented_bag
 from processes import stop
 
 pytestmark = pytest.mark.slow  # processes of many seconds: `pytest -m "not slow"` skips them

@@ -15,8 +15,8 @@ from pathlib import Path
 import pytest
 from rosbags.highlevel import AnyReader
 
-from jethr2_trials.takeoff_trial import TrialError, run_trial
 from jethr2_msgs_py import contract
+from jethr2_trials.takeoff_trial import TrialError, run_trial
 
 pytestmark = pytest.mark.slow  # processes of many seconds: `pytest -m "not slow"` skips them
 

@@ -11,6 +11,8 @@ with its serial timeout set (a setting stored in the Maestro, not a serial comma
 also what happens when the host goes silent, e.g. a killed fan_bridge.
 """
 import threading
+from collections.abc import Iterable, Mapping, Sequence
+from typing import Protocol
 
 SET_TARGET = 0x84
 SET_MULTIPLE_TARGETS = 0x9F
@@ -23,14 +25,19 @@ ERROR_BITS = ('serial signal error', 'serial overrun', 'serial RX buffer full',
 SERIAL_TIMEOUT = 1 << ERROR_BITS.index('serial timeout')
 
 
-def quarter_us(pulse_us):
+class Writer(Protocol):
+    def write(self, data: bytes) -> bool: ...
+
+
+def quarter_us(pulse_us: float) -> int:
     target = round(pulse_us * 4)
     if not 0 <= target <= 0x3FFF:
         raise ValueError(f'pulse {pulse_us} us does not fit the Maestro target range')
     return target
 
 
-def frame(command, payload, protocol='compact', device=DEFAULT_DEVICE):
+def frame(command: int, payload: Sequence[int], protocol: str = 'compact',
+          device: int = DEFAULT_DEVICE) -> bytes:
     """A command in either protocol: the Pololu form is 0xAA, device, command & 0x7F, payload."""
     if protocol == 'compact':
         return bytes([command, *payload])
@@ -39,24 +46,25 @@ def frame(command, payload, protocol='compact', device=DEFAULT_DEVICE):
     raise ValueError(f'protocol must be compact or pololu, not {protocol!r}')
 
 
-def set_target(channel, pulse_us, protocol='compact', device=DEFAULT_DEVICE):
+def set_target(channel: int, pulse_us: float, protocol: str = 'compact',
+               device: int = DEFAULT_DEVICE) -> bytes:
     if not 0 <= channel <= 23:
         raise ValueError(f'channel {channel} is outside 0..23')
     target = quarter_us(pulse_us)
     return frame(SET_TARGET, (channel, target & 0x7F, (target >> 7) & 0x7F), protocol, device)
 
 
-def get_errors(protocol='compact', device=DEFAULT_DEVICE):
+def get_errors(protocol: str = 'compact', device: int = DEFAULT_DEVICE) -> bytes:
     return frame(GET_ERRORS, (), protocol, device)
 
 
-def error_names(bits):
+def error_names(bits: int) -> list[str]:
     names = [name for k, name in enumerate(ERROR_BITS) if bits >> k & 1]
     unknown = bits & ~((1 << len(ERROR_BITS)) - 1)
     return names + ([f'0x{unknown:04x}'] if unknown else [])
 
 
-def set_multiple_targets(first_channel, pulses_us):
+def set_multiple_targets(first_channel: int, pulses_us: Sequence[float]) -> bytes:
     data = [SET_MULTIPLE_TARGETS, len(pulses_us), first_channel]
     for pulse in pulses_us:
         target = quarter_us(pulse)
@@ -74,23 +82,24 @@ class MaestroBackend:
 
     name = 'maestro'
 
-    def __init__(self, link, channels, protocol='compact', device=DEFAULT_DEVICE):
-        self.link = link  # anything with write(bytes) -> bool (links.SerialLink)
+    def __init__(self, link: Writer, channels: Iterable[tuple[str, int]] | Mapping[str, int],
+                 protocol: str = 'compact', device: int = DEFAULT_DEVICE):
+        self.link = link  # links.SerialLink
         self.channels = dict(channels)
         self.protocol = protocol
         self.device = device
-        self.error_counts = {}  # error name -> replies that reported it
+        self.error_counts: dict[str, int] = {}  # error name -> replies that reported it
         self.unexpected_bytes = 0  # sent without being asked for: line noise, not errors
         self._reply = bytearray()
         self._asked = 0  # Get Errors requests not answered yet
         self._lock = threading.Lock()  # poll() in the executor, feed() in the link's thread
 
-    def write(self, pulses_us):
+    def write(self, pulses_us: Mapping[str, float]) -> bool:
         data = b''.join(set_target(self.channels[fan], pulse, self.protocol, self.device)
                         for fan, pulse in pulses_us.items())
         return self.link.write(data)
 
-    def poll(self):
+    def poll(self) -> bool:
         """Ask for the error register; the answer comes through feed()."""
         with self._lock:  # counted first: the answer may come before write() returns
             asked_before = self._asked
@@ -101,13 +110,13 @@ class MaestroBackend:
                 self._asked = min(self._asked, asked_before)
         return sent
 
-    def reset(self):
+    def reset(self) -> None:
         """The device was replugged: a half reply from before must not pair up."""
         with self._lock:
             self._reply.clear()
             self._asked = 0
 
-    def feed(self, data):
+    def feed(self, data: bytes) -> None:
         """Bytes from the device (the link's thread): two per Get Errors asked for; any
         others are counted and dropped, so that noise cannot pose as device errors."""
         with self._lock:
@@ -122,6 +131,6 @@ class MaestroBackend:
                 self.unexpected_bytes += len(self._reply)
                 self._reply.clear()
 
-    def faults(self):
+    def faults(self) -> dict[str, int]:
         """{error name: count} the device has reported since start-up."""
         return dict(self.error_counts)

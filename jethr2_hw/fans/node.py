@@ -14,13 +14,13 @@ from sensor_msgs.msg import BatteryState, JointState
 from std_msgs.msg import Bool
 from std_srvs.srv import SetBool
 
-from jethr2_msgs_py.params import ParamSpec
 from jethr2_hw.fans.maestro import MaestroBackend
 from jethr2_hw.fans.safety import FanPhase, FanSafety
 from jethr2_hw.fans.thrust_curve import load_curves
 from jethr2_hw.links import SerialLink
 from jethr2_msgs_py import contract, qos, resources
 from jethr2_msgs_py.convert import fan_thrusts_msg, named_values, time_from_ns
+from jethr2_msgs_py.params import ParamSpec
 from jethr2_msgs_py.ros_node import declare_parameters, diagnostic_array, run_node
 from jethr2_msgs_py.samples import CommandError
 

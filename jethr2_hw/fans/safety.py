@@ -10,8 +10,13 @@
 """
 import enum
 import math
+from collections.abc import Mapping
+from typing import Optional
 
+from jethr2_hw.fans.thrust_curve import ThrustCurve
 from jethr2_msgs_py.samples import CommandError
+
+Output = tuple[float, float]  # (thrust actually commanded [N], pulse [us])
 
 
 class FanPhase(enum.Enum):
@@ -22,8 +27,9 @@ class FanPhase(enum.Enum):
 
 
 class FanSafety:
-    def __init__(self, curves, pwm_min_us, pwm_max_us, command_timeout_s,
-                 failsafe_ramp_n_per_s, slew_limit_n_per_s):
+    def __init__(self, curves: Mapping[str, ThrustCurve], pwm_min_us: float, pwm_max_us: float,
+                 command_timeout_s: float, failsafe_ramp_n_per_s: float,
+                 slew_limit_n_per_s: float):
         if not pwm_min_us < pwm_max_us:
             raise ValueError(f'pwm_min_us {pwm_min_us} must be below pwm_max_us {pwm_max_us}')
         self.curves = dict(curves)
@@ -35,13 +41,13 @@ class FanSafety:
         self.reason = 'not armed yet'
         self.target_n = {fan: 0.0 for fan in self.curves}
         self.output_n = {fan: 0.0 for fan in self.curves}
-        self.last_command_s = None
+        self.last_command_s: Optional[float] = None
         self.emergency_stop_active = False
-        self.battery_voltage_v = None
-        self._last_step_s = None
+        self.battery_voltage_v: Optional[float] = None
+        self._last_step_s: Optional[float] = None
 
     # -- inputs ----------------------------------------------------------------------------
-    def command(self, thrusts_n, now):
+    def command(self, thrusts_n: Mapping[str, float], now: float) -> None:
         """Take a command {fan: N}; raises CommandError (and changes nothing) if bad."""
         for fan, thrust in thrusts_n.items():
             if fan not in self.curves:
@@ -51,7 +57,7 @@ class FanSafety:
         self.target_n.update(thrusts_n)
         self.last_command_s = now
 
-    def arm(self, enable, now):
+    def arm(self, enable: bool, now: float) -> tuple[bool, str]:
         if not enable:
             self._disarm('disarmed on request')
             return True, 'disarmed'
@@ -69,24 +75,24 @@ class FanSafety:
         self.output_n = {fan: 0.0 for fan in self.curves}
         return True, 'armed'
 
-    def set_emergency_stop(self, active):
+    def set_emergency_stop(self, active: bool) -> None:
         self.emergency_stop_active = bool(active)
         if active:
             self.phase, self.reason = FanPhase.EMERGENCY_STOP, 'emergency stop'
             self.output_n = {fan: 0.0 for fan in self.curves}
 
-    def device_lost(self, why):
+    def device_lost(self, why: str) -> None:
         if self.phase != FanPhase.EMERGENCY_STOP:
             self._disarm(f'output device lost: {why}')
 
-    def _disarm(self, reason):
+    def _disarm(self, reason: str) -> None:
         if self.phase == FanPhase.EMERGENCY_STOP and self.emergency_stop_active:
             return  # the latch holds while the stop is still pressed
         self.phase, self.reason = FanPhase.DISARMED, reason
         self.output_n = {fan: 0.0 for fan in self.curves}
 
     # -- output ----------------------------------------------------------------------------
-    def step(self, now):
+    def step(self, now: float) -> dict[str, Output]:
         """{fan: (thrust actually commanded [N], pulse [us])} for this output period."""
         dt = 0.0 if self._last_step_s is None else max(0.0, now - self._last_step_s)
         self._last_step_s = now
@@ -110,11 +116,11 @@ class FanSafety:
             self.phase, self.reason = FanPhase.DISARMED, 'command timeout: ramped down, disarmed'
         return {fan: self._limited(fan) for fan in self.curves}
 
-    def idle(self):
+    def idle(self) -> dict[str, Output]:
         """The minimum pulse for every fan: what disarmed, e-stopped or exiting sends."""
         return {fan: (0.0, self.pwm_min_us) for fan in self.curves}
 
-    def _limited(self, fan):
+    def _limited(self, fan: str) -> Output:
         if self.phase in (FanPhase.DISARMED, FanPhase.EMERGENCY_STOP):
             return 0.0, self.pwm_min_us
         curve = self.curves[fan]

@@ -6,19 +6,21 @@ is exact. Voltage compensation: a duty-cycle ESC gives thrust ~ (V u)^2, so at b
 voltage V the pulse for thrust T is the table's pulse for T (V_ref / V)^2.
 """
 import bisect
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Optional
 
 import yaml
 
 
 @dataclass(frozen=True)
 class ThrustCurve:
-    pulse_us: tuple
-    thrust_n: tuple
+    pulse_us: tuple[float, ...]
+    thrust_n: tuple[float, ...]
     reference_voltage_v: float
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if len(self.pulse_us) != len(self.thrust_n) or len(self.pulse_us) < 2:
             raise ValueError('a calibration needs as many pulses as thrusts, at least two')
         for name, values in (('pulse_us', self.pulse_us), ('thrust_n', self.thrust_n)):
@@ -28,27 +30,27 @@ class ThrustCurve:
             raise ValueError('the first calibration point must be zero thrust (the idle pulse)')
 
     @property
-    def max_thrust_n(self):
+    def max_thrust_n(self) -> float:
         return self.thrust_n[-1]
 
     @property
-    def idle_pulse_us(self):
+    def idle_pulse_us(self) -> float:
         return self.pulse_us[0]
 
-    def pulse_for(self, thrust_n, battery_voltage_v=None):
+    def pulse_for(self, thrust_n: float, battery_voltage_v: Optional[float] = None) -> float:
         """Pulse width for a thrust, clamped to the table (never beyond its last pulse)."""
         if battery_voltage_v:
             thrust_n *= (self.reference_voltage_v / battery_voltage_v) ** 2
         return _interpolate(self.thrust_n, self.pulse_us, thrust_n)
 
-    def thrust_at(self, pulse_us, battery_voltage_v=None):
+    def thrust_at(self, pulse_us: float, battery_voltage_v: Optional[float] = None) -> float:
         thrust = _interpolate(self.pulse_us, self.thrust_n, pulse_us)
         if battery_voltage_v:
             thrust *= (battery_voltage_v / self.reference_voltage_v) ** 2
         return thrust
 
 
-def _interpolate(xs, ys, x):
+def _interpolate(xs: Sequence[float], ys: Sequence[float], x: float) -> float:
     if x <= xs[0]:
         return ys[0]
     if x >= xs[-1]:
@@ -57,7 +59,7 @@ def _interpolate(xs, ys, x):
     return ys[i] + (ys[i + 1] - ys[i]) * (x - xs[i]) / (xs[i + 1] - xs[i])
 
 
-def load_curves(path, fan_names):
+def load_curves(path: str | Path, fan_names: Iterable[str]) -> dict[str, ThrustCurve]:
     """{fan: ThrustCurve} of config/fans.yaml; every fan must be there."""
     data = yaml.safe_load(Path(path).read_text())
     voltage = float(data['reference_voltage_v'])

@@ -11,11 +11,11 @@ from geometry_msgs.msg import TwistWithCovarianceStamped
 from rclpy.node import Node
 from sensor_msgs.msg import Imu, NavSatFix, NavSatStatus
 
-from jethr2_msgs_py.params import ParamSpec
 from jethr2_hw.ins550 import protocol
 from jethr2_hw.links import SerialLink
 from jethr2_msgs_py import contract, qos
 from jethr2_msgs_py.convert import imu_to_msg, time_from_ns
+from jethr2_msgs_py.params import ParamSpec
 from jethr2_msgs_py.ros_node import declare_parameters, diagnostic_array, run_node
 
 BAUDS = (115200, 230400, 460800, 921600)

@@ -2,9 +2,9 @@
 
 Layout (little-endian), as read by the open drivers of the INS550D/INS570D family; see
 shared/reference/ins550-serial.md. One vendor script claims big-endian for the INS550D, so
-the byte order is a choice until a hex dump of the real unit settles it. 58-byte frames (INS550D) end with an XOR checksum at 57;
-63-byte frames (INS570D) add the GPS week at 58 and the checksum at 62. Polled fields
-rotate, one type per frame, and are cached.
+the byte order is a choice until a hex dump of the real unit settles it. 58-byte frames
+(INS550D) end with an XOR checksum at 57; 63-byte frames (INS570D) add the GPS week at 58
+and the checksum at 62. Polled fields rotate, one type per frame, and are cached.
 
 Frames of the INS are FRD (body) and NED (world); ROS wants FLU and ENU (REP-103): body
 vectors map (x, -y, -z), and q_ENU<-FLU = T_ned->enu * q_NED<-FRD * T_flu->frd
@@ -12,7 +12,11 @@ vectors map (x, -y, -z), and q_ENU<-FLU = T_ned->enu * q_NED<-FRD * T_flu->frd
 """
 import math
 import struct
+from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Optional
+
+import numpy as np
 
 from jethr2_msgs_py.rotations import quaternion_from_euler, wrap_angle
 from jethr2_msgs_py.samples import NOT_REPORTED, ImuSample
@@ -47,28 +51,28 @@ class Ins550Frame:
     roll_deg: float
     pitch_deg: float
     heading_deg: float  # clockwise from north
-    gyro_deg_s: tuple  # FRD
-    accel_g: tuple  # FRD, specific force
+    gyro_deg_s: tuple[float, float, float]  # FRD
+    accel_g: tuple[float, float, float]  # FRD, specific force
     latitude_deg: float
     longitude_deg: float
     altitude_m: float
-    velocity_ned_m_s: tuple
+    velocity_ned_m_s: tuple[float, float, float]
     status: int
-    poll_data: tuple
+    poll_data: tuple[int, int, int]
     time_of_week_s: float
     poll_type: int
-    gps_week: int = None
+    gps_week: Optional[int] = None
     length: int = 58
 
 
-def xor(data):
+def xor(data: bytes | bytearray | memoryview) -> int:
     checksum = 0
     for byte in data:
         checksum ^= byte
     return checksum
 
 
-def decode(frame, byte_order='little'):
+def decode(frame: bytes | bytearray, byte_order: str = 'little') -> Ins550Frame:
     """Ins550Frame of one complete frame (checksum already verified)."""
     (roll, pitch, heading, gx, gy, gz, ax, ay, az, lat, lon, alt, vn, ve, vd, status,
      d1, d2, d3, tow, poll) = _BODY[byte_order].unpack_from(frame)
@@ -86,17 +90,17 @@ def decode(frame, byte_order='little'):
         length=len(frame))
 
 
-def _quantise(value, scale, bits=16):
+def _quantise(value: float, scale: float, bits: int = 16) -> int:
     limit = 2 ** (bits - 1) - 1
     return max(-limit - 1, min(limit, round(value / scale)))
 
 
-def _representable_deg(angle):
+def _representable_deg(angle: float) -> float:
     """An int16 of 360/32768 deg holds [-360, 360): an angle beyond is wrapped into it."""
     return angle if -360.0 <= angle < 360.0 else math.fmod(angle, 360.0)
 
 
-def encode(frame, byte_order='little'):
+def encode(frame: Ins550Frame, byte_order: str = 'little') -> bytes:
     """Bytes of an Ins550Frame (the emulator's side of the codec)."""
     body = _BODY[byte_order].pack(
         *(_quantise(_representable_deg(angle), ANGLE_SCALE)
@@ -134,11 +138,11 @@ class FrameParser:
     LOCK_FRAMES = 3
     UNLOCK_AFTER_FAILURES = 10
 
-    def __init__(self, frame_length=0):
+    def __init__(self, frame_length: int = 0):
         if frame_length not in (0, *FRAME_LENGTHS):
             raise ValueError(f'frame_length must be 0 (auto), 58 or 63, not {frame_length}')
         self.frame_length = frame_length
-        self.locked_length = frame_length or None
+        self.locked_length: Optional[int] = frame_length or None
         self.buffer = bytearray()
         self.frames = 0
         self.checksum_failures = 0
@@ -147,10 +151,10 @@ class FrameParser:
         self._failures_in_a_row = 0
         self._after_frame = False  # the buffer starts where the last emitted frame ended
 
-    def feed(self, data):
+    def feed(self, data: bytes | bytearray) -> list[bytes]:
         """Complete, checksum-valid frames (bytes) found in the stream so far."""
         self.buffer += data
-        found = []
+        found: list[bytes] = []
         while True:
             if self.locked_length is None and not self._detect():
                 self._to_header()
@@ -162,12 +166,12 @@ class FrameParser:
             self._after_frame = False
         return found
 
-    def _valid(self, start, length):
+    def _valid(self, start: int, length: int) -> bool:
         end = start + length
         return (len(self.buffer) >= end
                 and xor(memoryview(self.buffer)[start:end - 1]) == self.buffer[end - 1])
 
-    def _chain(self, start, length):
+    def _chain(self, start: int, length: int) -> tuple[int, bool]:
         """(frames of this length from start, each checksum-valid and followed by a
         header; whether the chain may still grow with more bytes)."""
         count = 0
@@ -180,7 +184,7 @@ class FrameParser:
             count += 1
             start = end
 
-    def _detect(self):
+    def _detect(self) -> bool:
         """Lock onto a length if the buffer proves one; True once locked."""
         start = self.buffer.find(HEADER)
         while start >= 0:
@@ -199,7 +203,7 @@ class FrameParser:
             start = self.buffer.find(HEADER, start + 1)
         return False
 
-    def _to_header(self):
+    def _to_header(self) -> bool:
         """Drop what cannot begin a frame (a partial header at the end stays); True if a
         header now starts the buffer."""
         start = self.buffer.find(HEADER)
@@ -210,7 +214,7 @@ class FrameParser:
         self._discard(start)
         return True
 
-    def _parse_locked(self, found):
+    def _parse_locked(self, found: list[bytes]) -> bool:
         """Frames at the locked length into found; True when the buffer is used up,
         False when detection must start again."""
         buffer = self.buffer
@@ -239,12 +243,12 @@ class FrameParser:
                 self._fail()
                 self._discard(1)
 
-    def _fail(self):
+    def _fail(self) -> None:
         self._failures_in_a_row += 1
         if not self.frame_length and self._failures_in_a_row >= self.UNLOCK_AFTER_FAILURES:
             self.locked_length = None  # the device may have changed its format
 
-    def _discard(self, count):
+    def _discard(self, count: int) -> None:
         if count > 0:
             del self.buffer[:count]
             self.bytes_discarded += count
@@ -254,13 +258,13 @@ class FrameParser:
 class PolledFields:
     """The latest value of each rotating polled field; None until reported."""
 
-    position_sigma_m: tuple = None
-    velocity_sigma_m_s: tuple = None
-    attitude_sigma_deg: tuple = None  # roll, pitch, yaw
-    temperature_c: float = None
-    solution: dict = field(default=None)
+    position_sigma_m: Optional[tuple[float, ...]] = None
+    velocity_sigma_m_s: Optional[tuple[float, ...]] = None
+    attitude_sigma_deg: Optional[tuple[float, ...]] = None  # roll, pitch, yaw
+    temperature_c: Optional[float] = None
+    solution: Optional[dict[str, int]] = field(default=None)
 
-    def update(self, frame):
+    def update(self, frame: Ins550Frame) -> None:
         d1, d2, d3 = frame.poll_data
         sigma = tuple(math.exp(d / 100.0) for d in frame.poll_data)
         if frame.poll_type == POLL_POSITION_SIGMA:
@@ -275,23 +279,24 @@ class PolledFields:
             self.solution = {'position_type': d1, 'satellites': d2, 'heading_type': d3}
 
 
-def status_flags(status):
+def status_flags(status: int) -> dict[str, bool]:
     return {name: bool(status >> bit & 1) for bit, name in enumerate(STATUS_BITS)}
 
 
-def orientation_enu_flu(frame):
+def orientation_enu_flu(frame: Ins550Frame) -> np.ndarray:
     """Quaternion (x, y, z, w) of FLU in ENU from the INS's roll, pitch, heading (ZYX)."""
     return quaternion_from_euler(math.radians(frame.roll_deg), -math.radians(frame.pitch_deg),
                                  wrap_angle(math.pi / 2 - math.radians(frame.heading_deg)))
 
 
-def _diagonal(stddev):
+def _diagonal(stddev: Sequence[float]) -> tuple[float, ...]:
     """Row-major 3x3 covariance with the given standard deviations on the diagonal."""
     return (stddev[0] ** 2, 0.0, 0.0, 0.0, stddev[1] ** 2, 0.0, 0.0, 0.0, stddev[2] ** 2)
 
 
-def to_imu_sample(frame, stamp_ns, polled, orientation_stddev=0.0, angular_velocity_stddev=0.0,
-                  linear_acceleration_stddev=0.0):
+def to_imu_sample(frame: Ins550Frame, stamp_ns: int, polled: PolledFields,
+                  orientation_stddev: float = 0.0, angular_velocity_stddev: float = 0.0,
+                  linear_acceleration_stddev: float = 0.0) -> ImuSample:
     """REP-145 ImuSample (FLU, ENU, rad, rad/s, m/s^2). A stddev override > 0 wins; the
     orientation covariance otherwise comes from the INS's attitude sigma once reported;
     what is not reported gets covariance[0] = -1."""
@@ -325,20 +330,20 @@ class DeviceClock:
     weekly wrap) or disagrees with the host by more than jump_ns resets the filter, as
     does reset() on a reconnect. Stamps never go backwards."""
 
-    def __init__(self, gain=0.01, max_slew_ns=10_000, jump_ns=1_000_000_000):
+    def __init__(self, gain: float = 0.01, max_slew_ns: int = 10_000,
+                 jump_ns: int = 1_000_000_000):
         self.gain = gain
         self.max_slew_ns = max_slew_ns
         self.jump_ns = jump_ns
-        self.offset_ns = None
-        self.last_device_ns = None
-        self.last_stamp_ns = None
+        self.offset_ns: Optional[float] = None
+        self.last_device_ns = 0
+        self.last_stamp_ns: Optional[int] = None
         self.resets = 0
 
-    def reset(self):
-        self.offset_ns = None
-        self.last_device_ns = None
+    def reset(self) -> None:
+        self.offset_ns = None  # the next stamp starts the filter again
 
-    def stamp(self, device_s, host_ns):
+    def stamp(self, device_s: float, host_ns: int) -> int:
         device_ns = round(device_s * 1e9)
         raw = host_ns - device_ns
         if (self.offset_ns is None or device_ns <= self.last_device_ns
@@ -352,7 +357,7 @@ class DeviceClock:
         self.last_device_ns = device_ns
         return self.monotonic(device_ns + round(self.offset_ns))
 
-    def monotonic(self, stamp_ns):
+    def monotonic(self, stamp_ns: int) -> int:
         if self.last_stamp_ns is not None and stamp_ns <= self.last_stamp_ns:
             stamp_ns = self.last_stamp_ns + 1
         self.last_stamp_ns = stamp_ns

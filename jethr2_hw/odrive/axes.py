@@ -3,31 +3,39 @@ errors by name, encoder estimates (with the 0.5.6 trap), Iq, staleness, which ax
 commanded, and the frames counted for the bus load. No ROS here; the node wires it to the
 bus, the topics and the timers. Thread-safe: the CAN thread feeds it while the executor
 reads it."""
+from __future__ import annotations
+
 import math
 import threading
+from collections.abc import Iterable, Mapping, Sequence
+from typing import Optional
 
 from jethr2_hw.odrive import cansimple as cs
 from jethr2_hw.odrive.cansimple import AxisState, Cmd
+from jethr2_hw.odrive.joints import JointAxis
+
+Report = tuple[str, str, dict[str, object]]  # (level, message, values)
 
 
 class AxisStatus:
     """What is known of one axis; written under the book's lock."""
 
-    def __init__(self):
-        self.heartbeat = None
-        self.heartbeat_s = None
-        self.position_turns = None
+    def __init__(self) -> None:
+        self.heartbeat: Optional[cs.Heartbeat] = None
+        self.heartbeat_s: Optional[float] = None
+        self.position_turns: Optional[float] = None
         self.velocity_turns_s = 0.0
-        self.estimate_s = None
-        self.iq_a = self.iq_s = None  # measured Iq [A] and when it came
+        self.estimate_s: Optional[float] = None
+        self.iq_a: Optional[float] = None  # measured Iq [A]
+        self.iq_s: Optional[float] = None  # and when it came
         self.seen_closed_loop = False
         self.motor_error = self.encoder_error = self.controller_error = 0
         self.enabled = False  # by enable; dropped when the axis leaves closed loop
         self.reported_stale = False
-        self.setpoint_turns = None
+        self.setpoint_turns: Optional[float] = None
         self.sent_s = 0.0
 
-    def errors(self):
+    def errors(self) -> list[str]:
         hb = self.heartbeat
         names = cs.error_names(hb.axis_error, cs.AXIS_ERRORS) if hb else []
         names += [f'motor:{n}' for n in cs.error_names(self.motor_error, cs.MOTOR_ERRORS)]
@@ -36,13 +44,13 @@ class AxisStatus:
                   for n in cs.error_names(self.controller_error, cs.CONTROLLER_ERRORS)]
         return names
 
-    def in_closed_loop(self):
+    def in_closed_loop(self) -> bool:
         hb = self.heartbeat
         return hb is not None and hb.state == AxisState.CLOSED_LOOP_CONTROL and not hb.axis_error
 
 
 class AxisBook:
-    def __init__(self, axes, firmware, heartbeat_timeout_s):
+    def __init__(self, axes: Mapping[str, JointAxis], firmware: str, heartbeat_timeout_s: float):
         self.axes = axes  # {joint name: JointAxis}
         self.by_node = {axis.node_id: axis for axis in axes.values()}
         self.firmware = firmware
@@ -52,20 +60,22 @@ class AxisBook:
         self.urgent = False  # an axis changed state or errors: report at once
         self.foreign_frames = 0  # from a node id that is none of our axes
         self.invalid_frames = 0  # ours, but a length or value no firmware sends
-        self._frames = {}  # payload bytes -> frames, both directions, for the bus load
-        self._frames_since_s = None
+        self._frames: dict[int, int] = {}  # payload bytes -> frames, both directions
+        self._frames_since_s: Optional[float] = None
 
     # -- frames ------------------------------------------------------------------------------
-    def count_frame(self, payload_bytes, now):
+    def count_frame(self, payload_bytes: int, now: float) -> None:
         with self.lock:
             self._count(payload_bytes, now)
 
-    def _count(self, payload_bytes, now):
+    def _count(self, payload_bytes: int, now: float) -> None:
         if self._frames_since_s is None:
             self._frames_since_s = now
         self._frames[payload_bytes] = self._frames.get(payload_bytes, 0) + 1
 
-    def receive(self, arbitration_id, data, now, extended=False, remote=False, error=False):
+    def receive(self, arbitration_id: int, data: bytes | bytearray, now: float,
+                extended: bool = False, remote: bool = False,
+                error: bool = False) -> list[cs.Frame]:
         """One frame from the bus. Returns the Get_* request frames it calls for."""
         if extended or error:
             return []
@@ -114,7 +124,7 @@ class AxisBook:
                 self.invalid_frames += 1  # too short for what it says it is
         return []
 
-    def _heartbeat(self, status, data, now):
+    def _heartbeat(self, status: AxisStatus, data: bytes, now: float) -> list[Cmd]:
         """A heartbeat into the status; returns the error requests it calls for."""
         hb = cs.decode_heartbeat(data, self.firmware)
         before = status.errors(), status.heartbeat.state if status.heartbeat else None
@@ -123,7 +133,7 @@ class AxisBook:
             status.seen_closed_loop = True
         elif status.enabled and hb.state == AxisState.IDLE:
             status.enabled = False  # it dropped out (an error, a reboot): re-enable
-        requests = []
+        requests: list[Cmd] = []
         if hb.axis_error or hb.motor_error_flag or hb.encoder_error_flag:
             requests += [Cmd.GET_MOTOR_ERROR, Cmd.GET_ENCODER_ERROR]
         else:
@@ -137,29 +147,29 @@ class AxisBook:
             self.urgent = True
         return requests
 
-    def _set_error(self, status, field, bits):
+    def _set_error(self, status: AxisStatus, field: str, bits: int) -> None:
         self.urgent |= getattr(status, field) != bits
         setattr(status, field, bits)
 
     # -- questions ---------------------------------------------------------------------------
-    def stale(self, name, now):
+    def stale(self, name: str, now: float) -> bool:
         status = self.status[name]
         return status.heartbeat_s is None or now - status.heartbeat_s > self.heartbeat_timeout_s
 
-    def commanded(self, name, now):
+    def commanded(self, name: str, now: float) -> bool:
         """Enabled and heard from: a stale axis is not commanded, until it speaks again."""
         return self.status[name].enabled and not self.stale(name, now)
 
-    def live(self, now):
+    def live(self, now: float) -> list[str]:
         return [name for name in self.axes if not self.stale(name, now)]
 
-    def all_heard(self):
+    def all_heard(self) -> bool:
         return all(status.heartbeat_s is not None for status in self.status.values())
 
-    def in_closed_loop(self, name):
+    def in_closed_loop(self, name: str) -> bool:
         return self.status[name].in_closed_loop()
 
-    def failure(self, name, live):
+    def failure(self, name: str, live: Sequence[str]) -> str:
         """Why an axis is not enabled, in words."""
         status = self.status[name]
         if name not in live:
@@ -168,19 +178,19 @@ class AxisBook:
         return ', '.join(status.errors()) or f'state {state}'
 
     # -- what the node does with them --------------------------------------------------------
-    def set_enabled(self, names, enabled):
+    def set_enabled(self, names: Iterable[str], enabled: bool) -> None:
         with self.lock:
             for name in names:
                 self.status[name].enabled = enabled
 
-    def hold_position(self, name, now):
+    def hold_position(self, name: str, now: float) -> Optional[float]:
         """Setpoint where the axis is (enable must not make it jump); the turns, or None."""
         with self.lock:
             status = self.status[name]
             status.setpoint_turns, status.sent_s = status.position_turns, now
             return status.setpoint_turns
 
-    def setpoint(self, name, turns, now):
+    def setpoint(self, name: str, turns: float, now: float) -> bool:
         """Keep a setpoint for an axis; False if the axis is not commanded now."""
         with self.lock:
             if not self.commanded(name, now):
@@ -189,9 +199,11 @@ class AxisBook:
             status.setpoint_turns, status.sent_s = turns, now
             return True
 
-    def keepalive(self, now, period_s):
+    def keepalive(self, now: float, period_s: float
+                  ) -> tuple[list[tuple[str, bool]], list[tuple[str, float]]]:
         """(stale changes [(name, stale)], setpoints due again [(name, turns)])."""
-        changes, due = [], []
+        changes: list[tuple[str, bool]] = []
+        due: list[tuple[str, float]] = []
         with self.lock:
             for name, status in self.status.items():
                 stale = self.stale(name, now)
@@ -205,10 +217,16 @@ class AxisBook:
                     due.append((name, status.setpoint_turns))
         return changes, due
 
-    def joint_sample(self, now, iq_age_limit_s=None):
+    def joint_sample(self, now: float, iq_age_limit_s: Optional[float] = None
+                     ) -> tuple[list[str], list[float], list[float], list[float],
+                                Optional[float]]:
         """(names, positions rad, velocities rad/s, efforts N m, newest estimate time) of the
         axes with fresh estimates. Efforts only with iq_age_limit_s: NaN where Iq is older."""
-        names, positions, velocities, efforts, newest = [], [], [], [], None
+        names: list[str] = []
+        positions: list[float] = []
+        velocities: list[float] = []
+        efforts: list[float] = []
+        newest: Optional[float] = None
         with self.lock:
             for name, axis in self.axes.items():
                 status = self.status[name]
@@ -225,14 +243,14 @@ class AxisBook:
                 newest = max(newest or 0.0, status.estimate_s)
         return names, positions, velocities, efforts, newest
 
-    def needs_encoder_count(self, now):
+    def needs_encoder_count(self, now: float) -> list[str]:
         """Axes whose 0.5.6 estimates still read 0 (never in closed loop) and that speak."""
         if self.firmware != '0.5.6':
             return []
         return [name for name in self.axes
                 if not self.status[name].seen_closed_loop and not self.stale(name, now)]
 
-    def traffic(self, now, window_s):
+    def traffic(self, now: float, window_s: float) -> dict[int, float]:
         """{payload bytes: frames/s} since the window began; a new window after window_s."""
         with self.lock:
             since = self._frames_since_s if self._frames_since_s is not None else now
@@ -242,22 +260,23 @@ class AxisBook:
                 self._frames, self._frames_since_s = {}, now
         return rate
 
-    def report(self, name, now):
+    def report(self, name: str, now: float) -> Report:
         """(level, message, values) of one axis for diagnostics."""
         axis = self.axes[name]
         with self.lock:
             status = self.status[name]
             hb = status.heartbeat
-            values = {'node_id': axis.node_id,
-                      'state': cs.state_name(hb.state) if hb else 'unknown',
-                      'errors': ', '.join(status.errors()) or 'none',
-                      'heartbeat_age_s': (f'{now - status.heartbeat_s:.3f}'
-                                          if status.heartbeat_s else 'never'),
-                      'commanded': self.commanded(name, now)}
+            state = cs.state_name(hb.state) if hb else 'unknown'
+            values: dict[str, object] = {
+                'node_id': axis.node_id, 'state': state,
+                'errors': ', '.join(status.errors()) or 'none',
+                'heartbeat_age_s': (f'{now - status.heartbeat_s:.3f}'
+                                    if status.heartbeat_s else 'never'),
+                'commanded': self.commanded(name, now)}
             if status.position_turns is not None:
                 values['position_rad'] = f'{axis.to_joint_angle(status.position_turns):.4f}'
             if self.stale(name, now):
                 return 'ERROR', 'stale: no heartbeat', values
             if status.errors():
                 return 'ERROR', ', '.join(status.errors()), values
-            return 'OK', values['state'], values
+            return 'OK', state, values

@@ -7,7 +7,11 @@ that this module needs no CAN library; the bridge wraps them in python-can messa
 """
 import enum
 import struct
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Optional
+
+Frame = tuple[int, bytes, bool]  # (arbitration id, data, remote): one CAN frame to send
 
 FIRMWARES = ('0.5.4', '0.5.5', '0.5.6')
 
@@ -52,7 +56,7 @@ class AxisState(enum.IntEnum):
     ENCODER_HALL_PHASE_CALIBRATION = 13
 
 
-def state_name(state):
+def state_name(state: int) -> str:
     """The name of an axis state, or its number for one the firmware does not define."""
     try:
         return AxisState(state).name
@@ -113,69 +117,70 @@ FF_SCALE = 0.001  # Set_Input_Pos feed-forwards: int16 in 0.001 turn/s and 0.001
 INT16 = (-32768, 32767)
 
 
-def error_names(bits, table):
+def error_names(bits: int, table: Mapping[int, str]) -> list[str]:
     """Names of the set bits, lowest first; a bit the table does not know as 'bit N', so
     nothing is hidden."""
     return [table.get(1 << bit, f'bit {bit}') for bit in range(bits.bit_length())
             if bits >> bit & 1]
 
 
-def arbitration_id(node_id, cmd):
+def arbitration_id(node_id: int, cmd: int) -> int:
     if not 0 <= node_id <= 63:
         raise ValueError(f'node id {node_id} is outside 0..63')
     return node_id << 5 | int(cmd)
 
 
-def split_id(arbitration):
+def split_id(arbitration: int) -> tuple[int, int]:
     return arbitration >> 5, arbitration & 0x1F
 
 
-def _ff(value):
+def _ff(value: float) -> int:
     """int16 feed-forward, clamped: a wrapped value would reverse its sign."""
     return max(INT16[0], min(INT16[1], round(value / FF_SCALE)))
 
 
 # -- host -> axis ------------------------------------------------------------------
-def estop(node):
+def estop(node: int) -> Frame:
     return arbitration_id(node, Cmd.ESTOP), b'', False
 
 
-def set_axis_node_id(node, new_id):
+def set_axis_node_id(node: int, new_id: int) -> Frame:
     return arbitration_id(node, Cmd.SET_AXIS_NODE_ID), struct.pack('<I', new_id), False
 
 
-def set_axis_requested_state(node, state):
+def set_axis_requested_state(node: int, state: int) -> Frame:
     return arbitration_id(node, Cmd.SET_AXIS_REQUESTED_STATE), struct.pack('<i', int(state)), False
 
 
-def set_controller_modes(node, control_mode, input_mode):
+def set_controller_modes(node: int, control_mode: int, input_mode: int) -> Frame:
     return (arbitration_id(node, Cmd.SET_CONTROLLER_MODES),
             struct.pack('<ii', int(control_mode), int(input_mode)), False)
 
 
-def set_input_pos(node, position_turns, velocity_ff=0.0, torque_ff=0.0):
+def set_input_pos(node: int, position_turns: float, velocity_ff: float = 0.0,
+                  torque_ff: float = 0.0) -> Frame:
     return (arbitration_id(node, Cmd.SET_INPUT_POS),
             struct.pack('<fhh', position_turns, _ff(velocity_ff), _ff(torque_ff)), False)
 
 
-def set_input_vel(node, velocity, torque_ff=0.0):
+def set_input_vel(node: int, velocity: float, torque_ff: float = 0.0) -> Frame:
     return arbitration_id(node, Cmd.SET_INPUT_VEL), struct.pack('<ff', velocity, torque_ff), False
 
 
-def set_input_torque(node, torque):
+def set_input_torque(node: int, torque: float) -> Frame:
     return arbitration_id(node, Cmd.SET_INPUT_TORQUE), struct.pack('<f', torque), False
 
 
-def set_limits(node, velocity_limit, current_limit):
+def set_limits(node: int, velocity_limit: float, current_limit: float) -> Frame:
     return (arbitration_id(node, Cmd.SET_LIMITS),
             struct.pack('<ff', velocity_limit, current_limit), False)
 
 
-def reboot(node):
+def reboot(node: int) -> Frame:
     return arbitration_id(node, Cmd.REBOOT), b'', False
 
 
-def clear_errors(node):
+def clear_errors(node: int) -> Frame:
     """Clears the errors of BOTH axes of the board that node is on."""
     return arbitration_id(node, Cmd.CLEAR_ERRORS), b'', False
 
@@ -185,7 +190,7 @@ GET_COMMANDS = (Cmd.GET_MOTOR_ERROR, Cmd.GET_ENCODER_ERROR, Cmd.GET_ENCODER_ESTI
                 Cmd.GET_CONTROLLER_ERROR)
 
 
-def get_request(node, cmd, firmware='0.5.6'):
+def get_request(node: int, cmd: int, firmware: str = '0.5.6') -> Frame:
     """A Get_* request: an RTR frame, which every 0.5.x answers (0.5.5+ also take DLC=0)."""
     cmd = Cmd(cmd)
     if cmd not in GET_COMMANDS:
@@ -206,7 +211,7 @@ class Heartbeat:
     trajectory_done: bool = False
 
 
-def encode_heartbeat(node, hb, firmware='0.5.6'):
+def encode_heartbeat(node: int, hb: Heartbeat, firmware: str = '0.5.6') -> Frame:
     last = int(hb.trajectory_done) << 7  # byte 7 bit 7 on every firmware here
     if firmware == '0.5.6':
         data = struct.pack('<IBBBB', hb.axis_error, hb.state, hb.motor_error_flag,
@@ -216,7 +221,7 @@ def encode_heartbeat(node, hb, firmware='0.5.6'):
     return arbitration_id(node, Cmd.HEARTBEAT), data, False
 
 
-def decode_heartbeat(data, firmware='0.5.6'):
+def decode_heartbeat(data: bytes, firmware: str = '0.5.6') -> Heartbeat:
     """Heartbeat of 5 to 8 bytes: the error flags exist on 0.5.6 only, trajectory_done
     (byte 7 bit 7) from 0.5.3 on."""
     axis_error, state = struct.unpack_from('<IB', data)
@@ -229,54 +234,54 @@ def decode_heartbeat(data, firmware='0.5.6'):
                      trajectory_done)
 
 
-def encode_encoder_estimates(node, position_turns, velocity_turns_s):
+def encode_encoder_estimates(node: int, position_turns: float, velocity_turns_s: float) -> Frame:
     return (arbitration_id(node, Cmd.GET_ENCODER_ESTIMATES),
             struct.pack('<ff', position_turns, velocity_turns_s), False)
 
 
-def decode_encoder_estimates(data):
+def decode_encoder_estimates(data: bytes) -> tuple[float, float]:
     """(position [turns, multi-turn], velocity [turns/s])."""
     return struct.unpack_from('<ff', data)
 
 
-def encode_encoder_count(node, shadow_count, count_in_cpr):
+def encode_encoder_count(node: int, shadow_count: int, count_in_cpr: int) -> Frame:
     return (arbitration_id(node, Cmd.GET_ENCODER_COUNT),
             struct.pack('<ii', shadow_count, count_in_cpr), False)
 
 
-def decode_encoder_count(data):
+def decode_encoder_count(data: bytes) -> tuple[int, int]:
     return struct.unpack_from('<ii', data)
 
 
-def encode_motor_error(node, bits):
+def encode_motor_error(node: int, bits: int) -> Frame:
     return arbitration_id(node, Cmd.GET_MOTOR_ERROR), struct.pack('<Q', bits), False
 
 
-def decode_motor_error(data):
+def decode_motor_error(data: bytes) -> int:
     return struct.unpack_from('<Q', data)[0]
 
 
-def encode_u32_reply(node, cmd, bits):
+def encode_u32_reply(node: int, cmd: int, bits: int) -> Frame:
     """Get_Encoder_Error / Get_Controller_Error replies."""
     return arbitration_id(node, cmd), struct.pack('<I', bits), False
 
 
-def decode_u32(data):
+def decode_u32(data: bytes) -> int:
     return struct.unpack_from('<I', data)[0]
 
 
-def encode_iq(node, setpoint, measured):
+def encode_iq(node: int, setpoint: float, measured: float) -> Frame:
     return arbitration_id(node, Cmd.GET_IQ), struct.pack('<ff', setpoint, measured), False
 
 
 @dataclass
 class IqReply:
     iq_setpoint: float  # A
-    iq_measured: float = None  # A; None where the firmware does not send it
-    id_setpoint: float = None  # A; 0.5.4 only
+    iq_measured: Optional[float] = None  # A; None where the firmware does not send it
+    id_setpoint: Optional[float] = None  # A; 0.5.4 only
 
 
-def decode_iq(data, firmware='0.5.6'):
+def decode_iq(data: bytes, firmware: str = '0.5.6') -> IqReply:
     """Get_Iq: 0.5.5 and 0.5.6 answer (Iq setpoint, Iq measured); 0.5.4 answers (Id
     setpoint, Iq setpoint) and so no measurement at all."""
     first, second = struct.unpack_from('<ff', data)
@@ -285,18 +290,19 @@ def decode_iq(data, firmware='0.5.6'):
     return IqReply(iq_setpoint=first, iq_measured=second)
 
 
-def encode_bus_voltage_current(node, vbus, ibus, firmware='0.5.6'):
+def encode_bus_voltage_current(node: int, vbus: float, ibus: float,
+                               firmware: str = '0.5.6') -> Frame:
     data = struct.pack('<ff', vbus, ibus) if firmware == '0.5.6' else struct.pack('<f', vbus)
     return arbitration_id(node, Cmd.GET_BUS_VOLTAGE_CURRENT), data, False
 
 
-def decode_bus_voltage_current(data):
+def decode_bus_voltage_current(data: bytes) -> tuple[float, Optional[float]]:
     """(vbus [V], ibus [A] or None): 0.5.2-0.5.5 send vbus only."""
     vbus = struct.unpack_from('<f', data)[0]
     return vbus, struct.unpack_from('<f', data, 4)[0] if len(data) >= 8 else None
 
 
-def decode_set_input_pos(data):
+def decode_set_input_pos(data: bytes) -> tuple[float, float, float]:
     position, vel_ff, torque_ff = struct.unpack_from('<fhh', data)
     return position, vel_ff * FF_SCALE, torque_ff * FF_SCALE
 
@@ -305,7 +311,7 @@ def decode_set_input_pos(data):
 STUFFING = ('none', 'typical', 'worst')
 
 
-def frame_bits(payload_bytes, stuffing='typical'):
+def frame_bits(payload_bytes: int, stuffing: str = 'typical') -> int:
     """Bits of a classic CAN frame with an 11-bit ID on the wire: 47 + 8 n without bit
     stuffing, up to (34 + 8 n - 1) / 4 more in the worst case; 'typical' takes 7/12 of
     that (125 bits for 8 bytes, the reference's figure; 111 nominal, 135 worst)."""
@@ -315,7 +321,8 @@ def frame_bits(payload_bytes, stuffing='typical'):
                       'worst': worst_extra}[stuffing]
 
 
-def bus_load(frames_per_s_by_payload, bitrate, stuffing='typical'):
+def bus_load(frames_per_s_by_payload: Mapping[int, float], bitrate: float,
+             stuffing: str = 'typical') -> float:
     """Fraction of the bus a traffic mix takes: {payload bytes: frames/s}."""
     bits = sum(rate * frame_bits(n, stuffing) for n, rate in frames_per_s_by_payload.items())
     return bits / bitrate

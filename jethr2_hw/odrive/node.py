@@ -21,14 +21,14 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
 from std_srvs.srv import SetBool
 
-from jethr2_msgs_py.params import ParamSpec
 from jethr2_hw.links import CanLink
 from jethr2_hw.odrive import cansimple as cs
-from jethr2_hw.odrive.cansimple import AxisState, Cmd
 from jethr2_hw.odrive.axes import AxisBook
+from jethr2_hw.odrive.cansimple import AxisState, Cmd
 from jethr2_hw.odrive.joints import load_joint_axes
 from jethr2_msgs_py import contract, qos, resources
 from jethr2_msgs_py.convert import joint_state_msg, named_values, time_from_ns
+from jethr2_msgs_py.params import ParamSpec
 from jethr2_msgs_py.ros_node import declare_parameters, diagnostic_array, run_node
 from jethr2_msgs_py.samples import CommandError
 
