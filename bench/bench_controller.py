@@ -1,6 +1,6 @@
 """Controller step time: TvcController.update() for airborne IMU samples, no ROS.
 
-Prints median and p99 in microseconds. Run: ./tasks bench (or python bench/bench_controller.py)."""
+Prints median and p99 in microseconds. Run: ./tasks bench controller (figures: bench/README.md)."""
 import math
 import statistics
 import time

@@ -1,7 +1,7 @@
 """INS550 parser speed: frames/s through FrameParser alone, and with decoding and the
 REP-145 conversion that imu_driver does per frame. The INS sends 250 frames/s.
 
-Run: ./tasks bench (or python bench/bench_ins550.py)."""
+Run: ./tasks bench ins550 (figures: bench/README.md)."""
 import time
 
 from jethr2_hw.ins550 import protocol

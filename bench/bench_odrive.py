@@ -1,6 +1,6 @@
 """ODrive figures: codec frames/s; odrive_bridge's CPU with 10 axes at 250 Hz (bridge as a
 process, emulated axes behind slcan on a pty); and the bus load the bridge computes for
-that traffic at 1 Mbit/s. Run: ./tasks bench (or python bench/bench_odrive.py)."""
+that traffic at 1 Mbit/s. Run: ./tasks bench odrive (figures: bench/README.md)."""
 import math
 import os
 import signal

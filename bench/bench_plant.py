@@ -1,7 +1,7 @@
 """Plant speed: JetHR2Physics free-running (no ROS), and the real-time factor of a
 lockstep takeoff_trial (plant, controller and recorder as processes over ROS 2).
 
-Run: ./tasks bench (or python bench/bench_plant.py)."""
+Run: ./tasks bench plant (figures: bench/README.md)."""
 import os
 import tempfile
 import time

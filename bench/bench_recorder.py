@@ -1,7 +1,7 @@
 """Recorder throughput: the segmented bag writer alone, and trial_recorder end to end
 (raw subscription -> bag) with a publisher on the same executor.
 
-Run: ./tasks bench (or python bench/bench_recorder.py)."""
+Run: ./tasks bench recorder (figures: bench/README.md)."""
 import os
 import tempfile
 import time
