@@ -95,6 +95,7 @@ def test_dt_bound_at_level_pitch_by_hand(posture_params):
     assert pitch_torque_bounds(p, 'dt', 0.0)[1] == pytest.approx(expected_max, abs=1e-9)
 
 
+@pytest.mark.slow  # a fine sweep of the force model, 2 s each
 @pytest.mark.parametrize('name', ['P1', 'P2', 'P3'])
 def test_tvc_bounds_exceed_dt_bounds_at_every_pitch(posture_params, name):
     for deg in range(-30, 31, 5):
@@ -103,6 +104,7 @@ def test_tvc_bounds_exceed_dt_bounds_at_every_pitch(posture_params, name):
         assert tvc_max > dt_max and tvc_min < dt_min, deg
 
 
+@pytest.mark.slow  # a fine sweep of the force model, 2 s each
 @pytest.mark.parametrize('deg', [-20, 0, 12])
 def test_tvc_bound_is_the_optimum_to_a_hundredth(posture_params, deg):
     p = posture_params['P3']
