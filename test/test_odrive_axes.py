@@ -43,7 +43,7 @@ def test_the_056_estimates_read_zero_until_closed_loop_so_the_count_is_used(book
     heartbeat(KNEE, AxisState.IDLE, 0.0, book)
     assert book.needs_encoder_count(0.0) == ['left_knee']
     feed(book, cs.encode_encoder_estimates(KNEE.node_id, 0.0, 0.0), 0.0)  # the trap: ignored
-    assert book.joint_sample(0.0)[0] == []
+    assert book.joint_sample(0.0) == ([], [], [], [], None)  # no estimate yet: no time either
     feed(book, cs.encode_encoder_count(KNEE.node_id, 3 * 16384, 0), 0.01)  # 3 motor turns
     names, positions, _, efforts, _ = book.joint_sample(0.01)
     assert names == ['left_knee'] and efforts == []

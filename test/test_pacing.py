@@ -82,16 +82,28 @@ def test_before_the_first_answer_lockstep_runs_in_real_time():
     assert plant.resends == 0
 
 
-def test_a_lost_answer_is_resent_then_stepped_over_never_deadlocked():
+@pytest.mark.parametrize('boot_ns', [0, 5 * 10**12])  # a steady clock counts from boot
+def test_a_lost_answer_is_resent_then_stepped_over_never_deadlocked(boot_ns):
     plant = started('lockstep')
-    plant.poll(0)
-    waited = [plant.poll(wall) for wall in range(RESEND // 2, TIMEOUT, RESEND // 2)]
-    assert Action.STEP not in waited and Action.STEP_UNANSWERED not in waited
-    assert plant.resends == waited.count(Action.RESEND) >= TIMEOUT // RESEND - 1
+    plant.poll(boot_ns)
+    for timeouts in (1, 2):
+        sent = boot_ns + (timeouts - 1) * TIMEOUT
+        waited = [plant.poll(wall) for wall in range(sent + RESEND // 2, sent + TIMEOUT, RESEND // 2)]
+        assert Action.STEP not in waited and Action.STEP_UNANSWERED not in waited
+        # one resend per resend period, not one per poll
+        assert TIMEOUT // RESEND - 1 <= waited.count(Action.RESEND) <= TIMEOUT // RESEND
+        # the resends restart the resend clock, not the timeout: the plant steps on
+        assert plant.poll(sent + TIMEOUT) is Action.STEP_UNANSWERED
+        assert plant.pacer.counters['lockstep_timeouts'] == timeouts
     assert plant.pacer.counters['lockstep_resends'] == plant.resends
-    # the resends restart the resend clock, not the timeout: the plant steps on
-    assert plant.poll(TIMEOUT) is Action.STEP_UNANSWERED
-    assert plant.pacer.counters['lockstep_timeouts'] == 1
+
+
+def test_a_first_sample_stamped_zero_is_not_taken_for_answered():
+    pacer = Pacer('lockstep', PERIOD, RESEND, TIMEOUT)
+    assert pacer.poll(0, paused=True) is Action.STEP
+    pacer.published(0, 0)
+    assert not pacer.answered()
+    assert pacer.poll(RESEND, paused=True) is Action.RESEND
 
 
 def test_a_resend_that_is_answered_steps():
