@@ -141,7 +141,9 @@ def test_cli_json_and_spacing(capsys):
 
 
 @pytest.mark.slow
-def test_plot_writes_fig5_and_prints_ratios(tmp_path, capsys):
+def test_plot_writes_fig5_and_prints_ratios(tmp_path, capsys, monkeypatch):
+    # the pitches the ratio table prints, not the figure's fine grid: the same code, 5x faster
+    monkeypatch.setattr(torque_bounds, 'PLOT_PITCH_DEG', np.array([-30.0, -15.0, 0.0, 15.0, 30.0]))
     assert torque_bounds.main(['--plot', str(tmp_path / 'fig5.png')]) == 0
     assert (tmp_path / 'fig5.png').stat().st_size > 10_000
     assert 'TVC/DT max' in capsys.readouterr().out
