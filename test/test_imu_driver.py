@@ -10,7 +10,6 @@ import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from sensor_msgs.msg import Imu
 
 import hostile
@@ -21,6 +20,7 @@ from jethr2_msgs_py.convert import ns_from_time
 from jethr2_sim.emulators.ins550 import Ins550Emulator, InsState
 from jethr2_sim.emulators.pty_device import PtyDevice
 from processes import stop
+from serial_devices import driver_on, missing_port_reported, unplug_and_replug
 
 INDEX_LSB = protocol.ACCEL_SCALE * protocol.G  # one accel LSB in m/s^2
 STREAM_S = 8  # 2 000 frames; bench/bench_ins550.py measures the rate
@@ -59,9 +59,7 @@ def device(tmp_path):
 
 
 def driver(context, port, **values):
-    return ImuDriverNode(context=context, parameter_overrides=[
-        Parameter('port', value=str(port)),
-        *(Parameter(k, value=v) for k, v in values.items())])
+    return driver_on(ImuDriverNode, context, port, **values)
 
 
 def test_corrupt_frames_are_dropped_and_every_valid_one_published(
@@ -97,15 +95,7 @@ def test_unplugged_device_is_an_error_then_the_driver_reconnects(ros_context, sp
         spinner.until(lambda: len(listener.imu) > 100, 10.0, 'frames')
         spinner.until(lambda: any(s.level == DiagnosticStatus.OK for s in listener.diagnostics),
                       5.0, 'diagnostics OK')
-        device.unplug()
-        spinner.until(lambda: not node.link.connected, 5.0, 'the driver to notice')
-        listener.diagnostics.clear()
-        spinner.until(lambda: any(s.level == DiagnosticStatus.ERROR for s in listener.diagnostics),
-                      5.0, 'diagnostics ERROR')
-        before = len(listener.imu)
-        device.plug()
-        spinner.until(lambda: len(listener.imu) > before + 100, 10.0, 'frames after replugging')
-        assert node.link.reconnects == 1
+        unplug_and_replug(spinner, device, node.link, listener.imu, listener.diagnostics, 100)
     finally:
         emulator.stop()
     stamps = [ns_from_time(m.header.stamp) for m in listener.imu]
@@ -115,9 +105,7 @@ def test_unplugged_device_is_an_error_then_the_driver_reconnects(ros_context, sp
 def test_no_frame_at_all_reports_why(ros_context, spinner, tmp_path):
     node = spinner.add(driver(ros_context, tmp_path / 'absent', reconnect_period=0.1))
     listener = Listener(spinner.add(Node('listener', context=ros_context)))
-    spinner.until(lambda: listener.diagnostics, 5.0, 'diagnostics')
-    status = listener.diagnostics[-1]
-    assert status.level == DiagnosticStatus.ERROR and 'cannot open' in status.message
+    assert missing_port_reported(spinner, listener.diagnostics)
     assert not node.link.connected
 
 

@@ -8,11 +8,10 @@ Either way they never go backwards.
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import TwistWithCovarianceStamped
-from rclpy.node import Node
 from sensor_msgs.msg import Imu, NavSatFix, NavSatStatus
 
 from jethr2_hw.ins550 import protocol
-from jethr2_hw.links import SerialLink
+from jethr2_hw.serial_node import SerialSensorNode
 from jethr2_msgs_py import contract, qos
 from jethr2_msgs_py.convert import imu_to_msg, time_from_ns
 from jethr2_msgs_py.params import ParamSpec
@@ -47,7 +46,7 @@ PARAMETERS = (
 DIAGNOSTICS_PERIOD_S = 1.0
 
 
-class ImuDriverNode(Node):
+class ImuDriverNode(SerialSensorNode):
     def __init__(self, **node_options):
         super().__init__('imu_driver', **node_options)
         self.values = declare_parameters(self, PARAMETERS)
@@ -55,7 +54,6 @@ class ImuDriverNode(Node):
         self.polled = protocol.PolledFields()
         self.clock_map = protocol.DeviceClock()
         self.last_frame = None
-        self.last_frame_ns = None
         self.published = 0
         self._published_at_last_report = 0
         self._last_report_ns = None
@@ -68,20 +66,12 @@ class ImuDriverNode(Node):
         self.diagnostics_pub = self.create_publisher(
             DiagnosticArray, contract.TOPIC_DIAGNOSTICS, 10)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics)
-        self.link = SerialLink(self.values['port'], self.values['baud'], self.on_bytes,
-                               self.on_link_state, self.values['reconnect_period'])
-        self.link.start()
-
-    def destroy_node(self):
-        self.link.stop()
-        super().destroy_node()
+        self.start_link()
 
     # -- the reader thread ---------------------------------------------------------
     def on_link_state(self, connected, message):
-        if connected:
-            self.get_logger().info(message)
-        else:
-            self.get_logger().error(message)
+        super().on_link_state(connected, message)
+        if not connected:
             self.clock_map.reset()  # a replugged INS may restart its clock
 
     def on_bytes(self, data):
@@ -156,10 +146,9 @@ class ImuDriverNode(Node):
                   'frame_length_locks': self.parser.locks,
                   'time_source': self.values['time_source'],
                   'clock_resets': self.clock_map.resets}
-        if not self.link.connected:
-            level, message = 'ERROR', self.link.last_error or 'not connected'
-        elif self.last_frame is None or now - self.last_frame_ns > self.values['stale_timeout'] * 1e9:
-            level, message = 'ERROR', 'no valid frame: wrong port, baud or frame length?'
+        problem = self.stream_problem(now, 'wrong port, baud or frame length?')
+        if problem:
+            level, message = 'ERROR', problem
         else:
             flags = protocol.status_flags(self.last_frame.status)
             values.update({f'initialised_{k}': v for k, v in flags.items()})

@@ -8,12 +8,11 @@ later.
 import argparse
 import math
 import random
-import threading
-import time
 from dataclasses import dataclass
 
 from jethr2_hw.ins550 import protocol
 from jethr2_sim.emulators.pty_device import PtyDevice, serve
+from jethr2_sim.emulators.stream import StreamEmulator
 
 POLL_CYCLE = (protocol.POLL_POSITION_SIGMA, protocol.POLL_VELOCITY_SIGMA,
               protocol.POLL_ATTITUDE_SIGMA, protocol.POLL_TEMPERATURE, protocol.POLL_SOLUTION)
@@ -46,15 +45,15 @@ def polled_data(poll_type, temperature_c=35.0, attitude_sigma_deg=0.05):
     return (round(100 * math.log(sigma)),) * 3
 
 
-class Ins550Emulator:
+class Ins550Emulator(StreamEmulator):
     """Writes frame k at k / rate_hz on the device. trajectory: t [s] -> InsState."""
 
     def __init__(self, device, trajectory=at_rest, rate_hz=250.0, frame_length=58, seed=0,
                  corrupt_fraction=0.0, garbage_fraction=0.0, drop_byte_fraction=0.0,
                  time_of_week_start_s=100.0, byte_order='little'):
+        super().__init__(rate_hz)
         self.device = device
         self.trajectory = trajectory
-        self.rate_hz = rate_hz
         self.frame_length = frame_length
         self.byte_order = byte_order
         self.rng = random.Random(seed)
@@ -62,12 +61,9 @@ class Ins550Emulator:
         self.garbage_fraction = garbage_fraction
         self.drop_byte_fraction = drop_byte_fraction
         self.time_of_week_start_s = time_of_week_start_s
-        self.index = 0
         self.sent_valid = []  # frame indices written intact
         self.sent_corrupt = []  # frame indices written with a flipped bit or a lost byte
         self.garbage_bytes = 0
-        self._stop = threading.Event()
-        self._thread = None
 
     def frame(self, k):
         state = self.trajectory(k / self.rate_hz)
@@ -105,30 +101,6 @@ class Ins550Emulator:
             self.sent_corrupt.append(k)
         self.index += 1
         return k
-
-    def start(self, frames=None):
-        self._thread = threading.Thread(target=self.run, args=(frames,), daemon=True)
-        self._thread.start()
-
-    def run(self, frames=None):
-        """Emit at rate_hz on an absolute schedule until stop() or `frames` frames."""
-        period = 1.0 / self.rate_hz
-        next_time = time.monotonic()
-        sent = 0
-        while not self._stop.is_set() and (frames is None or sent < frames):
-            self.emit()
-            sent += 1
-            next_time += period
-            delay = next_time - time.monotonic()
-            if delay > 0:
-                self._stop.wait(delay)
-            # behind (this process stalled): catch up in a burst, as the bytes a real INS
-            # sent during a host stall arrive together; its clock never skips
-
-    def stop(self):
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=5)
 
 
 def main(argv=None):

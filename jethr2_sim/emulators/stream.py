@@ -1,0 +1,37 @@
+"""A device that streams frames at a fixed rate: the thread and schedule that the INS550
+and TFmini-S emulators share. A subclass writes one frame per emit()."""
+import threading
+import time
+
+
+class StreamEmulator:
+    def __init__(self, rate_hz):
+        self.rate_hz = rate_hz
+        self.index = 0  # the next frame's number
+        self._stop = threading.Event()
+        self._thread = None
+
+    def emit(self):
+        raise NotImplementedError
+
+    def start(self, frames=None):
+        self._thread = threading.Thread(target=self.run, args=(frames,), daemon=True)
+        self._thread.start()
+
+    def run(self, frames=None):
+        """Emit at rate_hz on an absolute schedule until stop() or `frames` frames."""
+        period = 1.0 / self.rate_hz
+        next_time = time.monotonic()
+        sent = 0
+        while not self._stop.is_set() and (frames is None or sent < frames):
+            self.emit()
+            sent += 1
+            next_time += period
+            delay = next_time - time.monotonic()
+            if delay > 0:
+                self._stop.wait(delay)
+
+    def stop(self):
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=5)
