@@ -9,6 +9,7 @@ EXECUTABLES = {
     'tvc_controller': 'jethr2_control.tvc_node:main',
     'sim_plant': 'jethr2_sim.plant_node:main',
     'imu_driver': 'jethr2_hw.ins550.node:main',
+    'range_driver': 'jethr2_hw.tfmini.node:main',
     'odrive_bridge': 'jethr2_hw.odrive.node:main',
     'fan_bridge': 'jethr2_hw.fans.node:main',
     'trial_recorder': 'jethr2_trials.recorder:main',

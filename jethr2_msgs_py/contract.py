@@ -19,6 +19,7 @@ FAN_NAMES = (WAIST_FRONT_FAN, WAIST_REAR_FAN, LEFT_FOOT_FAN, RIGHT_FOOT_FAN)
 
 BASE_FRAME = 'base_link'
 IMU_FRAME = 'imu_link'
+RANGE_FRAME = 'range_link'  # the downward rangefinder under the pelvis
 WORLD_FRAME = 'world'
 
 TOPIC_IMU = 'imu/data'
@@ -30,6 +31,7 @@ TOPIC_FAN_BATTERY = 'fan_battery'  # sensor_msgs/BatteryState, for fan_bridge's 
 TOPIC_GROUND_TRUTH = 'ground_truth/odom'
 TOPIC_INS_VELOCITY = 'ins/velocity'
 TOPIC_INS_FIX = 'ins/fix'
+TOPIC_RANGE = 'altimeter/range'  # sensor_msgs/Range, REP-117
 TOPIC_EMERGENCY_STOP = 'emergency_stop'
 TOPIC_DIAGNOSTICS = 'diagnostics'
 TOPIC_CLOCK = '/clock'

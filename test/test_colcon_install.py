@@ -16,6 +16,7 @@ pytestmark = pytest.mark.slow  # processes of many seconds: `pytest -m "not slow
 REPO = Path(__file__).resolve().parents[1]
 NODES = {'tvc_controller': [], 'sim_plant': [], 'trial_recorder': ['-p', 'output:={tmp}/bag'],
          'imu_driver': ['-p', 'port:={tmp}/no-such-port'],
+         'range_driver': ['-p', 'port:={tmp}/no-such-port'],
          'odrive_bridge': ['-p', 'can_interface:=virtual', '-p', 'can_channel:=colcon-test'],
          'fan_bridge': ['-p', 'port:={tmp}/no-such-port']}
 TOOLS = {name: ['--help'] for name in (

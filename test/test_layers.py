@@ -34,7 +34,7 @@ PURE_MODULES = [
     'jethr2_control.model', 'jethr2_sim.physics', 'jethr2_sim.pacing', 'jethr2_trials.offline',
     'jethr2_hw.links', 'jethr2_hw.ins550.protocol', 'jethr2_hw.odrive.cansimple',
     'jethr2_hw.odrive.joints', 'jethr2_hw.odrive.axes', 'jethr2_hw.fans.thrust_curve',
-    'jethr2_hw.fans.safety', 'jethr2_hw.fans.maestro',
+    'jethr2_hw.fans.safety', 'jethr2_hw.fans.maestro', 'jethr2_hw.tfmini.protocol',
 ]
 
 
