@@ -79,6 +79,7 @@ def test_a_clean_stream_in_any_chunks_yields_every_frame_in_order(frames, chunks
         out += parser.feed(stream[position:position + size])
         position, k = position + size, k + 1
     assert [protocol.decode(raw) for raw in out] == frames
+    assert parser.frames == len(frames)
     assert parser.checksum_failures == 0 and parser.bytes_discarded == 0
 
 
@@ -102,6 +103,7 @@ def test_garbage_and_corrupt_frames_cost_no_intact_frame(items):
         stream += bytes(b for b in garbage if b != 0x59) + bytes(raw)
     parser = protocol.FrameParser()
     assert [protocol.decode(raw) for raw in parser.feed(stream)] == intact
+    assert parser.frames == len(intact)
     assert parser.checksum_failures == len(items) - len(intact)
 
 
@@ -113,6 +115,13 @@ def test_a_header_inside_a_frame_does_not_lose_the_next_one():
     assert [protocol.decode(r) for r in parser.feed(broken + good)] == [protocol.decode(good)]
     assert parser.checksum_failures >= 1
     assert protocol.FrameParser().feed(inner) == [inner]
+
+
+def test_a_stray_header_byte_right_before_a_frame():
+    good = protocol.encode(TfminiFrame(150, 3000, 2328))
+    parser = protocol.FrameParser()
+    assert parser.feed(b'\x59' + good) == [good]  # 59 59 59 ... fails, one byte on: the frame
+    assert (parser.checksum_failures, parser.bytes_discarded, parser.frames) == (1, 1, 1)
 
 
 def test_a_split_header_is_kept_for_the_next_read():
