@@ -30,3 +30,7 @@ sim_plant:
     max_fan_thrust_n: 50.0
     foot_friction: 0.9
     settle_time_s: 0.5
+    range_rate_hz: 100.0
+    range_noise_m: 0.02
+    range_min_m: 0.1
+    range_max_m: 12.0

@@ -9,7 +9,7 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Quaternion, Vector3
 from nav_msgs.msg import Odometry
-from sensor_msgs.msg import Imu, JointState
+from sensor_msgs.msg import Imu, JointState, Range
 
 from jethr2_msgs_py import contract
 from jethr2_msgs_py.rotations import rotation_matrix
@@ -95,6 +95,20 @@ def named_values(msg, field_name, allowed_names):
             raise CommandError(f'{field_name} of {name!r} is {value}')
         result[name] = float(value)
     return result
+
+
+def range_msg(stamp_ns, range_m, min_range_m, max_range_m, field_of_view_rad,
+              frame_id=contract.RANGE_FRAME):
+    """An INFRARED sensor_msgs/Range; range_m as REP-117 has it (+-inf, NaN: no reading)."""
+    msg = Range()
+    msg.header.stamp = time_from_ns(stamp_ns)
+    msg.header.frame_id = frame_id
+    msg.radiation_type = Range.INFRARED
+    msg.field_of_view = float(field_of_view_rad)
+    msg.min_range = float(min_range_m)
+    msg.max_range = float(max_range_m)
+    msg.range = float(range_m)
+    return msg
 
 
 def odometry_msg(state, frame_id=contract.WORLD_FRAME, child_frame_id=contract.BASE_FRAME):

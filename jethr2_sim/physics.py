@@ -55,6 +55,10 @@ class PlantConfig:
     max_fan_thrust_n: float
     foot_friction: float
     settle_time_s: float
+    range_rate_hz: float
+    range_noise_m: float
+    range_min_m: float
+    range_max_m: float
 
     @classmethod
     def as_built(cls, **overrides: Any) -> PlantConfig:
@@ -88,6 +92,12 @@ PLANT_PARAMETERS = (
     ParamSpec('foot_friction', 0.9, 'sole-ground friction coefficient', 0.0, 3.0),
     ParamSpec('settle_time_s', 0.5, 'physics time to settle on the ground before t = 0 [s]',
               0.0, 5.0),
+    ParamSpec('range_rate_hz', 100.0, 'rate of the downward rangefinder (TFmini-S) [Hz]; 0 = none',
+              0.0, 1000.0),
+    ParamSpec('range_noise_m', 0.02, 'rangefinder noise, 1 sigma [m] (the sensor: +-6 cm)',
+              0.0, 1.0),
+    ParamSpec('range_min_m', 0.1, 'closest distance the rangefinder measures [m]', 0.0, 1.0),
+    ParamSpec('range_max_m', 12.0, 'farthest distance the rangefinder measures [m]', 1.0, 20.0),
 )
 
 
@@ -154,6 +164,7 @@ class JetHR2Physics:
         self.imu_period_ns = round(1e9 * self.substeps * self.dt)
         self.time_ns = 0
         self.rng = np.random.default_rng(seed)
+        self.range_rng = np.random.default_rng(seed + 1)  # its own draws: the IMU's stay as they were
         urdf_text = Path(urdf_path).read_text()
         self.model = RobotModel(urdf_text)
 
@@ -304,6 +315,28 @@ class JetHR2Physics:
             angular_velocity_covariance=_diagonal(gyro_var),
             linear_acceleration_covariance=_diagonal(accel_var),
         )
+
+    def link_pose(self, link: str) -> tuple[np.ndarray, tuple[float, ...]]:
+        """(position, orientation quaternion) of a URDF link's frame in the world."""
+        state = self._p.getLinkState(self.robot, self.link_index[link],
+                                     computeForwardKinematics=True)
+        return np.array(state[4]), tuple(state[5])
+
+    def range_measurement(self) -> float:
+        """What the rangefinder reads now [m], REP-117: the distance along range_link's x axis
+        to the ground plane, with noise, in whole cm as the sensor sends it; -inf below its
+        minimum, +inf when the beam meets no ground within its maximum (tilted past the
+        horizon, or too high)."""
+        cfg = self.config
+        position, orientation = self.link_pose(contract.RANGE_FRAME)
+        beam = rotation_matrix(orientation)[:, 0]
+        if beam[2] >= 0.0:
+            return math.inf
+        distance = position[2] / -beam[2] + self.range_rng.normal(0.0, cfg.range_noise_m)
+        distance = round(distance * 100) / 100
+        if distance < cfg.range_min_m:
+            return -math.inf
+        return distance if distance <= cfg.range_max_m else math.inf
 
     def joint_states(self) -> dict[str, tuple[float, float, float]]:
         """{name: (position rad, velocity rad/s, effort N m)} of the ten joints."""

@@ -11,7 +11,7 @@ from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
-from sensor_msgs.msg import Imu, JointState
+from sensor_msgs.msg import Imu, JointState, Range
 from std_msgs.msg import Bool
 from std_srvs.srv import SetBool
 
@@ -23,6 +23,7 @@ from jethr2_msgs_py.convert import (
     named_values,
     ns_from_time,
     odometry_msg,
+    range_msg,
     time_from_ns,
 )
 from jethr2_msgs_py.params import ParamSpec
@@ -49,6 +50,7 @@ NODE_PARAMETERS = (
 POLL_PERIOD_S = 0.001
 FAST_BUDGET_NS = 20_000_000  # wall time per poll spent stepping (fast pacing)
 DIAGNOSTICS_PERIOD_S = 1.0
+RANGE_FIELD_OF_VIEW_RAD = 0.035  # the TFmini-S beam, about 2 deg
 
 
 class SimPlantNode(Node):
@@ -77,6 +79,8 @@ class SimPlantNode(Node):
         self.joint_pub = self.create_publisher(JointState, contract.TOPIC_JOINT_STATES, pub)
         self.fan_pub = self.create_publisher(JointState, contract.TOPIC_FAN_STATES, pub)
         self.odom_pub = self.create_publisher(Odometry, contract.TOPIC_GROUND_TRUTH, pub)
+        self.range_pub = self.create_publisher(Range, contract.TOPIC_RANGE, pub)
+        self._next_range_ns = 0  # sim time of the rangefinder's next reading
         self.diagnostics_pub = self.create_publisher(
             DiagnosticArray, contract.TOPIC_DIAGNOSTICS, 10)
         self.create_subscription(JointState, contract.TOPIC_JOINT_COMMANDS,
@@ -190,6 +194,17 @@ class SimPlantNode(Node):
         if not resend:
             self.fan_pub.publish(fan_thrusts_msg(physics.time_ns, physics.fan_thrusts()))
             self.odom_pub.publish(odometry_msg(physics.body_state()))
+            self._publish_range()
+
+    def _publish_range(self):
+        """At the rangefinder's own rate, on the sim clock (100 Hz beside a 250 Hz IMU)."""
+        cfg, now = self.physics.config, self.physics.time_ns
+        if cfg.range_rate_hz <= 0 or now < self._next_range_ns:
+            return
+        # on its own schedule, not from now: on the 4 ms IMU grid that would make 83 Hz of 100
+        self._next_range_ns += round(1e9 / cfg.range_rate_hz)
+        self.range_pub.publish(range_msg(now, self.physics.range_measurement(), cfg.range_min_m,
+                                         cfg.range_max_m, RANGE_FIELD_OF_VIEW_RAD))
 
     def publish_diagnostics(self):
         rejected = self.counters['rejected_joint_commands'] + self.counters['rejected_fan_commands']

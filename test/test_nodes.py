@@ -9,7 +9,7 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosbags.highlevel import AnyReader
-from sensor_msgs.msg import Imu, JointState
+from sensor_msgs.msg import Imu, JointState, Range
 from std_msgs.msg import Bool
 from std_srvs.srv import SetBool, Trigger
 
@@ -17,7 +17,7 @@ import hostile
 from jethr2_control.takeoff import Phase
 from jethr2_control.tvc_node import TvcControllerNode
 from jethr2_msgs_py import contract, qos
-from jethr2_msgs_py.convert import fan_thrusts_msg, joint_state_msg
+from jethr2_msgs_py.convert import fan_thrusts_msg, joint_state_msg, ns_from_time
 from jethr2_msgs_py.ros_node import StopRequest
 from jethr2_sim.plant_node import SimPlantNode
 from jethr2_trials.recorder import TrialRecorderNode
@@ -36,6 +36,18 @@ def plant(ros_context, spinner):
 @pytest.fixture
 def tester(ros_context, spinner):
     return spinner.add(Node('tester', context=ros_context))
+
+
+def test_plant_publishes_the_rangefinder_at_its_rate_of_sim_time(plant, tester, spinner):
+    ranges = []
+    tester.create_subscription(Range, contract.TOPIC_RANGE, ranges.append, qos.RECORD)
+    spinner.until(lambda: len(ranges) >= 41, 20.0, 'forty rangefinder readings')
+    stamps = [ns_from_time(m.header.stamp) for m in ranges[:41]]
+    assert (stamps[-1] - stamps[0]) / 40 == pytest.approx(10_000_000, abs=300_000)  # 100 Hz
+    msg = ranges[-1]
+    assert (msg.header.frame_id, msg.radiation_type) == (contract.RANGE_FRAME, Range.INFRARED)
+    standing = plant.physics.link_pose(contract.RANGE_FRAME)[0][2]
+    assert msg.range == pytest.approx(standing, abs=0.1)  # 2 cm noise, whole cm
 
 
 def test_plant_rejects_bad_commands_and_applies_good_ones(plant, tester, spinner, postures):

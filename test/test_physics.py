@@ -7,7 +7,7 @@ import pytest
 
 from jethr2_msgs_py import contract, resources
 from jethr2_msgs_py.params import defaults
-from jethr2_msgs_py.rotations import euler_from_quaternion
+from jethr2_msgs_py.rotations import euler_from_quaternion, quaternion_from_euler
 from jethr2_sim.physics import PLANT_PARAMETERS, FanModel, JetHR2Physics, PlantConfig, plant_config
 
 QUIET = dict(gyro_noise_rad_s=0.0, accel_noise_m_s2=0.0, orientation_noise_rad=0.0,
@@ -114,3 +114,35 @@ def test_plant_config_checks_per_fan_lists():
     assert plant_config(values).fan_spin_direction[contract.WAIST_REAR_FAN] == -1
     with pytest.raises(ValueError, match='fan_thrust_error needs 4 values'):
         plant_config({**values, 'fan_thrust_error': [0.0]})
+
+
+def range_link_height(sim):
+    return sim.link_pose(contract.RANGE_FRAME)[0][2]
+
+
+def test_the_rangefinder_measures_along_its_beam_to_the_ground(physics):
+    sim = physics(range_noise_m=0.0)
+    standing = range_link_height(sim)
+    assert 0.3 < standing < 1.0  # under the pelvis, the robot standing
+    assert sim.range_measurement() == pytest.approx(standing, abs=0.005)  # whole cm
+    for roll_deg in (20.0, -35.0):  # tilted: the slant range, longer than the height
+        sim.set_base_pose((0.0, 0.0, 2.0), quaternion_from_euler(math.radians(roll_deg), 0, 0))
+        height = range_link_height(sim)
+        assert sim.range_measurement() == pytest.approx(
+            height / math.cos(math.radians(roll_deg)), abs=0.006)
+    sim.set_base_pose((0.0, 0.0, 2.0), (1.0, 0.0, 0.0, 0.0))  # upside down: the beam sees sky
+    assert sim.range_measurement() == math.inf
+    sim.set_base_pose((0.0, 0.0, 30.0), (0.0, 0.0, 0.0, 1.0))  # beyond 12 m
+    assert sim.range_measurement() == math.inf
+    sim.set_base_pose((0.0, 0.0, 0.1), (0.0, 0.0, 0.0, 1.0))  # sensor a few cm off the floor
+    assert sim.range_measurement() == -math.inf
+
+
+def test_rangefinder_noise_has_its_sigma_and_leaves_the_imu_draws_alone(physics):
+    noisy = physics(range_noise_m=0.02)
+    readings = np.array([noisy.range_measurement() for _ in range(2000)])
+    assert readings.std() == pytest.approx(0.02, rel=0.15)
+    assert readings.mean() == pytest.approx(range_link_height(noisy), abs=0.003)
+    # the IMU sees the same noise whether or not the rangefinder was read in between
+    quiet = physics(range_noise_m=0.02)
+    assert run(noisy, 0.2) == run(quiet, 0.2)

@@ -33,6 +33,20 @@
     <child link="imu_link"/>
     <origin xyz="-0.02 0 0.04"/>
   </joint>
+  <!-- TFmini-S rangefinder (5 g) under the pelvis; its x axis is the beam (sensor_msgs/Range),
+       pitched +90 deg to point down. -->
+  <link name="range_link">
+    <inertial>
+      <origin xyz="0.0000 0.0000 0.0000"/>
+      <mass value="0.0050"/>
+      <inertia ixx="0.000001" ixy="0" ixz="0" iyy="0.000001" iyz="0" izz="0.000001"/>
+    </inertial>
+  </link>
+  <joint name="range_joint" type="fixed">
+    <parent link="base_link"/>
+    <child link="range_link"/>
+    <origin xyz="0.08 0 -0.035" rpy="0 1.5707963 0"/>
+  </joint>
   <link name="waist_front_fan">
     <inertial>
       <origin xyz="0.0000 0.0000 0.0000"/>

@@ -14,7 +14,7 @@ from sensor_msgs.msg import Range
 from jethr2_hw.serial_node import SerialSensorNode
 from jethr2_hw.tfmini import protocol
 from jethr2_msgs_py import contract, qos
-from jethr2_msgs_py.convert import time_from_ns
+from jethr2_msgs_py.convert import range_msg, time_from_ns
 from jethr2_msgs_py.params import ParamSpec
 from jethr2_msgs_py.ros_node import declare_parameters, diagnostic_array, run_node
 
@@ -66,18 +66,10 @@ class RangeDriverNode(SerialSensorNode):
                 stamp = self.last_stamp_ns + 1
             self.last_stamp_ns = stamp
             self.last_frame, self.last_frame_ns = frame, host_ns
-            self.range_pub.publish(self._range_msg(stamp, distance))
-
-    def _range_msg(self, stamp_ns, distance_m):
-        msg = Range()
-        msg.header.stamp = time_from_ns(stamp_ns)
-        msg.header.frame_id = self.values['frame_id']
-        msg.radiation_type = Range.INFRARED
-        msg.field_of_view = float(self.values['field_of_view_rad'])
-        msg.min_range = float(self.values['min_range_m'])
-        msg.max_range = float(self.values['max_range_m'])
-        msg.range = float(distance_m)
-        return msg
+            values = self.values
+            self.range_pub.publish(range_msg(
+                stamp, distance, values['min_range_m'], values['max_range_m'],
+                values['field_of_view_rad'], values['frame_id']))
 
     # -- diagnostics -----------------------------------------------------------------
     def publish_diagnostics(self):
