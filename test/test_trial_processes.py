@@ -85,9 +85,11 @@ def test_a_failing_node_ends_the_trial_cleanly(tmp_path):
 
 def test_ctrl_c_stops_every_process_and_keeps_the_bag(tmp_path):
     marker, env = marked_env()
+    # lockstep, the default: in realtime pacing a loaded machine may starve the controller of
+    # IMU samples, and its watchdog then rightly ends the flight before the liftoff we wait for
     runner = subprocess.Popen(
         [sys.executable, '-m', 'jethr2_trials.takeoff_trial', '--out', str(tmp_path),
-         '--duration', '60', '--pacing', 'realtime'], env=env,
+         '--duration', '60'], env=env,
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
     log = tmp_path / 'tvc_controller.log'
     wait_until(lambda: log.exists() and 'airborne' in log.read_text(), 60,
