@@ -20,6 +20,10 @@ FAN_NAMES = (WAIST_FRONT_FAN, WAIST_REAR_FAN, LEFT_FOOT_FAN, RIGHT_FOOT_FAN)
 BASE_FRAME = 'base_link'
 IMU_FRAME = 'imu_link'
 RANGE_FRAME = 'range_link'  # the downward rangefinder under the pelvis
+# The rangefinder (TFmini-S) as its manual gives it: what range_driver and sim_plant start from.
+RANGE_MIN_M = 0.1
+RANGE_MAX_M = 12.0  # manual A00; A01 says 20, so range_driver takes it as a parameter
+RANGE_FIELD_OF_VIEW_RAD = 0.035  # about 2 deg (2-3.5 deg by revision)
 WORLD_FRAME = 'world'
 
 TOPIC_IMU = 'imu/data'

@@ -1,10 +1,19 @@
 """Domain values exchanged with the pure logic: plain dataclasses, no messages, no rclpy."""
+import math
 from dataclasses import dataclass
 
 Vector = tuple[float, ...]
 
 NOT_REPORTED = (-1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 """REP-145 covariance of a field that the sensor does not report."""
+
+
+def rep117_range(distance_m: float, min_range_m: float, max_range_m: float) -> float:
+    """A measured distance as sensor_msgs/Range carries it (REP-117): -inf below
+    min_range, +inf beyond max_range, never clamped."""
+    if distance_m < min_range_m:
+        return -math.inf
+    return distance_m if distance_m <= max_range_m else math.inf
 
 
 class CommandError(ValueError):

@@ -28,7 +28,7 @@ from jethr2_msgs_py import contract
 from jethr2_msgs_py.params import ParamSpec, defaults
 from jethr2_msgs_py.robot_model import RobotModel
 from jethr2_msgs_py.rotations import quaternion_from_euler, quaternion_multiply, rotation_matrix
-from jethr2_msgs_py.samples import BodyState, ImuSample
+from jethr2_msgs_py.samples import BodyState, ImuSample, rep117_range
 
 GRAVITY = 9.81
 SOLE_DEPTH_M = 0.13  # foot frame to sole, from the URDF's foot collision box
@@ -96,8 +96,10 @@ PLANT_PARAMETERS = (
               0.0, 1000.0),
     ParamSpec('range_noise_m', 0.02, 'rangefinder noise, 1 sigma [m] (the sensor: +-6 cm)',
               0.0, 1.0),
-    ParamSpec('range_min_m', 0.1, 'closest distance the rangefinder measures [m]', 0.0, 1.0),
-    ParamSpec('range_max_m', 12.0, 'farthest distance the rangefinder measures [m]', 1.0, 20.0),
+    ParamSpec('range_min_m', contract.RANGE_MIN_M, 'closest distance the rangefinder measures [m]',
+              0.0, 1.0),
+    ParamSpec('range_max_m', contract.RANGE_MAX_M, 'farthest distance the rangefinder measures [m]',
+              1.0, 20.0),
 )
 
 
@@ -333,10 +335,7 @@ class JetHR2Physics:
         if beam[2] >= 0.0:
             return math.inf
         distance = position[2] / -beam[2] + self.range_rng.normal(0.0, cfg.range_noise_m)
-        distance = round(distance * 100) / 100
-        if distance < cfg.range_min_m:
-            return -math.inf
-        return distance if distance <= cfg.range_max_m else math.inf
+        return rep117_range(round(distance * 100) / 100, cfg.range_min_m, cfg.range_max_m)
 
     def joint_states(self) -> dict[str, tuple[float, float, float]]:
         """{name: (position rad, velocity rad/s, effort N m)} of the ten joints."""

@@ -50,7 +50,6 @@ NODE_PARAMETERS = (
 POLL_PERIOD_S = 0.001
 FAST_BUDGET_NS = 20_000_000  # wall time per poll spent stepping (fast pacing)
 DIAGNOSTICS_PERIOD_S = 1.0
-RANGE_FIELD_OF_VIEW_RAD = 0.035  # the TFmini-S beam, about 2 deg
 
 
 class SimPlantNode(Node):
@@ -204,7 +203,7 @@ class SimPlantNode(Node):
         # on its own schedule, not from now: on the 4 ms IMU grid that would make 83 Hz of 100
         self._next_range_ns += round(1e9 / cfg.range_rate_hz)
         self.range_pub.publish(range_msg(now, self.physics.range_measurement(), cfg.range_min_m,
-                                         cfg.range_max_m, RANGE_FIELD_OF_VIEW_RAD))
+                                         cfg.range_max_m, contract.RANGE_FIELD_OF_VIEW_RAD))
 
     def publish_diagnostics(self):
         rejected = self.counters['rejected_joint_commands'] + self.counters['rejected_fan_commands']

@@ -23,11 +23,12 @@ PARAMETERS = (
     ParamSpec('port', '/dev/ttyUSB1', 'serial port of the TFmini-S'),
     ParamSpec('baud', 115200, 'baud rate (the sensor default: 115200)', choices=BAUDS),
     ParamSpec('frame_id', contract.RANGE_FRAME, 'frame_id of altimeter/range'),
-    ParamSpec('min_range_m', 0.1, 'closest distance the sensor measures [m]', 0.0, 1.0),
-    ParamSpec('max_range_m', 12.0, 'farthest distance trusted [m] (manual A00: 12, A01: 20)',
-              1.0, 20.0),
-    ParamSpec('field_of_view_rad', 0.035, 'beam width [rad] (about 2 deg; 2-3.5 deg by '
-              'revision)', 0.001, 0.2),
+    ParamSpec('min_range_m', contract.RANGE_MIN_M, 'closest distance the sensor measures [m]',
+              0.0, 1.0),
+    ParamSpec('max_range_m', contract.RANGE_MAX_M, 'farthest distance trusted [m] (manual A00: '
+              '12, A01: 20)', 1.0, 20.0),
+    ParamSpec('field_of_view_rad', contract.RANGE_FIELD_OF_VIEW_RAD, 'beam width [rad] (about '
+              '2 deg; 2-3.5 deg by revision)', 0.001, 0.2),
     ParamSpec('time_offset', 0.0, 'added to every stamp [s] (transport latency)', -1.0, 1.0),
     ParamSpec('reconnect_period', 1.0, 'seconds between attempts to reopen a lost port',
               0.05, 60.0),
@@ -43,7 +44,7 @@ class RangeDriverNode(SerialSensorNode):
         self.parser = protocol.FrameParser()
         self.readings = Counter()  # protocol.Reading -> frames
         self.unknown_codes = Counter()  # distance code -> frames
-        self.last_frame = None
+        self.latest = None  # (frame, its reading): one attribute, so the two always match
         self.last_stamp_ns = None
         self.range_pub = self.create_publisher(Range, contract.TOPIC_RANGE, qos.PUBLISH)
         self.diagnostics_pub = self.create_publisher(
@@ -65,7 +66,7 @@ class RangeDriverNode(SerialSensorNode):
             if self.last_stamp_ns is not None and stamp <= self.last_stamp_ns:
                 stamp = self.last_stamp_ns + 1
             self.last_stamp_ns = stamp
-            self.last_frame, self.last_frame_ns = frame, host_ns
+            self.latest, self.last_frame_ns = (frame, reading), host_ns
             values = self.values
             self.range_pub.publish(range_msg(
                 stamp, distance, values['min_range_m'], values['max_range_m'],
@@ -86,11 +87,9 @@ class RangeDriverNode(SerialSensorNode):
         if problem:
             level, message = 'ERROR', problem
         else:
-            frame = self.last_frame
+            frame, reading = self.latest
             values.update({'strength': frame.strength,
                            'temperature_c': f'{frame.temperature_c:.1f}'})
-            _, reading = protocol.to_range(
-                frame, self.values['min_range_m'], self.values['max_range_m'])
             level = 'OK' if reading in (protocol.Reading.OK, protocol.Reading.OUT_OF_RANGE) else 'WARN'
             message = reading.value if reading is not protocol.Reading.UNKNOWN_CODE else (
                 f'unknown distance code {frame.distance_cm}')

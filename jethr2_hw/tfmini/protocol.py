@@ -13,6 +13,8 @@ import math
 import struct
 from dataclasses import dataclass
 
+from jethr2_msgs_py.samples import rep117_range
+
 HEADER = b'\x59\x59'
 FRAME_LENGTH = 9
 _BODY = struct.Struct('<2shHH')  # header, distance, strength, temperature
@@ -30,6 +32,7 @@ class Reading(enum.Enum):
 
 
 CODES = {-1: Reading.WEAK_SIGNAL, -2: Reading.STRENGTH_SATURATED, -4: Reading.AMBIENT_SATURATED}
+OUT_OF_BOUNDS = {-math.inf: Reading.TOO_CLOSE, math.inf: Reading.OUT_OF_RANGE}
 
 
 @dataclass(frozen=True)
@@ -64,12 +67,8 @@ def to_range(frame: TfminiFrame, min_range_m: float, max_range_m: float) -> tupl
     max_range, NaN for a code; never clamped."""
     if frame.distance_cm < 0:
         return math.nan, CODES.get(frame.distance_cm, Reading.UNKNOWN_CODE)
-    distance_m = frame.distance_cm / 100.0
-    if distance_m < min_range_m:
-        return -math.inf, Reading.TOO_CLOSE
-    if distance_m > max_range_m:
-        return math.inf, Reading.OUT_OF_RANGE
-    return distance_m, Reading.OK
+    distance_m = rep117_range(frame.distance_cm / 100.0, min_range_m, max_range_m)
+    return distance_m, OUT_OF_BOUNDS.get(distance_m, Reading.OK)
 
 
 class FrameParser:
