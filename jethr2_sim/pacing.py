@@ -18,8 +18,10 @@ from __future__ import annotations
 import enum
 from typing import Optional
 
+from jethr2_msgs_py import contract
+
 MODES = ('lockstep', 'realtime', 'fast')
-ANSWERED_TOPICS = ('joint_commands', 'fan_commands')
+ANSWERED_TOPICS = (contract.TOPIC_JOINT_COMMANDS, contract.TOPIC_FAN_COMMANDS)
 REALTIME_CATCH_UP = 5
 
 

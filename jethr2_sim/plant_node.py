@@ -110,7 +110,7 @@ class SimPlantNode(Node):
             self._reject('rejected_joint_commands', 'joint_commands', error)
             return
         self.physics.set_joint_targets(targets)
-        self._answer('joint_commands', msg)
+        self._answer(contract.TOPIC_JOINT_COMMANDS, msg)
 
     def on_fan_commands(self, msg):
         try:
@@ -124,7 +124,7 @@ class SimPlantNode(Node):
             return
         if not self.emergency_stop:
             self.physics.set_fan_commands(thrusts)
-        self._answer('fan_commands', msg)
+        self._answer(contract.TOPIC_FAN_COMMANDS, msg)
 
     def _reject(self, counter, topic, error):
         self.counters[counter] += 1

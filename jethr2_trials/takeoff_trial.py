@@ -29,6 +29,7 @@ from jethr2_control.controller import CONDITIONS
 from jethr2_msgs_py import contract, qos
 from jethr2_msgs_py.convert import ns_from_time
 from jethr2_msgs_py.ros_node import StopRequest
+from jethr2_sim.pacing import MODES
 from jethr2_trials.analysis import compute_metrics, load_trial
 
 STARTUP_TIMEOUT_S = 60.0
@@ -253,7 +254,7 @@ def main(argv=None):
                         help='seconds of sim time after the takeoff command (default 3)')
     parser.add_argument('--out', help='output directory (default trials/<date>-<condition>)')
     parser.add_argument('--seed', type=int, default=0)
-    parser.add_argument('--pacing', choices=('lockstep', 'realtime', 'fast'), default='lockstep')
+    parser.add_argument('--pacing', choices=MODES, default='lockstep')
     parser.add_argument('--posture', choices=('P1', 'P2', 'P3'), default='P1')
     args = parser.parse_args(argv)
     if args.duration <= 0:

@@ -4,12 +4,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from jethr2_sim.pacing import REALTIME_CATCH_UP, Action, Pacer
+from jethr2_sim.pacing import ANSWERED_TOPICS, REALTIME_CATCH_UP, Action, Pacer
 
 PERIOD = 4_000_000  # 250 Hz
 RESEND = 50_000_000
 TIMEOUT = 2_000_000_000
 STEPS = (Action.STEP, Action.STEP_UNANSWERED)
+JOINTS, FANS = ANSWERED_TOPICS
 
 
 class Plant:
@@ -34,7 +35,7 @@ class Plant:
 
     def answer_both(self, stamp_ns=None):
         stamp = self.stamp_ns if stamp_ns is None else stamp_ns
-        return [self.pacer.answer(topic, stamp) for topic in ('joint_commands', 'fan_commands')]
+        return [self.pacer.answer(topic, stamp) for topic in ANSWERED_TOPICS]
 
 
 def started(mode):
@@ -55,11 +56,11 @@ def test_lockstep_steps_only_once_both_commands_answered_the_sample():
     assert plant.poll(1) is Action.STEP
     stamp = plant.stamp_ns
     assert plant.poll(2) is Action.WAIT
-    assert plant.pacer.answer('joint_commands', stamp)
+    assert plant.pacer.answer(JOINTS, stamp)
     assert plant.poll(3) is Action.WAIT  # fan_commands still owes its answer
-    assert plant.pacer.answer('fan_commands', stamp - PERIOD)  # an old answer does not count
+    assert plant.pacer.answer(FANS, stamp - PERIOD)  # an old answer does not count
     assert plant.poll(4) is Action.WAIT
-    assert plant.pacer.answer('fan_commands', stamp)
+    assert plant.pacer.answer(FANS, stamp)
     assert plant.poll(5) is Action.STEP
     assert plant.poll(6) is Action.WAIT
     assert plant.pacer.counters == {'lockstep_resends': 0, 'lockstep_timeouts': 0,
@@ -149,11 +150,11 @@ def test_realtime_never_runs_ahead_of_the_wall_clock(gaps):
 @settings(max_examples=300, deadline=None)
 @given(st.lists(st.tuples(
     st.integers(0, 3 * RESEND),  # wall time to the next event
-    st.sampled_from(['poll', 'joint_commands', 'fan_commands', 'pause', 'resume']),
+    st.sampled_from(['poll', JOINTS, FANS, 'pause', 'resume']),
     st.integers(-2, 1)), max_size=200))  # answered stamp, in periods from the latest sample
 def test_lockstep_never_steps_ahead_of_an_answer(events):
     plant = started('lockstep')
-    answered = {'joint_commands': plant.stamp_ns, 'fan_commands': plant.stamp_ns}
+    answered = {topic: plant.stamp_ns for topic in ANSWERED_TOPICS}
     wall, paused, sent_wall = 0, False, 0
     for gap, what, offset in events:
         wall += gap

@@ -30,6 +30,8 @@ class StreamEmulator:
             delay = next_time - time.monotonic()
             if delay > 0:
                 self._stop.wait(delay)
+            # behind (this process stalled): catch up in a burst, as the bytes a real device
+            # sent during a host stall arrive together; its clock never skips
 
     def stop(self):
         self._stop.set()
