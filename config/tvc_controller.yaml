@@ -5,16 +5,45 @@
 # a range stop the node with one error line.
 tvc_controller:
   ros__parameters:
+    mission: hover
+    hover_height_m: 1.0
+    hover_time_s: 3.0
+    climb_rate_m_s: 0.6
+    descent_rate_m_s: 0.3
+    flare_height_m: 0.3
+    touchdown_rate_m_s: 0.15
     posture: P1
     postures_file: postures.yaml
     enable_pitch_control: true
     enable_yaw_control: true
     pitch_kp: 5.0
     pitch_kd: 0.35
-    pitch_ki: 0.0
+    pitch_ki: 1.0
     yaw_kp: 1.5
     yaw_kd: 0.3
-    yaw_ki: 0.0
+    yaw_ki: 0.5
+    enable_roll_control: true
+    roll_kp: 120.0
+    roll_kd: 25.0
+    roll_ki: 40.0
+    max_roll_differential_n: 8.0
+    pitch_trim_rate: 40.0
+    max_pitch_trim_n: 8.0
+    drift_gain: 0.1
+    max_lean_deg: 1.5
+    height_kp: 6.0
+    height_kd: 4.0
+    height_ki: 4.0
+    max_vertical_accel_m_s2: 3.0
+    height_integral_limit_m_s2: 2.0
+    max_fan_thrust_n: 50.0
+    range_timeout_s: 0.3
+    range_noise_m: 0.03
+    range_outlier_m: 0.3
+    height_accel_noise_m_s2: 0.5
+    touchdown_height_m: 0.1
+    touchdown_accel_m_s2: 1.5
+    touchdown_time_s: 0.0
     rate_filter_hz: 15.0
     integral_limit_deg: 10.0
     pitch_setpoint_deg: 0.0
@@ -23,6 +52,7 @@ tvc_controller:
     takeoff_thrust_n: 48.0
     thrust_ramp_time_s: 0.5
     landing_ramp_n_per_s: 30.0
+    touchdown_ramp_n_per_s: 300.0
     failsafe_ramp_n_per_s: 40.0
     imu_period_s: 0.004
     imu_timeout_periods: 3.0

@@ -107,9 +107,35 @@ class TvcAttitudeLaw:
             common=common, differential=differential)
 
 
-def euler_rates(roll: float, pitch: float, body_rate: Sequence[float]) -> tuple[float, float]:
-    """(pitch rate, yaw rate) in rad/s from body angular velocity (ZYX Euler kinematics)."""
-    _, wy, wz = body_rate
+class RollLaw:
+    """Body roll -> thrust difference of the foot fans (they sit at +-L_f/2 in y).
+
+    More thrust on the left foot fan rolls the body positively (left side up), so a
+    positive roll error asks for a negative difference. The difference is in newtons,
+    (left - right) / 2, so that the roll torque is L_f times it."""
+
+    def __init__(self, gains: tuple[float, float, float], integral_limit_n: float,
+                 max_differential_n: float, rate_filter_hz: float = 0.0):
+        self.pid = Pid(*gains, integral_limit_n)
+        self.rate = LowPass(rate_filter_hz)
+        self.max_differential_n = max_differential_n
+
+    def reset(self) -> None:
+        self.pid.reset()
+        self.rate.reset()
+
+    def update(self, roll_error: float, roll_rate: float, dt: float) -> float:
+        rate = self.rate.update(roll_rate, dt)
+        return -clamp(self.pid.update(roll_error, rate, dt),
+                      -self.max_differential_n, self.max_differential_n)
+
+
+def euler_rates(roll: float, pitch: float,
+                body_rate: Sequence[float]) -> tuple[float, float, float]:
+    """(roll rate, pitch rate, yaw rate) in rad/s from body angular velocity (ZYX Euler
+    kinematics)."""
+    wx, wy, wz = body_rate
     cr, sr = math.cos(roll), math.sin(roll)
     cp = max(math.cos(pitch), 1e-3)
-    return cr * wy - sr * wz, (sr * wy + cr * wz) / cp
+    sp = math.sin(pitch)
+    return wx + sp * (sr * wy + cr * wz) / cp, cr * wy - sr * wz, (sr * wy + cr * wz) / cp

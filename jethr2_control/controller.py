@@ -12,8 +12,24 @@ from typing import Optional, Union
 
 import numpy as np
 
-from jethr2_control.attitude import FootPitch, TvcAttitudeLaw, clamp, euler_rates
-from jethr2_control.takeoff import GroundClearance, LiftoffDetector, Phase, ThrustProfile, ramp_down
+from jethr2_control.altitude import (
+    HeightEstimator,
+    HeightLoop,
+    RangefinderMount,
+    base_height,
+    collective_thrust,
+)
+from jethr2_control.attitude import FootPitch, RollLaw, TvcAttitudeLaw, clamp, euler_rates
+from jethr2_control.drift import DriftDamper
+from jethr2_control.takeoff import (
+    GRAVITY,
+    GroundClearance,
+    LiftoffDetector,
+    Phase,
+    ThrustProfile,
+    foot_reach,
+    ramp_down,
+)
 from jethr2_msgs_py import contract
 from jethr2_msgs_py.params import ParamSpec, defaults
 from jethr2_msgs_py.robot_model import Posture, RobotModel, foot_pitch
@@ -26,8 +42,29 @@ CONDITIONS = {
     'pitch_only': (True, False),
     'off': (False, False),
 }
+# hover: climb to a height, hold it, descend, touch down, disarm (height and roll held);
+# paper: the paper's open-loop thrust profile until land
+MISSIONS = ('hover', 'paper')
+TOUCHDOWN_LEAD_M = 0.02  # the setpoint this far below the estimate: the ground holds us up
+APPROACH_RATE_PER_S = 2.0  # climb rate per metre still to climb near the hover height
+AIRBORNE_PHASES = (Phase.TAKEOFF, Phase.HOVER, Phase.LANDING, Phase.FAILSAFE)
 
 PARAMETERS = (
+    ParamSpec('mission', 'hover', 'what takeoff flies: hover (climb to hover_height_m, hold, '
+              'land softly, disarm) or paper (the paper\'s open-loop thrust until land)',
+              choices=MISSIONS),
+    ParamSpec('hover_height_m', 1.0, 'height above the takeoff spot held by the hover mission '
+              '[m]', 0.2, 5.0),
+    ParamSpec('hover_time_s', 3.0, 'how long the hover mission holds its height before it '
+              'lands [s]; 0 = until land', 0.0, 3600.0),
+    ParamSpec('climb_rate_m_s', 0.6, 'climb rate of the height setpoint after liftoff [m/s]',
+              0.05, 2.0),
+    ParamSpec('descent_rate_m_s', 0.3, 'descent rate of the height setpoint when landing [m/s]',
+              0.05, 1.0),
+    ParamSpec('flare_height_m', 0.3, 'below this estimated height the descent slows to '
+              'touchdown_rate_m_s [m]', 0.0, 2.0),
+    ParamSpec('touchdown_rate_m_s', 0.15, 'descent rate of the last flare_height_m [m/s]: a foot '
+              'pitched for balance strikes the ground toe or heel first', 0.02, 1.0),
     ParamSpec('posture', 'P1', 'takeoff posture held by the posture joints (config/postures.yaml)',
               choices=('P1', 'P2', 'P3')),
     ParamSpec('postures_file', 'postures.yaml', 'posture table: a path or a name in config/'),
@@ -35,12 +72,56 @@ PARAMETERS = (
     ParamSpec('enable_yaw_control', True, 'yaw loop on: differential foot pitch'),
     ParamSpec('pitch_kp', 5.0, 'common foot pitch per body pitch error [rad/rad]', 0.0, 20.0),
     ParamSpec('pitch_kd', 0.35, 'common foot pitch per body pitch rate [rad/(rad/s)]', 0.0, 5.0),
-    ParamSpec('pitch_ki', 0.0, 'common foot pitch per integrated pitch error [rad/(rad s)]; '
-              'off in the paper', 0.0, 20.0),
+    ParamSpec('pitch_ki', 1.0, 'common foot pitch per integrated pitch error [rad/(rad s)]: '
+              'removes the steady pitch error the paper reports (README); 0 in the paper',
+              0.0, 20.0),
     ParamSpec('yaw_kp', 1.5, 'differential foot pitch per yaw error [rad/rad]', 0.0, 20.0),
     ParamSpec('yaw_kd', 0.3, 'differential foot pitch per yaw rate [rad/(rad/s)]', 0.0, 5.0),
-    ParamSpec('yaw_ki', 0.0, 'differential foot pitch per integrated yaw error [rad/(rad s)]',
+    ParamSpec('yaw_ki', 0.5, 'differential foot pitch per integrated yaw error [rad/(rad s)]',
               0.0, 20.0),
+    ParamSpec('enable_roll_control', True, 'roll loop on: thrust difference of the foot fans '
+              '(chosen by torque_bounds --axis roll; README)'),
+    ParamSpec('roll_kp', 120.0, 'foot-fan thrust difference (left - right) / 2 per roll error '
+              '[N/rad]', 0.0, 500.0),
+    ParamSpec('roll_kd', 25.0, 'thrust difference per roll rate [N/(rad/s)]', 0.0, 100.0),
+    ParamSpec('roll_ki', 40.0, 'thrust difference per integrated roll error [N/(rad s)]',
+              0.0, 500.0),
+    ParamSpec('max_roll_differential_n', 8.0, 'limit of the foot-fan thrust difference / 2 [N]',
+              0.0, 25.0),
+    ParamSpec('pitch_trim_rate', 40.0, 'hover mission: how fast the waist fans take the pitch '
+              'trim over from the feet, waist thrust difference per second per radian of '
+              'common foot pitch [N/(s rad)]; the feet then touch down nearly flat; 0 = off',
+              0.0, 1000.0),
+    ParamSpec('max_pitch_trim_n', 8.0, 'limit of the waist-fan thrust difference (front - '
+              'rear) / 2 [N]', 0.0, 25.0),
+    ParamSpec('drift_gain', 0.1, 'hover mission: body lean against the horizontal velocity '
+              'integrated from the IMU [rad/(m/s)]; 0 = off', 0.0, 1.0),
+    ParamSpec('max_lean_deg', 1.5, 'largest lean the drift damping asks for [deg]', 0.0, 15.0),
+    ParamSpec('height_kp', 6.0, 'vertical acceleration per height error [1/s^2]', 0.0, 100.0),
+    ParamSpec('height_kd', 4.0, 'vertical acceleration per climb-rate error [1/s]', 0.0, 50.0),
+    ParamSpec('height_ki', 4.0, 'vertical acceleration per integrated height error [1/s^3]',
+              0.0, 50.0),
+    ParamSpec('max_vertical_accel_m_s2', 3.0, 'largest vertical acceleration the height loop '
+              'asks for [m/s^2]', 0.1, 9.0),
+    ParamSpec('height_integral_limit_m_s2', 2.0, 'largest acceleration the height I term may '
+              'contribute [m/s^2]', 0.0, 9.0),
+    ParamSpec('max_fan_thrust_n', 50.0, 'largest thrust of one fan [N] (the 90 mm fans: 50)',
+              1.0, 100.0),
+    ParamSpec('range_timeout_s', 0.3, 'rangefinder silence that ends a hover flight in the '
+              'failsafe [s]; shorter gaps are bridged by the IMU', 0.02, 10.0),
+    ParamSpec('range_noise_m', 0.03, 'rangefinder noise assumed by the height estimate, '
+              '1 sigma [m]', 0.001, 1.0),
+    ParamSpec('range_outlier_m', 0.3, 'a reading this far from the height estimate is dropped '
+              'as an outlier [m]', 0.01, 10.0),
+    ParamSpec('height_accel_noise_m_s2', 0.5, 'vertical acceleration noise assumed by the '
+              'height estimate, 1 sigma [m/s^2]', 0.001, 20.0),
+    ParamSpec('touchdown_height_m', 0.1, 'a landing counts as touched down when, below this '
+              'estimated height, the descent stops while the setpoint goes on down [m]',
+              0.0, 1.0),
+    ParamSpec('touchdown_accel_m_s2', 1.5, 'below touchdown_height_m, a vertical specific force '
+              'this far above g is the feet striking the ground [m/s^2]', 0.1, 50.0),
+    ParamSpec('touchdown_time_s', 0.0, 'how long height and climb rate must stay at touchdown '
+              'before the fans idle and the controller disarms [s]', 0.0, 5.0),
     ParamSpec('rate_filter_hz', 15.0, 'cut-off of the low-pass on the body rates of the D '
               'terms [Hz]; 0 = unfiltered', 0.0, 125.0),
     ParamSpec('integral_limit_deg', 10.0, 'largest foot pitch the I terms may contribute [deg]',
@@ -56,6 +137,8 @@ PARAMETERS = (
     ParamSpec('thrust_ramp_time_s', 0.5, 'time from zero to takeoff thrust [s]', 0.0, 10.0),
     ParamSpec('landing_ramp_n_per_s', 30.0, 'per-fan thrust ramp-down rate of land [N/s]',
               1.0, 500.0),
+    ParamSpec('touchdown_ramp_n_per_s', 300.0, 'per-fan thrust ramp-down rate after touchdown '
+              '[N/s]: fast, the feet hold their last angles meanwhile', 1.0, 1000.0),
     ParamSpec('failsafe_ramp_n_per_s', 40.0, 'per-fan thrust ramp-down rate of a failsafe [N/s]',
               1.0, 500.0),
     ParamSpec('imu_period_s', 0.004, 'nominal IMU sample period [s]', 0.0005, 0.1),
@@ -106,7 +189,12 @@ class Status:
     airborne: bool = False
     reason: str = 'not armed yet'
     liftoff_stamp_ns: Optional[int] = None
+    touchdown_stamp_ns: Optional[int] = None
     foot: Optional[FootPitch] = None
+    roll_differential_n: float = 0.0  # foot-fan thrust (left - right) / 2
+    pitch_trim_n: float = 0.0  # waist-fan thrust (front - rear) / 2, hover mission
+    height_setpoint_m: Optional[float] = None  # hover mission, once airborne
+    thrust_saturated: bool = False
     counters: dict[str, int] = field(default_factory=lambda: {
         'imu_samples': 0, **{kind.value: 0 for kind in Refusal}, 'failsafes': 0})
 
@@ -128,6 +216,17 @@ class TvcController:
             (cfg['yaw_kp'], cfg['yaw_ki'], cfg['yaw_kd']),
             rad(cfg['integral_limit_deg']), rad(cfg['max_common_foot_pitch_deg']),
             rad(cfg['max_differential_foot_pitch_deg']), foot_range, cfg['rate_filter_hz'])
+        self.roll_law = RollLaw((cfg['roll_kp'], cfg['roll_ki'], cfg['roll_kd']),
+                                cfg['max_roll_differential_n'], cfg['max_roll_differential_n'],
+                                cfg['rate_filter_hz'])
+        self.height = HeightEstimator(cfg['height_accel_noise_m_s2'], cfg['range_noise_m'],
+                                      cfg['range_outlier_m'], cfg['range_timeout_s'])
+        self.height_loop = HeightLoop(cfg['height_kp'], cfg['height_ki'], cfg['height_kd'],
+                                      cfg['max_vertical_accel_m_s2'],
+                                      cfg['height_integral_limit_m_s2'])
+        sensor = model.link_transform(contract.RANGE_FRAME, {})
+        self.rangefinder = RangefinderMount(tuple(sensor[:3, 3]), tuple(sensor[:3, 0]))
+        self.drift = DriftDamper(cfg['drift_gain'], math.radians(cfg['max_lean_deg']))
         self.profile = ThrustProfile(cfg['takeoff_thrust_n'], cfg['thrust_ramp_time_s'])
         self.liftoff = LiftoffDetector(cfg['liftoff_accel_margin_m_s2'],
                                        cfg['liftoff_confirm_samples'])
@@ -139,8 +238,15 @@ class TvcController:
         self.last_imu_receive_ns: Optional[int] = None
         self.last_joint_states_ns: Optional[int] = None
         self._takeoff_stamp_ns = 0  # set by takeoff()
+        self._hover_since_ns: Optional[int] = None
+        self._touchdown_since_ns: Optional[int] = None
+        self._ranges: list[tuple[int, float]] = []  # (stamp, distance) not yet fused
         self._yaw_setpoint = 0.0
         self._beyond_limit_since: Optional[int] = None
+        self._feet = (0.0, 0.0)  # last foot pitch commands, base_link [rad]
+        self._touchdown_feet = (0.0, 0.0)
+        self._touchdown_thrust_n = 0.0
+        self._accel_asked = 0.0  # vertical acceleration the height loop asked for last [m/s^2]
         self._commands: Optional[Commands] = None
         self._failsafe_by_timer = False  # True once the watchdog drives the ramp-down
         self._watchdog_last_ns = 0
@@ -173,13 +279,21 @@ class TvcController:
         _, _, self._yaw_setpoint = euler_from_quaternion(sample.orientation)
         self.liftoff.reset()
         self.law.reset()
+        self.roll_law.reset()
+        self.height_loop.reset()
+        self.height.set_reference_here()
+        self.status.height_setpoint_m = None
+        self.status.touchdown_stamp_ns = None
+        self._touchdown_since_ns = None
         self._set_phase(Phase.TAKEOFF, 'takeoff')
         return True, 'takeoff started'
 
     def land(self) -> tuple[bool, str]:
-        if self.status.phase != Phase.TAKEOFF:
-            return False, f'land needs the takeoff phase, not {self.status.phase.value}'
+        if self.status.phase not in (Phase.TAKEOFF, Phase.HOVER):
+            return False, f'land needs the takeoff or hover phase, not {self.status.phase.value}'
         self._set_phase(Phase.LANDING, 'landing')
+        if self._hovering_mission() and self.status.airborne:
+            return True, f'landing: descending at {self.config["descent_rate_m_s"]} m/s'
         return True, 'landing: thrust ramps down'
 
     def set_emergency_stop(self, active: bool) -> None:
@@ -190,6 +304,13 @@ class TvcController:
 
     def joint_states_received(self, now_ns: int) -> None:
         self.last_joint_states_ns = now_ns
+
+    def range_received(self, stamp_ns: int, distance_m: float) -> None:
+        """A rangefinder reading (REP-117: +-inf or NaN = no reading). It is fused at the
+        first IMU sample stamped at or after it, so that the order in which the two
+        streams arrive does not matter."""
+        self._ranges.append((stamp_ns, distance_m))
+        del self._ranges[:-100]  # a stalled IMU must not grow the queue without end
 
     # -- the loop ------------------------------------------------------------------
     def update(self, sample: ImuSample, now_ns: int) -> Union[Commands, Refused]:
@@ -219,19 +340,44 @@ class TvcController:
         self.last_imu_receive_ns = now_ns
         self.status.counters['imu_samples'] += 1
         roll, pitch, yaw = euler_from_quaternion(sample.orientation)
+        vertical = (rotation_matrix(sample.orientation)
+                    @ np.asarray(sample.linear_acceleration))[2]
+        self._update_height(sample, vertical, dt)
         self._check_attitude_limit(roll, pitch, sample.stamp_ns)
-        self._update_thrust(sample, dt)
+        self._check_range(sample.stamp_ns)
+        self._update_thrust(sample, vertical, dt)
         feet = (0.0, 0.0)
-        if self.status.airborne and self.status.phase in (
-                Phase.TAKEOFF, Phase.LANDING, Phase.FAILSAFE):
-            pitch_rate, yaw_rate = euler_rates(roll, pitch, sample.angular_velocity)
+        self.status.roll_differential_n = 0.0
+        if self.status.touchdown_stamp_ns is not None and self.status.phase == Phase.LANDING:
+            # On the ground the law would push the toes into it: the feet flatten as the
+            # weight comes onto them, in step with the thrust's ramp-down.
+            share = self.thrust_n / self._touchdown_thrust_n if self._touchdown_thrust_n else 0.0
+            feet = (self._touchdown_feet[0] * share, self._touchdown_feet[1] * share)
+        elif self.status.airborne and self.status.phase in AIRBORNE_PHASES:
+            roll_rate, pitch_rate, yaw_rate = euler_rates(roll, pitch, sample.angular_velocity)
+            roll_setpoint, pitch_setpoint = 0.0, math.radians(self.config['pitch_setpoint_deg'])
+            if self._hovering_mission():
+                lean_roll, lean_pitch = self.drift.update(
+                    sample.orientation, sample.linear_acceleration, dt)
+                roll_setpoint += lean_roll
+                pitch_setpoint += lean_pitch
             foot = self.law.update(
-                pitch - math.radians(self.config['pitch_setpoint_deg']), pitch_rate,
+                pitch - pitch_setpoint, pitch_rate,
                 yaw - self._yaw_setpoint, yaw_rate, dt,
                 self.config['enable_pitch_control'], self.config['enable_yaw_control'])
+            if self.config['enable_roll_control']:
+                self.status.roll_differential_n = self.roll_law.update(
+                    roll - roll_setpoint, roll_rate, dt)
+            if self._hovering_mission():
+                # the waist fans' thrust difference slowly takes over what the feet's common
+                # pitch holds, so that in a steady hover the feet hang nearly flat
+                self.status.pitch_trim_n = clamp(
+                    self.status.pitch_trim_n + self.config['pitch_trim_rate'] * foot.common * dt,
+                    -self.config['max_pitch_trim_n'], self.config['max_pitch_trim_n'])
             self.status.foot = foot
-            reach = self.clearance.max_foot_pitch()
+            reach = self._foot_reach()
             feet = (clamp(foot.left, -reach, reach), clamp(foot.right, -reach, reach))
+        self._feet = feet
         self._commands = self._make_commands(sample.stamp_ns, feet)
         return self._commands
 
@@ -249,6 +395,7 @@ class TvcController:
         self._failsafe_by_timer = True
         self._watchdog_last_ns = now_ns
         self._ramp_down_failsafe(dt)
+        self.status.roll_differential_n = 0.0  # no attitude to act on
         held = self._commands.joint_positions if self._commands else self.posture.joint_positions
         return Commands(now_ns, dict(held), self._fan_thrusts())
 
@@ -281,6 +428,8 @@ class TvcController:
         if limit_ns > 0 and (self.last_joint_states_ns is None
                              or now_ns - self.last_joint_states_ns > limit_ns):
             return 'no fresh joint_states: are the joints (or the plant) running?'
+        if self._hovering_mission() and not self.height.initialised:
+            return 'no altimeter/range reading yet: the hover mission needs the rangefinder'
         roll, pitch, _ = euler_from_quaternion(self.last_sample.orientation)
         limit = math.radians(self.config['attitude_limit_deg'])
         if abs(roll) > limit or abs(pitch) > limit:
@@ -292,6 +441,8 @@ class TvcController:
         self.status.reason = reason
         if phase in (Phase.DISARMED, Phase.ARMED, Phase.EMERGENCY_STOP):
             self.status.airborne = False
+            self.status.roll_differential_n = 0.0
+            self.status.pitch_trim_n = 0.0
             self._failsafe_by_timer = False
 
     def _enter_failsafe(self, reason: str) -> None:
@@ -307,26 +458,60 @@ class TvcController:
             self._beyond_limit_since = stamp_ns
         held_s = (stamp_ns - self._beyond_limit_since) * 1e-9
         if held_s >= self.config['attitude_limit_time_s'] and self.status.phase in (
-                Phase.TAKEOFF, Phase.LANDING):
+                Phase.TAKEOFF, Phase.HOVER, Phase.LANDING):
             self._enter_failsafe(
                 f'attitude roll {math.degrees(roll):.1f} pitch {math.degrees(pitch):.1f} deg '
                 f'beyond {self.config["attitude_limit_deg"]} deg')
 
-    def _update_thrust(self, sample: ImuSample, dt: float) -> None:
+    def _hovering_mission(self) -> bool:
+        return self.config['mission'] == 'hover'
+
+    def _update_height(self, sample: ImuSample, vertical: float, dt: float) -> None:
+        """Predicts with this sample, then fuses the range readings it has reached."""
+        self.height.predict(vertical, dt)
+        due = [r for r in self._ranges if r[0] <= sample.stamp_ns]
+        self._ranges = [r for r in self._ranges if r[0] > sample.stamp_ns]
+        for stamp_ns, distance in sorted(due):
+            measured = (base_height(distance, sample.orientation, self.rangefinder)
+                        if math.isfinite(distance) else None)
+            self.height.correct(measured, stamp_ns)
+
+    def _check_range(self, stamp_ns: int) -> None:
+        if (self._hovering_mission() and self.status.airborne
+                and self.status.phase in (Phase.TAKEOFF, Phase.HOVER, Phase.LANDING)
+                and self.height.range_lost(stamp_ns)):
+            age = self.height.range_age_ns(stamp_ns)
+            assert age is not None  # range_lost needs a fused reading
+            self._enter_failsafe(f'no altimeter/range reading for {age * 1e-6:.0f} ms')
+
+    def _foot_reach(self) -> float:
+        """How far the feet may pitch without striking the ground: from the height estimate
+        in the hover mission (it lands too), from the climb since liftoff otherwise."""
+        if self._hovering_mission():
+            return foot_reach(self.height.height, self.config['foot_half_length_m'])
+        return self.clearance.max_foot_pitch()
+
+    def _update_thrust(self, sample: ImuSample, vertical: float, dt: float) -> None:
         phase = self.status.phase
         cfg = self.config
-        if phase == Phase.TAKEOFF:
-            t = (sample.stamp_ns - self._takeoff_stamp_ns) * 1e-9
-            self.thrust_n = self.profile.thrust(t)
-            vertical = (rotation_matrix(sample.orientation)
-                        @ np.asarray(sample.linear_acceleration))[2]
-            if self.status.airborne:
-                self.clearance.update(vertical, dt)
-            elif self.liftoff.update(vertical):
+        self.status.thrust_saturated = False
+        if phase == Phase.TAKEOFF and not self.status.airborne:
+            self.thrust_n = self.profile.thrust((sample.stamp_ns - self._takeoff_stamp_ns) * 1e-9)
+            if self.liftoff.update(vertical):
                 self.status.airborne = True
                 self.status.liftoff_stamp_ns = sample.stamp_ns
                 self.clearance.reset()
                 self.law.reset()
+                self.roll_law.reset()
+                self.drift.reset()
+                if self._hovering_mission():
+                    self.status.height_setpoint_m = max(0.0, self.height.height)
+        elif (phase in (Phase.TAKEOFF, Phase.HOVER, Phase.LANDING)
+              and self.status.height_setpoint_m is not None):
+            self._fly_mission(sample, vertical, dt)
+        elif phase == Phase.TAKEOFF:
+            self.thrust_n = self.profile.thrust((sample.stamp_ns - self._takeoff_stamp_ns) * 1e-9)
+            self.clearance.update(vertical, dt)
         elif phase == Phase.LANDING:
             self.thrust_n = ramp_down(self.thrust_n, cfg['landing_ramp_n_per_s'], dt)
             if self.thrust_n == 0.0:
@@ -336,8 +521,96 @@ class TvcController:
         else:
             self.thrust_n = 0.0
 
+    def _fly_mission(self, sample: ImuSample, vertical: float, dt: float) -> None:
+        """Hover mission, airborne: climb, hold, descend on the height loop; after touchdown
+        the fans ramp down and the controller disarms."""
+        cfg, status, now = self.config, self.status, sample.stamp_ns
+        if status.touchdown_stamp_ns is not None:
+            self.thrust_n = ramp_down(self.thrust_n, cfg['touchdown_ramp_n_per_s'], dt)
+            if self.thrust_n == 0.0:
+                self._set_phase(Phase.DISARMED, 'landed: touched down, fans idle, disarmed')
+            return
+        assert status.height_setpoint_m is not None  # set at liftoff
+        target, climb = cfg['hover_height_m'], 0.0
+        if status.phase == Phase.TAKEOFF:
+            # the climb slows as the setpoint nears the height, so the robot does not overshoot
+            climb = min(cfg['climb_rate_m_s'], APPROACH_RATE_PER_S * (target - status.height_setpoint_m))
+            status.height_setpoint_m += climb * dt
+            if target - status.height_setpoint_m < 0.005:
+                climb = 0.0
+                self._hover_since_ns = now
+                self._set_phase(Phase.HOVER, f'hovering at {target} m')
+        elif status.phase == Phase.HOVER:
+            assert self._hover_since_ns is not None  # set on entering the phase
+            hover_time_ns = cfg['hover_time_s'] * 1e9
+            if hover_time_ns and now - self._hover_since_ns >= hover_time_ns:
+                self._set_phase(Phase.LANDING, f'landing after {cfg["hover_time_s"]} s of hover')
+        if status.phase == Phase.LANDING:
+            climb = -cfg['descent_rate_m_s']
+            if self.height.height < cfg['flare_height_m']:
+                climb = -min(cfg['descent_rate_m_s'], cfg['touchdown_rate_m_s'])
+            # below the ground on purpose: the loop keeps pushing down until touchdown
+            status.height_setpoint_m = max(-0.5, status.height_setpoint_m + climb * dt)
+            if self._touched_down(vertical, now):
+                status.touchdown_stamp_ns = now
+                status.reason = 'touched down: fans ramp down'
+                self._touchdown_thrust_n = self.thrust_n
+                self._touchdown_feet = self._feet
+        loop = self.height_loop
+        accel = self._accel_asked = loop.acceleration(
+            status.height_setpoint_m - self.height.height, climb - self.height.climb_rate, dt)
+        per_fan = collective_thrust(self.model.total_mass, accel,
+                                    self._lift_per_newton(sample)) / len(contract.FAN_NAMES)
+        # attitude first: the foot fans keep the roll difference's headroom (_fan_thrusts)
+        top = cfg['max_fan_thrust_n']
+        headroom = (abs(status.roll_differential_n) + abs(status.pitch_trim_n)) / 2
+        self.thrust_n = clamp(per_fan, 0.0, top)
+        loop.saturated = int(per_fan >= top - headroom) - int(per_fan <= headroom)
+        status.thrust_saturated = loop.saturated != 0
+
+    def _touched_down(self, vertical: float, now_ns: int) -> bool:
+        """Near the ground, the feet's strike shows in the IMU at once (an upward kick the
+        fans did not make); a landing too soft for that shows as a descent that stopped
+        while the setpoint went on down."""
+        cfg, height = self.config, self.height
+        assert self.status.height_setpoint_m is not None  # airborne in the hover mission
+        if height.height > cfg['touchdown_height_m']:
+            self._touchdown_since_ns = None
+            return False
+        if vertical - GRAVITY - self._accel_asked > cfg['touchdown_accel_m_s2']:
+            return True
+        stopped = (height.climb_rate > -0.5 * min(cfg['descent_rate_m_s'], cfg['touchdown_rate_m_s'])
+                   and self.status.height_setpoint_m < height.height - TOUCHDOWN_LEAD_M)
+        if not stopped:
+            self._touchdown_since_ns = None
+            return False
+        if self._touchdown_since_ns is None:
+            self._touchdown_since_ns = now_ns
+        return now_ns - self._touchdown_since_ns >= cfg['touchdown_time_s'] * 1e9
+
+    def _lift_per_newton(self, sample: ImuSample) -> float:
+        """World-vertical force per newton of collective thrust, all four fans equal: the
+        waist fans along the body z axis, the foot fans pitched by the last foot angles."""
+        rotation = rotation_matrix(sample.orientation)
+        waist = float(rotation[2, 2])
+        feet = sum(float(rotation[2, 0]) * math.sin(theta) + waist * math.cos(theta)
+                   for theta in self._feet)
+        return (2 * waist + feet) / len(contract.FAN_NAMES)
+
     def _fan_thrusts(self) -> dict[str, float]:
-        return {name: self.thrust_n for name in contract.FAN_NAMES}
+        thrusts = {name: self.thrust_n for name in contract.FAN_NAMES}
+        if self.thrust_n > 0.0:  # the roll difference rides on thrust, never starts a fan
+            top = self.config['max_fan_thrust_n']
+            difference, trim = self.status.roll_differential_n, self.status.pitch_trim_n
+            # Attitude before thrust: each pair's common part leaves room for its difference;
+            # what the waist pair cannot carry, the foot pair takes while it has room.
+            waist = min(self.thrust_n, top - abs(trim))
+            common = min(2 * self.thrust_n - waist, top - abs(difference))
+            thrusts[contract.LEFT_FOOT_FAN] = clamp(common + difference, 0.0, top)
+            thrusts[contract.RIGHT_FOOT_FAN] = clamp(common - difference, 0.0, top)
+            thrusts[contract.WAIST_FRONT_FAN] = clamp(waist + trim, 0.0, top)
+            thrusts[contract.WAIST_REAR_FAN] = clamp(waist - trim, 0.0, top)
+        return thrusts
 
     def _make_commands(self, stamp_ns: int, feet: tuple[float, float]) -> Commands:
         joints = dict(self.posture.joint_positions)

@@ -8,8 +8,9 @@ GRAVITY = 9.81
 class Phase(enum.Enum):
     DISARMED = 'disarmed'  # zero thrust; arming needed before anything else
     ARMED = 'armed'  # zero thrust, ready for takeoff
-    TAKEOFF = 'takeoff'  # thrust follows the profile
-    LANDING = 'landing'  # thrust ramps down, then ARMED
+    TAKEOFF = 'takeoff'  # paper: thrust follows the profile; hover: up to the hover height
+    HOVER = 'hover'  # hover mission: the height held
+    LANDING = 'landing'  # paper: thrust ramps down, then ARMED; hover: descent, then DISARMED
     FAILSAFE = 'failsafe'  # thrust ramps down, then DISARMED
     EMERGENCY_STOP = 'emergency_stop'  # zero thrust at once, latched
 
@@ -76,6 +77,12 @@ class GroundClearance:
         return self.max_foot_pitch()
 
     def max_foot_pitch(self) -> float:
-        if self.foot_half_length_m <= 0.0:
-            return math.pi / 2
-        return math.asin(min(1.0, self.height / self.foot_half_length_m))
+        return foot_reach(self.height, self.foot_half_length_m)
+
+
+def foot_reach(height_m: float, foot_half_length_m: float) -> float:
+    """Largest foot pitch [rad] whose toe and heel clear the ground at height_m above the
+    spot where the soles stood flat; half-length 0 = no limit."""
+    if foot_half_length_m <= 0.0:
+        return math.pi / 2
+    return math.asin(min(1.0, max(0.0, height_m) / foot_half_length_m))

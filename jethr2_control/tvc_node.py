@@ -10,14 +10,20 @@ import math
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
-from sensor_msgs.msg import Imu, JointState
+from sensor_msgs.msg import Imu, JointState, Range
 from std_msgs.msg import Bool
 from std_srvs.srv import SetBool, Trigger
 
 from jethr2_control.controller import PARAMETERS, Refusal, Refused, TvcController
 from jethr2_control.takeoff import Phase
 from jethr2_msgs_py import contract, qos, resources
-from jethr2_msgs_py.convert import fan_thrusts_msg, imu_from_msg, joint_state_msg, named_values
+from jethr2_msgs_py.convert import (
+    fan_thrusts_msg,
+    imu_from_msg,
+    joint_state_msg,
+    named_values,
+    ns_from_time,
+)
 from jethr2_msgs_py.robot_model import RobotModel, load_postures
 from jethr2_msgs_py.ros_node import declare_parameters, diagnostic_array, run_node
 from jethr2_msgs_py.samples import CommandError
@@ -47,6 +53,10 @@ class TvcControllerNode(Node):
             JointState, contract.TOPIC_FAN_COMMANDS, qos.COMMANDS)
         self.diagnostics_pub = self.create_publisher(
             DiagnosticArray, contract.TOPIC_DIAGNOSTICS, 10)
+        # before the IMU's: a range reading and the IMU sample that fuses it may come in one
+        # wait, and the subscription made first is taken first
+        self.create_subscription(
+            Range, contract.TOPIC_RANGE, self.on_range, qos.SENSOR_SUBSCRIBE)
         self.create_subscription(
             Imu, contract.TOPIC_IMU, self.on_imu, qos.SENSOR_SUBSCRIBE)
         self.create_subscription(
@@ -93,6 +103,10 @@ class TvcControllerNode(Node):
         else:
             self.publish(result)
         self._log_phase()
+
+    def on_range(self, msg):
+        """REP-117: +-inf and NaN are no reading; the estimate counts them."""
+        self.controller.range_received(ns_from_time(msg.header.stamp), msg.range)
 
     def on_joint_states(self, msg):
         """Only a well-formed message shows that the joints are alive (arming asks)."""
@@ -170,6 +184,14 @@ class TvcControllerNode(Node):
         values = {'phase': status.phase.value, 'airborne': status.airborne,
                   'thrust_per_fan_n': f'{self.controller.thrust_n:.2f}',
                   **status.counters, **self.rejected}
+        height = self.controller.height
+        values.update({'height_estimate_m': f'{height.height:.3f}',
+                       'climb_rate_estimate_m_s': f'{height.climb_rate:.3f}',
+                       'roll_differential_n': f'{status.roll_differential_n:.2f}',
+                       'pitch_trim_n': f'{status.pitch_trim_n:.2f}',
+                       'thrust_saturated': status.thrust_saturated, **height.counters})
+        if status.height_setpoint_m is not None:
+            values['height_setpoint_m'] = f'{status.height_setpoint_m:.3f}'
         if status.foot is not None:
             values['foot_pitch_left_deg'] = f'{math.degrees(status.foot.left):.2f}'
             values['foot_pitch_right_deg'] = f'{math.degrees(status.foot.right):.2f}'

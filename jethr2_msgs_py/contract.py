@@ -54,6 +54,7 @@ RECORDED_TOPICS = {
     TOPIC_JOINT_COMMANDS: 'sensor_msgs/msg/JointState',
     TOPIC_FAN_COMMANDS: 'sensor_msgs/msg/JointState',
     TOPIC_GROUND_TRUTH: 'nav_msgs/msg/Odometry',
+    TOPIC_RANGE: 'sensor_msgs/msg/Range',
     TOPIC_EMERGENCY_STOP: 'std_msgs/msg/Bool',
 }
 LATCHED_TOPICS = frozenset({TOPIC_EMERGENCY_STOP})

@@ -215,6 +215,7 @@ class JetHR2Physics:
             self._physics_step()
         self.time_ns = 0  # simulation time starts once the robot stands settled
         self._prev_imu_velocity = self._imu_link_velocity()[0]
+        self._next_range_ns = 0  # sim time of the rangefinder's next reading
 
     def close(self) -> None:
         if self.client is not None:
@@ -323,6 +324,16 @@ class JetHR2Physics:
         state = self._p.getLinkState(self.robot, self.link_index[link],
                                      computeForwardKinematics=True)
         return np.array(state[4]), tuple(state[5])
+
+    def range_due(self) -> Optional[float]:
+        """The rangefinder's reading when one is due at the current time, else None: it
+        keeps its own schedule at range_rate_hz (on the 4 ms IMU grid, stepping from now
+        would give 83 Hz of 100)."""
+        rate = self.config.range_rate_hz
+        if rate <= 0 or self.time_ns < self._next_range_ns:
+            return None
+        self._next_range_ns += round(1e9 / rate)
+        return self.range_measurement()
 
     def range_measurement(self) -> float:
         """What the rangefinder reads now [m], REP-117: the distance along range_link's x axis

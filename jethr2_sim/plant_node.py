@@ -79,7 +79,6 @@ class SimPlantNode(Node):
         self.fan_pub = self.create_publisher(JointState, contract.TOPIC_FAN_STATES, pub)
         self.odom_pub = self.create_publisher(Odometry, contract.TOPIC_GROUND_TRUTH, pub)
         self.range_pub = self.create_publisher(Range, contract.TOPIC_RANGE, pub)
-        self._next_range_ns = 0  # sim time of the rangefinder's next reading
         self.diagnostics_pub = self.create_publisher(
             DiagnosticArray, contract.TOPIC_DIAGNOSTICS, 10)
         self.create_subscription(JointState, contract.TOPIC_JOINT_COMMANDS,
@@ -183,6 +182,9 @@ class SimPlantNode(Node):
         physics = self.physics
         stamp = time_from_ns(physics.time_ns)
         self.clock_pub.publish(ClockMsg(clock=stamp))
+        if not resend:
+            # before the IMU sample, so that it is in when the sample that fuses it comes
+            self._publish_range()
         if sample is not None:
             self.imu_pub.publish(imu_to_msg(sample))
             self._last_sample = sample
@@ -193,17 +195,14 @@ class SimPlantNode(Node):
         if not resend:
             self.fan_pub.publish(fan_thrusts_msg(physics.time_ns, physics.fan_thrusts()))
             self.odom_pub.publish(odometry_msg(physics.body_state()))
-            self._publish_range()
 
     def _publish_range(self):
-        """At the rangefinder's own rate, on the sim clock (100 Hz beside a 250 Hz IMU)."""
-        cfg, now = self.physics.config, self.physics.time_ns
-        if cfg.range_rate_hz <= 0 or now < self._next_range_ns:
-            return
-        # on its own schedule, not from now: on the 4 ms IMU grid that would make 83 Hz of 100
-        self._next_range_ns += round(1e9 / cfg.range_rate_hz)
-        self.range_pub.publish(range_msg(now, self.physics.range_measurement(), cfg.range_min_m,
-                                         cfg.range_max_m, contract.RANGE_FIELD_OF_VIEW_RAD))
+        """When the rangefinder has a reading (100 Hz beside a 250 Hz IMU)."""
+        distance = self.physics.range_due()
+        if distance is not None:
+            cfg = self.physics.config
+            self.range_pub.publish(range_msg(self.physics.time_ns, distance, cfg.range_min_m,
+                                             cfg.range_max_m, contract.RANGE_FIELD_OF_VIEW_RAD))
 
     def publish_diagnostics(self):
         rejected = self.counters['rejected_joint_commands'] + self.counters['rejected_fan_commands']

@@ -21,6 +21,7 @@ from jethr2_msgs_py.rotations import euler_from_quaternion, rotation_matrix, wra
 
 LIFTOFF_HEIGHT_M = 0.01  # ground-truth climb that counts as liftoff
 PHENOMENA_WINDOW_S = 1.5  # the paper's dive and spin show within this after liftoff
+HOVER_BAND_M = 0.05  # "within 5 cm of the hover height"
 ANGLES = ('roll', 'pitch', 'yaw')
 
 
@@ -124,9 +125,10 @@ def _crop(series, end_t):
     return Series(series.t[keep], series.values[keep])
 
 
-def compute_metrics(trial, duration_s=None):
+def compute_metrics(trial, duration_s=None, hover_height_m=None, hover_time_s=None):
     """Metrics of a trial; with duration_s, of the window [takeoff, takeoff + duration_s]
-    only, so that what the bag holds past the end does not count."""
+    only, so that what the bag holds past the end does not count. With hover_height_m
+    (a hover mission), also how it reached, held and left that height (hover_metrics)."""
     takeoff_t = takeoff_time(trial)
     if takeoff_t is not None and duration_s is not None:
         end_t = takeoff_t + duration_s
@@ -154,6 +156,43 @@ def compute_metrics(trial, duration_s=None):
     window = t <= PHENOMENA_WINDOW_S
     metrics['pitch_max_within_1_5s_deg'] = float(degrees[1][window].max())
     metrics['yaw_abs_max_within_1_5s_deg'] = float(np.abs(degrees[2][window]).max())
+    metrics['final_fan_thrust_max_n'] = float(trial.fan_thrust.values[-1].max())
+    if hover_height_m is not None and ground is not None:
+        metrics.update(hover_metrics(trial, lift_t, ground, t + lift_t, degrees,
+                                     hover_height_m, hover_time_s or 0.0))
+    return metrics
+
+
+def hover_metrics(trial, lift_t, ground, attitude_t, degrees, hover_height_m, hover_time_s):
+    """From ground truth: when the height first came within HOVER_BAND_M of hover_height_m
+    (after liftoff), the RMS height error over the hover_time_s that follow, the touchdown
+    (the first return below LIFTOFF_HEIGHT_M after that) and its vertical speed, and the
+    largest |roll|, |pitch|, |yaw| from 1 s after liftoff to touchdown."""
+    t, height = trial.height.t, trial.height.values - ground
+    metrics = dict.fromkeys(('time_to_hover_height_s', 'hover_rms_height_error_m',
+                             'touchdown_time_s', 'touchdown_vertical_speed_m_s',
+                             'roll_abs_max_flight_deg', 'pitch_abs_max_flight_deg',
+                             'yaw_abs_max_flight_deg'))
+    near = np.nonzero((t >= lift_t) & (np.abs(height - hover_height_m) <= HOVER_BAND_M))[0]
+    if not len(near):
+        return metrics
+    reached_t = float(t[near[0]])
+    metrics['time_to_hover_height_s'] = reached_t - lift_t
+    hold = (t >= reached_t) & (t <= reached_t + hover_time_s)
+    metrics['hover_rms_height_error_m'] = float(np.sqrt(np.mean((height[hold] - hover_height_m) ** 2)))
+    down = np.nonzero((t > reached_t) & (height <= LIFTOFF_HEIGHT_M))[0]
+    end_t = float(t[-1])
+    if len(down):
+        i = down[0]
+        end_t = float(t[i])
+        metrics['touchdown_time_s'] = end_t - lift_t
+        j = max(0, np.searchsorted(t, end_t - 0.04) - 1)  # over the last 40 ms of the descent
+        metrics['touchdown_vertical_speed_m_s'] = float(
+            abs(height[i] - height[j]) / max(t[i] - t[j], 1e-9))
+    flight = (attitude_t >= lift_t + 1.0) & (attitude_t <= end_t)
+    if flight.any():
+        for name, values in zip(ANGLES, degrees):
+            metrics[f'{name}_abs_max_flight_deg'] = float(np.abs(values[flight]).max())
     return metrics
 
 

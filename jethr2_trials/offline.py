@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from jethr2_control.controller import CONDITIONS, Commands, TvcController
-from jethr2_msgs_py import resources
+from jethr2_msgs_py import contract, resources
 from jethr2_msgs_py.robot_model import RobotModel, foot_pitch, load_postures
 from jethr2_msgs_py.rotations import euler_from_quaternion, wrap_angle
 from jethr2_sim.physics import JetHR2Physics, PlantConfig
@@ -22,6 +22,9 @@ class OfflineTrial:
     yaw: np.ndarray  # deg, relative to the start
     foot_left: np.ndarray  # deg, commanded foot pitch in base_link
     foot_right: np.ndarray
+    climb_rate: np.ndarray  # m/s, ground truth
+    height_estimate: np.ndarray  # m, the controller's
+    thrusts: np.ndarray  # N, commanded, one column per fan in contract.FAN_NAMES order
     liftoff_t: float  # s since takeoff, ground truth (None: never)
     controller: TvcController
 
@@ -29,8 +32,10 @@ class OfflineTrial:
         return self.t >= self.liftoff_t
 
 
-def fly(condition='pitch_yaw', duration_s=3.0, seed=0, posture='P1', plant=None, control=None):
-    """Arm, take off, fly duration_s; plant and control are parameter overrides."""
+def fly(condition='pitch_yaw', duration_s=3.0, seed=0, posture='P1', plant=None, control=None,
+        standing_s=0.5):
+    """Stand standing_s (the controller sees the sensors, as before a real takeoff), arm,
+    take off, fly duration_s; plant and control are parameter overrides."""
     postures, _ = load_postures(resources.config_path('postures.yaml'))
     model = RobotModel.from_file(resources.urdf_path())
     pitch_on, yaw_on = CONDITIONS[condition]
@@ -39,11 +44,20 @@ def fly(condition='pitch_yaw', duration_s=3.0, seed=0, posture='P1', plant=None,
          'joint_states_timeout_s': 0.0, **(control or {})}, postures, model)
     physics = JetHR2Physics(resources.urdf_path(), postures[posture].joint_positions,
                             PlantConfig.as_built(**(plant or {})), seed=seed)
+
+    def advance():
+        """One IMU period; the rangefinder's reading goes in as sim_plant publishes it."""
+        imu = physics.step()
+        distance = physics.range_due()
+        if distance is not None:
+            controller.range_received(physics.time_ns, distance)
+        return imu
     try:
         sample = None
-        while sample is None:
-            sample = physics.step()
-        controller.update(sample, sample.stamp_ns)
+        while sample is None or sample.stamp_ns < standing_s * 1e9:
+            sample = advance()
+            if sample is not None:
+                controller.update(sample, sample.stamp_ns)
         for ok, message in (controller.arm(True, sample.stamp_ns), controller.takeoff()):
             if not ok:
                 raise RuntimeError(message)
@@ -51,15 +65,16 @@ def fly(condition='pitch_yaw', duration_s=3.0, seed=0, posture='P1', plant=None,
         t0, z0 = start.stamp_ns, start.position[2]
         yaw0 = euler_from_quaternion(start.orientation)[2]
         rows, liftoff_t = [], None
-        feet = (0.0, 0.0)
+        feet, thrusts = (0.0, 0.0), (0.0,) * len(contract.FAN_NAMES)
         while physics.time_ns - t0 < duration_s * 1e9:
             commands = controller.update(sample, sample.stamp_ns)
             if isinstance(commands, Commands):
                 physics.set_joint_targets(commands.joint_positions)
                 physics.set_fan_commands(commands.fan_thrusts_n)
                 feet = tuple(math.degrees(foot_pitch(commands.joint_positions, leg))
-                             for leg in ('left', 'right'))
-            sample = physics.step()
+                             for leg in contract.LEGS)
+                thrusts = tuple(commands.fan_thrusts_n[name] for name in contract.FAN_NAMES)
+            sample = advance()
             body = physics.body_state()
             t = (body.stamp_ns - t0) * 1e-9
             roll, pitch, yaw = euler_from_quaternion(body.orientation)
@@ -67,8 +82,10 @@ def fly(condition='pitch_yaw', duration_s=3.0, seed=0, posture='P1', plant=None,
             if liftoff_t is None and height > 0.01:
                 liftoff_t = t
             rows.append((t, height, math.degrees(roll), math.degrees(pitch),
-                         math.degrees(wrap_angle(yaw - yaw0)), *feet))
+                         math.degrees(wrap_angle(yaw - yaw0)), *feet, body.linear_velocity[2],
+                         controller.height.height, thrusts))
     finally:
         physics.close()
-    columns = np.array(rows).T
-    return OfflineTrial(*columns, liftoff_t=liftoff_t, controller=controller)
+    *columns, thrust_rows = zip(*rows)
+    return OfflineTrial(*(np.array(c) for c in columns), thrusts=np.array(thrust_rows),
+                        liftoff_t=liftoff_t, controller=controller)

@@ -38,6 +38,10 @@ COLUMNS = ('condition', 'repetition', 'seed', 'liftoff_time_s', 'height_at_lifto
            'pitch_max_within_1_5s_deg', 'yaw_abs_max_within_1_5s_deg', 'reproduces_paper')
 
 
+# The paper's controller: open-loop thrust, PD on pitch and yaw, nothing on roll.
+PAPER_CONTROLLER = {'enable_roll_control': False, 'pitch_ki': 0.0, 'yaw_ki': 0.0}
+
+
 def trial_dir(out, condition, repetition):
     return Path(out) / f'{condition}_{repetition + 1}'
 
@@ -46,7 +50,8 @@ def run(out, repetitions, duration_s, seed):
     for repetition in range(repetitions):
         for condition in CONDITIONS:
             run_trial(condition, duration_s, trial_dir(out, condition, repetition),
-                      seed=seed + repetition)
+                      seed=seed + repetition, mission='paper',
+                      controller_parameters=PAPER_CONTROLLER)
             print(f'{condition} #{repetition + 1} done', file=sys.stderr)
 
 

@@ -25,7 +25,7 @@ from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import SetBool, Trigger
 
-from jethr2_control.controller import CONDITIONS
+from jethr2_control.controller import CONDITIONS, MISSIONS, PARAMETERS
 from jethr2_msgs_py import contract, qos
 from jethr2_msgs_py.convert import ns_from_time
 from jethr2_msgs_py.ros_node import StopRequest
@@ -187,9 +187,12 @@ class TrialClient:
 
 
 def run_trial(condition='pitch_yaw', duration_s=3.0, out_dir=None, seed=0, pacing='lockstep',
-              posture='P1', plant_parameters=None, controller_parameters=None, env=None):
+              posture='P1', plant_parameters=None, controller_parameters=None, env=None,
+              mission='paper', hover_height_m=1.0, hover_time_s=3.0):
     """Run one trial; returns (metrics dict, bag path). Raises TrialError on failure."""
     pitch, yaw = CONDITIONS[condition]
+    controller_parameters = {'mission': mission, 'hover_height_m': hover_height_m,
+                             'hover_time_s': hover_time_s, **(controller_parameters or {})}
     out = Path(out_dir or Path('trials') / datetime.now().strftime(f'%Y%m%d-%H%M%S-{condition}'))
     bag = out / 'bag'
     if bag.exists():
@@ -206,7 +209,7 @@ def run_trial(condition='pitch_yaw', duration_s=3.0, out_dir=None, seed=0, pacin
             **(plant_parameters or {})))
         processes.start('tvc_controller', 'jethr2_control.tvc_node', ros_args(
             use_sim_time=True, enable_pitch_control=pitch, enable_yaw_control=yaw,
-            posture=posture, **(controller_parameters or {})))
+            posture=posture, **controller_parameters))
         processes.start('trial_recorder', 'jethr2_trials.recorder', ros_args(
             use_sim_time=True, output=str(bag)))
         client = TrialClient(env['ROS_DOMAIN_ID'])
@@ -240,8 +243,10 @@ def run_trial(condition='pitch_yaw', duration_s=3.0, out_dir=None, seed=0, pacin
         processes.stop_all()
         if client is not None:
             client.close()
-    metrics = compute_metrics(load_trial(bag), duration_s)
-    metrics.update(condition=condition, seed=seed, pacing=pacing, posture=posture,
+    hovering = controller_parameters['mission'] == 'hover'
+    metrics = compute_metrics(load_trial(bag), duration_s,
+                              hover_height_m if hovering else None, hover_time_s)
+    metrics.update(condition=condition, mission=mission, seed=seed, pacing=pacing, posture=posture,
                    duration_s=duration_s, real_time_factor=round(real_time_factor, 3))
     (out / 'metrics.json').write_text(json.dumps(metrics, indent=2) + '\n')
     return metrics, bag
@@ -256,13 +261,26 @@ def main(argv=None):
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--pacing', choices=MODES, default='lockstep')
     parser.add_argument('--posture', choices=('P1', 'P2', 'P3'), default='P1')
+    parser.add_argument('--mission', choices=MISSIONS, default='paper',
+                        help="paper: the paper's open-loop thrust (default); hover: climb to "
+                        '--hover-height, hold it --hover-time, land and disarm')
+    parser.add_argument('--hover-height', type=float, default=1.0, metavar='M')
+    parser.add_argument('--hover-time', type=float, default=3.0, metavar='S')
     args = parser.parse_args(argv)
     if args.duration <= 0:
         parser.error('--duration must be positive')
+    specs = {spec.name: spec for spec in PARAMETERS}
+    for flag, name, value in (('--hover-height', 'hover_height_m', args.hover_height),
+                              ('--hover-time', 'hover_time_s', args.hover_time)):
+        problem = specs[name].check(value)
+        if problem:
+            parser.error(f'{flag}: {problem}')
     try:
         with stop_on_signals():  # explicit: also when started in the background
             metrics, bag = run_trial(args.condition, args.duration, args.out, args.seed,
-                                     args.pacing, args.posture)
+                                     args.pacing, args.posture, mission=args.mission,
+                                     hover_height_m=args.hover_height,
+                                     hover_time_s=args.hover_time)
     except KeyboardInterrupt:
         print('interrupted: every process stopped', file=sys.stderr)
         return 130

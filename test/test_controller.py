@@ -26,10 +26,15 @@ def sample(k, roll=0.0, pitch=0.0, yaw=0.0, rates=(0.0, 0.0, 0.0), accel_z=GRAVI
                      angular_velocity=rates, linear_acceleration=(0.0, 0.0, accel_z))
 
 
+# The paper's mission and law, whose numbers these tests know; the hover mission has its own.
+PAPER = {'mission': 'paper', 'enable_roll_control': False, 'pitch_ki': 0.0, 'yaw_ki': 0.0}
+
+
 @pytest.fixture
 def make(postures, robot_model):
     def make(**config):
-        return TvcController({'joint_states_timeout_s': 0.0, **config}, postures, robot_model)
+        return TvcController({'joint_states_timeout_s': 0.0, **PAPER, **config}, postures,
+                             robot_model)
     return make
 
 
@@ -302,11 +307,12 @@ def test_attitude_law_filters_the_rates_of_the_d_terms():
 
 
 def test_euler_rates_exactly():
-    roll, pitch, wy, wz = 0.3, 0.2, 0.5, -0.4
-    got = euler_rates(roll, pitch, (9.0, wy, wz))
-    assert got == pytest.approx((math.cos(roll) * wy - math.sin(roll) * wz,
-                                 (math.sin(roll) * wy + math.cos(roll) * wz) / math.cos(pitch)))
-    assert euler_rates(0.0, math.pi / 2, (0.0, 0.0, 0.001))[1] == pytest.approx(1.0)  # clamped
+    roll, pitch, wx, wy, wz = 0.3, 0.2, 9.0, 0.5, -0.4
+    got = euler_rates(roll, pitch, (wx, wy, wz))
+    sr, cr = math.sin(roll), math.cos(roll)
+    assert got == pytest.approx((wx + math.tan(pitch) * (sr * wy + cr * wz),
+                                 cr * wy - sr * wz, (sr * wy + cr * wz) / math.cos(pitch)))
+    assert euler_rates(0.0, math.pi / 2, (0.0, 0.0, 0.001))[2] == pytest.approx(1.0)  # clamped
 
 
 def test_thrust_profile_and_detector_edges():
@@ -325,7 +331,7 @@ def test_every_answer_and_reason_of_the_lifecycle(make):
     assert controller.thrust_n == 0.0 and controller.emergency_stop is False
     assert (controller.status.phase, controller.status.reason) == (Phase.DISARMED, 'not armed yet')
     assert controller.takeoff() == (False, 'takeoff needs the armed phase, not disarmed')
-    assert controller.land() == (False, 'land needs the takeoff phase, not disarmed')
+    assert controller.land() == (False, 'land needs the takeoff or hover phase, not disarmed')
     controller.update(sample(0), 0)
     assert controller.arm(False, 0) == (True, 'disarmed')
     assert controller.status.reason == 'disarmed on request' and controller.thrust_n == 0.0
@@ -333,7 +339,7 @@ def test_every_answer_and_reason_of_the_lifecycle(make):
     assert controller.arm(True, 0) == (True, 'cannot arm while armed')
     controller.set_emergency_stop(False)  # a release while nothing is pressed changes nothing
     assert controller.status.phase == Phase.ARMED
-    assert controller.land() == (False, 'land needs the takeoff phase, not armed')
+    assert controller.land() == (False, 'land needs the takeoff or hover phase, not armed')
     assert controller.takeoff() == (True, 'takeoff started')
     assert (controller.status.phase, controller.status.reason) == (Phase.TAKEOFF, 'takeoff')
     assert controller.arm(True, 0) == (False, 'cannot arm while takeoff')

@@ -17,7 +17,7 @@ import hostile
 from jethr2_control.takeoff import Phase
 from jethr2_control.tvc_node import TvcControllerNode
 from jethr2_msgs_py import contract, qos
-from jethr2_msgs_py.convert import fan_thrusts_msg, joint_state_msg, ns_from_time
+from jethr2_msgs_py.convert import fan_thrusts_msg, joint_state_msg, ns_from_time, range_msg
 from jethr2_msgs_py.ros_node import StopRequest
 from jethr2_sim.plant_node import SimPlantNode
 from jethr2_trials.recorder import TrialRecorderNode
@@ -180,6 +180,7 @@ def test_controller_survives_hostile_inputs_and_keeps_its_safe_state(ros_context
     imu = tester.create_publisher(Imu, contract.TOPIC_IMU, qos.PUBLISH)
     joints = tester.create_publisher(JointState, contract.TOPIC_JOINT_STATES, qos.PUBLISH)
     estop = tester.create_publisher(Bool, contract.TOPIC_EMERGENCY_STOP, qos.LATCHED)
+    ranges = tester.create_publisher(Range, contract.TOPIC_RANGE, qos.PUBLISH)
     sent_out = []
     for topic in (contract.TOPIC_JOINT_COMMANDS, contract.TOPIC_FAN_COMMANDS):
         tester.create_subscription(JointState, topic, sent_out.append, qos.RECORD)
@@ -230,6 +231,10 @@ def test_controller_survives_hostile_inputs_and_keeps_its_safe_state(ros_context
     def fresh_joints():
         joints.publish(joint_state_msg(0, contract.JOINT_NAMES,
                                        position=[0.0] * len(contract.JOINT_NAMES)))
+        # the hover mission (the default) needs a height too; REP-117 no-readings first
+        for distance in (math.nan, -math.inf, math.inf, 0.6):
+            ranges.publish(range_msg(0, distance, contract.RANGE_MIN_M, contract.RANGE_MAX_M,
+                                     contract.RANGE_FIELD_OF_VIEW_RAD))
         good_sample()
         return spinner.call(arm, SetBool.Request(data=True)).success
     spinner.until(fresh_joints, 10.0, 'arming')

@@ -97,7 +97,8 @@ def test_garbage_and_corrupt_frames_cost_no_intact_frame(items):
     for frame, garbage, corrupt in items:
         raw = bytearray(protocol.encode(frame))
         if corrupt:
-            raw[8] ^= 0x01
+            # a flipped checksum that reads 0x59 would be a header byte: the next test's case
+            raw[8] ^= 0x01 if raw[8] ^ 0x01 != 0x59 else 0x02
         else:
             intact.append(frame)
         stream += bytes(b for b in garbage if b != 0x59) + bytes(raw)

@@ -1,0 +1,156 @@
+"""Height and climb rate from the downward rangefinder and the IMU, and the collective-thrust
+loop that holds a height on them. No ROS here.
+
+HeightEstimator is a three-state Kalman filter: height and climb rate of base_link above
+the takeoff spot, and the vertical accelerometer bias. The IMU's world-vertical specific
+force drives the prediction at the IMU rate; each range reading, turned into base_link
+height through the sensor's pose on the pelvis and the body's tilt, corrects it. Between
+readings, and through a dropout of up to range_timeout_s, the IMU alone carries it.
+"""
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+
+from jethr2_msgs_py.rotations import rotation_matrix
+
+GRAVITY = 9.81
+
+
+@dataclass(frozen=True)
+class RangefinderMount:
+    """Where the rangefinder sits on base_link: its origin [m] and beam direction (unit)."""
+
+    position: tuple[float, float, float]
+    beam: tuple[float, float, float]
+
+
+def base_height(distance_m: float, orientation: Sequence[float],
+                mount: RangefinderMount) -> Optional[float]:
+    """Height of base_link above flat ground from one range reading and the body's
+    orientation, or None when the beam points too near the horizon (cos < 0.5, 60 deg)
+    for the reading to stand for the height below the robot."""
+    rotation = rotation_matrix(orientation)
+    down = -(rotation @ np.asarray(mount.beam))[2]
+    if down < 0.5:
+        return None
+    return float(distance_m * down - (rotation @ np.asarray(mount.position))[2])
+
+
+class HeightEstimator:
+    def __init__(self, accel_noise_m_s2: float, range_noise_m: float, outlier_m: float,
+                 range_timeout_s: float, bias_walk_m_s3: float = 0.01):
+        self.accel_variance = accel_noise_m_s2 ** 2
+        self.range_variance = range_noise_m ** 2
+        self.bias_variance = bias_walk_m_s3 ** 2
+        self.outlier_m = outlier_m
+        self.range_timeout_ns = round(range_timeout_s * 1e9)
+        self.counters = {'range_fused': 0, 'range_outliers': 0, 'range_no_reading': 0}
+        self.reference: Optional[float] = None  # base height at the takeoff spot
+        self.x = np.zeros(3)  # height above the reference, climb rate, accelerometer bias
+        self.p = np.diag([1.0, 1.0, 0.1])
+        self.last_fused_ns: Optional[int] = None
+        self._outlier_run = 0
+
+    @property
+    def height(self) -> float:
+        return float(self.x[0])
+
+    @property
+    def climb_rate(self) -> float:
+        return float(self.x[1])
+
+    @property
+    def initialised(self) -> bool:
+        return self.reference is not None
+
+    def set_reference_here(self) -> None:
+        """The current height becomes zero (at takeoff, standing on the ground)."""
+        if self.reference is not None:
+            self.reference += self.x[0]
+            self.x[0] = 0.0
+            self.x[1] = 0.0
+
+    def range_age_ns(self, now_ns: int) -> Optional[int]:
+        return None if self.last_fused_ns is None else now_ns - self.last_fused_ns
+
+    def range_lost(self, now_ns: int) -> bool:
+        """No reading fused for longer than range_timeout_s (False before the first one)."""
+        age = self.range_age_ns(now_ns)
+        return age is not None and age > self.range_timeout_ns
+
+    def predict(self, vertical_specific_force: float, dt: float) -> None:
+        if dt <= 0.0 or self.reference is None:
+            return
+        f = np.array([[1.0, dt, -0.5 * dt * dt], [0.0, 1.0, -dt], [0.0, 0.0, 1.0]])
+        acceleration = vertical_specific_force - GRAVITY
+        g = np.array([0.5 * dt * dt, dt, 0.0])
+        self.x = f @ self.x + g * acceleration
+        q = self.accel_variance * np.outer(g, g)
+        q[2, 2] += self.bias_variance * dt
+        self.p = f @ self.p @ f.T + q
+
+    def correct(self, height_m: Optional[float], stamp_ns: int) -> bool:
+        """Fuses one measured base_link height (None or non-finite: no reading). Returns
+        whether it was fused. A reading further than outlier_m from the estimate is an
+        outlier and dropped, unless outliers run on for 10 readings: then the ground
+        itself has moved (a step, a table) and the estimate jumps to it."""
+        if height_m is None or not math.isfinite(height_m):
+            self.counters['range_no_reading'] += 1
+            return False
+        if self.reference is None:
+            self.reference = height_m
+            self.last_fused_ns = stamp_ns
+            self.counters['range_fused'] += 1
+            return True
+        measured = height_m - self.reference
+        innovation = measured - self.x[0]
+        if abs(innovation) > self.outlier_m:
+            self.counters['range_outliers'] += 1
+            self._outlier_run += 1
+            if self._outlier_run < 10:
+                return False
+            self.x[0] = measured
+            innovation = 0.0
+        self._outlier_run = 0
+        gain = self.p[:, 0] / (self.p[0, 0] + self.range_variance)
+        self.x = self.x + gain * innovation
+        self.p = self.p - np.outer(gain, self.p[0, :])
+        self.last_fused_ns = stamp_ns
+        self.counters['range_fused'] += 1
+        return True
+
+
+class HeightLoop:
+    """Collective thrust: feed-forward of the weight plus PID on height and climb rate,
+    as a vertical acceleration; the integral stops growing while the thrust is saturated
+    in the direction it pushes (anti-windup)."""
+
+    def __init__(self, kp: float, ki: float, kd: float, max_accel_m_s2: float,
+                 integral_limit_m_s2: float):
+        self.kp, self.ki, self.kd = kp, ki, kd
+        self.max_accel = max_accel_m_s2
+        self.integral_limit = integral_limit_m_s2
+        self.integral = 0.0  # in m/s^2, the I term's contribution
+        self.saturated = 0  # +1: thrust at its maximum, -1: at zero, 0: neither
+
+    def reset(self) -> None:
+        self.integral = 0.0
+        self.saturated = 0
+
+    def acceleration(self, height_error: float, climb_rate_error: float, dt: float) -> float:
+        """Vertical acceleration asked for [m/s^2]; errors are setpoint minus estimate."""
+        step = self.ki * height_error * dt
+        if not (self.saturated > 0 and step > 0 or self.saturated < 0 and step < 0):
+            self.integral = max(-self.integral_limit,
+                                min(self.integral_limit, self.integral + step))
+        accel = self.kp * height_error + self.kd * climb_rate_error + self.integral
+        return max(-self.max_accel, min(self.max_accel, accel))
+
+
+def collective_thrust(mass_kg: float, acceleration_m_s2: float, lift_per_newton: float) -> float:
+    """Sum of fan thrusts [N] that gives the vertical acceleration, where lift_per_newton is
+    the world-vertical force one newton of collective thrust makes (tilt, foot pitch)."""
+    return mass_kg * (GRAVITY + acceleration_m_s2) / max(lift_per_newton, 0.5)

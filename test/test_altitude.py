@@ -1,0 +1,162 @@
+"""The hover mission's pure parts: height from the rangefinder, the height estimate and
+loop, the roll law, drift damping, and the controller's hover mission without ROS."""
+import math
+
+import numpy as np
+import pytest
+
+from jethr2_control.altitude import (
+    HeightEstimator,
+    HeightLoop,
+    RangefinderMount,
+    base_height,
+    collective_thrust,
+)
+from jethr2_control.attitude import RollLaw
+from jethr2_control.controller import TvcController
+from jethr2_control.drift import DriftDamper
+from jethr2_control.takeoff import GRAVITY, Phase
+from jethr2_msgs_py import contract
+from jethr2_msgs_py.rotations import quaternion_from_euler
+from jethr2_msgs_py.samples import ImuSample
+
+DOWN = RangefinderMount((0.08, 0.0, -0.035), (0.0, 0.0, -1.0))
+PERIOD_NS = 4_000_000
+
+
+def level(roll=0.0, pitch=0.0):
+    return tuple(quaternion_from_euler(roll, pitch, 0.0))
+
+
+def test_base_height_corrects_the_tilt_and_the_mount():
+    assert base_height(0.6, level(), DOWN) == pytest.approx(0.635)
+    # tilted 30 deg in roll: the beam is slant, the mount (on the x axis) stays at -0.035 cos
+    tilt = math.radians(30)
+    assert base_height(0.6, level(roll=tilt), DOWN) == pytest.approx(
+        0.6 * math.cos(tilt) + 0.035 * math.cos(tilt))
+    assert base_height(0.6, level(pitch=math.radians(61)), DOWN) is None  # near the horizon
+
+
+def test_the_estimate_follows_the_range_rejects_outliers_and_bridges_dropouts():
+    estimator = HeightEstimator(0.5, 0.03, 0.3, 0.3)
+    estimator.correct(0.6, 0)
+    for k in range(1, 100):  # standing: readings +-1 cm
+        estimator.predict(GRAVITY, 0.004)
+        estimator.correct(0.6 + 0.01 * (-1) ** k, k * 10_000_000)
+    estimator.set_reference_here()
+    assert estimator.height == 0.0
+    stamp = 100 * 10_000_000
+    assert not estimator.correct(1.5, stamp)  # 0.9 m off: an outlier
+    assert estimator.counters['range_outliers'] == 1
+    assert not estimator.correct(math.inf, stamp)  # REP-117 no reading
+    assert estimator.counters['range_no_reading'] == 1
+    for _ in range(50):  # 0.2 s at +1 m/s^2 on the IMU alone
+        estimator.predict(GRAVITY + 1.0, 0.004)
+    assert estimator.height == pytest.approx(0.5 * 0.2 ** 2, abs=0.005)
+    assert estimator.climb_rate == pytest.approx(0.2, abs=0.01)
+    assert not estimator.range_lost(stamp + 300_000_000 - 10_000_000 * 1)
+    assert estimator.range_lost(stamp + 300_000_000)
+    for k in range(10):  # the ground itself moved: after ten outliers the estimate jumps
+        fused = estimator.correct(1.1, stamp + k)
+    assert fused and estimator.height == pytest.approx(0.5, abs=0.01)
+
+
+def test_the_height_loop_stops_integrating_into_a_saturation():
+    loop = HeightLoop(kp=0.0, ki=1.0, kd=0.0, max_accel_m_s2=3.0, integral_limit_m_s2=2.0)
+    loop.acceleration(1.0, 0.0, 0.5)
+    assert loop.integral == pytest.approx(0.5)
+    loop.saturated = 1
+    loop.acceleration(1.0, 0.0, 0.5)
+    assert loop.integral == pytest.approx(0.5)  # frozen: more would only wind up
+    loop.acceleration(-1.0, 0.0, 0.5)
+    assert loop.integral == pytest.approx(0.0)  # away from the limit it may go
+    loop.saturated = 0
+    for _ in range(10):
+        loop.acceleration(1.0, 0.0, 1.0)
+    assert loop.integral == 2.0
+    assert HeightLoop(10.0, 0.0, 0.0, 3.0, 0.0).acceleration(1.0, 0.0, 0.1) == 3.0
+    assert collective_thrust(17.0, 0.0, 1.0) == pytest.approx(17.0 * GRAVITY)
+    assert collective_thrust(17.0, 1.0, 0.5) == pytest.approx(17.0 * (GRAVITY + 1.0) / 0.5)
+
+
+def test_a_roll_to_the_left_side_up_takes_thrust_from_the_left_foot():
+    law = RollLaw((10.0, 0.0, 2.0), 5.0, 4.0)
+    assert law.update(0.1, 0.0, 0.004) == pytest.approx(-1.0)
+    assert law.update(0.0, -0.5, 0.004) == pytest.approx(1.0)
+    assert law.update(1.0, 0.0, 0.004) == -4.0  # clamped
+
+
+def test_drift_leans_against_the_velocity_along_the_heading():
+    damper = DriftDamper(0.1, math.radians(3), leak_time_s=1e9)
+    for _ in range(250):  # 1 s at 0.5 m/s^2 forward
+        roll, pitch = damper.update(level(), (0.5, 0.0, GRAVITY), 0.004)
+    assert pitch == pytest.approx(-0.05, rel=0.01) and roll == pytest.approx(0.0, abs=1e-9)
+    turned = DriftDamper(0.1, 1.0, leak_time_s=1e9)  # heading 90 deg: world +x is the right
+    for _ in range(250):
+        roll, pitch = turned.update(tuple(quaternion_from_euler(0, 0, math.pi / 2)),
+                                    (0.0, -0.5, GRAVITY), 0.004)
+    assert roll == pytest.approx(-0.05, rel=0.01) and pitch == pytest.approx(0.0, abs=1e-6)
+
+
+def imu(k, accel_z=GRAVITY):
+    return ImuSample(k * PERIOD_NS, level(), (0.0, 0.0, 0.0), (0.0, 0.0, accel_z))
+
+
+@pytest.fixture
+def hover(postures, robot_model):
+    return TvcController({'joint_states_timeout_s': 0.0}, postures, robot_model)
+
+
+def test_the_hover_mission_needs_a_range_and_fails_safe_when_it_stops(hover):
+    hover.update(imu(0), 0)
+    assert hover.arm(True, 0) == (
+        False, 'no altimeter/range reading yet: the hover mission needs the rangefinder')
+    hover.range_received(0, 0.6)
+    hover.update(imu(1), PERIOD_NS)
+    assert hover.arm(True, PERIOD_NS) == (True, 'armed')
+    hover.takeoff()
+    k = 2
+    while not hover.status.airborne:
+        hover.range_received(k * PERIOD_NS, 0.6)
+        hover.update(imu(k, GRAVITY + 3.0), k * PERIOD_NS)
+        k += 1
+    assert hover.status.height_setpoint_m is not None
+    last_range = (k - 1) * PERIOD_NS
+    while hover.status.phase == Phase.TAKEOFF:
+        hover.update(imu(k), k * PERIOD_NS)
+        assert k * PERIOD_NS - last_range <= 0.3e9 + PERIOD_NS, 'no failsafe'
+        k += 1
+    assert hover.status.phase == Phase.FAILSAFE
+    assert hover.status.reason.startswith('failsafe: no altimeter/range reading for 30')
+
+
+def test_thrust_allocation_keeps_the_differences_under_the_fans_limit(hover):
+    hover.thrust_n = 49.0
+    hover.status.roll_differential_n, hover.status.pitch_trim_n = -4.0, 3.0
+    thrusts = hover._fan_thrusts()
+    assert max(thrusts.values()) <= 50.0
+    left, right = thrusts[contract.LEFT_FOOT_FAN], thrusts[contract.RIGHT_FOOT_FAN]
+    front, rear = thrusts[contract.WAIST_FRONT_FAN], thrusts[contract.WAIST_REAR_FAN]
+    assert (left - right) / 2 == pytest.approx(-4.0)
+    assert (front - rear) / 2 == pytest.approx(3.0)
+    hover.thrust_n = 0.0  # no thrust, no difference: a difference never starts a fan
+    assert set(hover._fan_thrusts().values()) == {0.0}
+
+
+@pytest.mark.slow
+def test_the_hover_mission_offline_climbs_holds_lands_and_disarms():
+    from jethr2_trials.offline import fly
+    trial = fly('pitch_yaw', 12.0, seed=7, control={'mission': 'hover'})
+    status = trial.controller.status
+    assert status.phase == Phase.DISARMED and status.reason.startswith('landed: touched down')
+    liftoff = trial.liftoff_t
+    touchdown = (status.touchdown_stamp_ns - trial.controller._takeoff_stamp_ns) * 1e-9
+    near = np.nonzero(np.abs(trial.height - 1.0) <= 0.05)[0]
+    assert trial.t[near[0]] - liftoff <= 4.0
+    hold = (trial.t >= trial.t[near[0]]) & (trial.t <= trial.t[near[0]] + 3.0)
+    assert np.sqrt(np.mean((trial.height[hold] - 1.0) ** 2)) <= 0.05
+    flight = (trial.t >= liftoff + 1.0) & (trial.t <= touchdown)
+    assert np.abs(trial.roll[flight]).max() <= 2.0
+    assert np.abs(trial.pitch[flight]).max() <= 2.0
+    assert np.abs(trial.yaw[flight]).max() <= 5.0
+    assert trial.thrusts[-1].max() == 0.0
