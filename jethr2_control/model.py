@@ -188,3 +188,60 @@ def pitch_torque_bounds(params: ForceModelParameters, method: str,
     best_max = max(feasible, key=lambda item: item[1][1])[0]
     best_min = min(feasible, key=lambda item: item[1][0])[0]
     return -_refine(lower_at, low, high, best_min), _refine(upper_at, low, high, best_max)
+
+
+ROLL_METHODS = ('dt', 'hip_roll')
+HIP_ROLL_STEP_RAD = math.radians(1.0)
+
+
+def _rot_x(phi: float) -> np.ndarray:
+    c, s = math.cos(phi), math.sin(phi)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+def _fan_roll_terms(model: RobotModel, joints: dict[str, float],
+                    body_roll: float) -> tuple[np.ndarray, np.ndarray]:
+    """Per fan (contract.FAN_NAMES order): roll torque about the CoM and world-vertical
+    force per newton of thrust, from the URDF's kinematics (the CoM moves with the legs)."""
+    com = model.center_of_mass(joints)
+    torque, lift = [], []
+    for fan in contract.FAN_NAMES:
+        t = model.link_transform(fan, joints)
+        axis = t[:3, 2]
+        torque.append(float(np.cross(t[:3, 3] - com, axis)[0]))
+        lift.append(float((_rot_x(body_roll) @ axis)[2]))
+    return np.array(torque), np.array(lift)
+
+
+def roll_torque_bounds(model: RobotModel, posture: Posture, method: str,
+                       body_roll: float) -> Optional[Range]:
+    """(tau_min, tau_max) of the roll torque about the CoM [N m, + left side up], under the
+    constraints of Fig. 5 (world-vertical thrust >= Mg, fans 0-50 N, joint limits), or
+    None when nothing holds the weight.
+
+    dt: the posture as it stands, all four thrusts free (the foot fans sit at +-L_f/2).
+    hip_roll: one hip rolled outward within its limits (both hips roll only outward), the
+    waist fans equal and the foot fans equal, as the paper's TVC keeps its thrusts; the
+    torque includes the shift of the CoM as the 5 kg leg swings out."""
+    need = model.total_mass * GRAVITY
+    if method == 'dt':
+        torque, lift = _fan_roll_terms(model, posture.joint_positions, body_roll)
+        r = _linear_program_range(list(torque), list(lift), need, MAX_FAN_THRUST_N)
+        return None if r is None else (float(r[0]), float(r[1]))
+    if method != 'hip_roll':
+        raise ValueError(f'method must be one of {ROLL_METHODS}, not {method!r}')
+    ranges = []
+    for leg in contract.LEGS:
+        joint = f'{leg}_hip_roll'
+        low, high = model.limits(joint)
+        for phi in np.arange(low, high + HIP_ROLL_STEP_RAD / 2, HIP_ROLL_STEP_RAD):
+            joints = {**posture.joint_positions, joint: float(phi)}
+            torque, lift = _fan_roll_terms(model, joints, body_roll)
+            pairs = ([0, 1], [2, 3])  # waist fans, foot fans: each pair at one thrust
+            r = _linear_program_range([torque[p].sum() for p in pairs],
+                                      [lift[p].sum() for p in pairs], need, MAX_FAN_THRUST_N)
+            if r is not None:
+                ranges.append(r)
+    if not ranges:
+        return None
+    return float(min(r[0] for r in ranges)), float(max(r[1] for r in ranges))

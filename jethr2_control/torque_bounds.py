@@ -1,8 +1,12 @@
 """torque_bounds: the pitch-torque bounds of thrust difference (dt) and thrust vectoring
-(tvc) about the CoM for a takeoff posture and body pitch (paper, Fig. 5 and Table 3).
+(tvc) about the CoM for a takeoff posture and body pitch (paper, Fig. 5 and Table 3), and
+with --axis roll the roll-torque bounds of the foot fans' thrust difference (dt) and of
+vectoring a foot fan sideways with its hip roll joint (hip_roll), against body roll.
 
   torque_bounds --posture P1 --method tvc --pitch-deg 5 [--waist-fan-spacing M] [--json]
   torque_bounds --plot fig5.png [--waist-fan-spacing M]
+  torque_bounds --axis roll --posture P1 --method hip_roll --roll-deg 10 [--json]
+  torque_bounds --axis roll --plot roll_bounds.png
 """
 import argparse
 import json
@@ -11,7 +15,13 @@ import sys
 
 import numpy as np
 
-from jethr2_control.model import METHODS, ForceModelParameters, pitch_torque_bounds
+from jethr2_control.model import (
+    METHODS,
+    ROLL_METHODS,
+    ForceModelParameters,
+    pitch_torque_bounds,
+    roll_torque_bounds,
+)
 from jethr2_msgs_py import resources
 from jethr2_msgs_py.robot_model import RobotModel, load_postures
 
@@ -25,6 +35,16 @@ def parameters(posture, waist_fan_spacing=None):
     return ForceModelParameters.from_robot(model, postures[posture], waist_fan_spacing)
 
 
+def roll_table():
+    """{posture: {method: [(roll_deg, tau_min, tau_max), ...]}} over the plot's angles."""
+    postures, _ = load_postures(resources.config_path('postures.yaml'))
+    model = RobotModel.from_file(resources.urdf_path())
+    return {posture: {method: [(deg, *roll_torque_bounds(model, postures[posture], method,
+                                                         math.radians(deg)))
+                               for deg in PLOT_PITCH_DEG] for method in ROLL_METHODS}
+            for posture in POSTURES}
+
+
 def bounds_table(waist_fan_spacing=None):
     """{posture: {method: [(pitch_deg, tau_min, tau_max), ...]}} over the plot's pitches."""
     table = {}
@@ -35,23 +55,25 @@ def bounds_table(waist_fan_spacing=None):
     return table
 
 
-def plot(path, table):
+def plot(path, table, axis='pitch'):
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
     figure, axes = plt.subplots(1, len(table), figsize=(13, 4.2), sharey=True)
     for ax, (posture, methods) in zip(axes, table.items()):
-        for method, colour in zip(METHODS, ('tab:orange', 'tab:blue')):
+        for method, colour in zip(methods, ('tab:orange', 'tab:blue')):
             pitch, low, high = np.array(methods[method]).T
             ax.fill_between(pitch, low, high, alpha=0.25, color=colour)
             ax.plot(pitch, high, color=colour, label=f'{method.upper()} max')
             ax.plot(pitch, low, '--', color=colour, label=f'{method.upper()} min')
         ax.set_title(f'{posture}')
-        ax.set_xlabel('body pitch [deg] (+ nose down)')
+        ax.set_xlabel(f'body {axis} [deg] ' + ('(+ nose down)' if axis == 'pitch'
+                                                 else '(+ left side up)'))
         ax.grid(alpha=0.3)
-    axes[0].set_ylabel('pitch torque about the CoM [N m] (+ nose down)')
+    axes[0].set_ylabel(f'{axis} torque about the CoM [N m]')
     axes[0].legend(loc='lower left', fontsize=8)
-    figure.suptitle('Pitch-torque bounds, vertical thrust >= Mg (paper Fig. 5)')
+    figure.suptitle(f'{axis.capitalize()}-torque bounds, vertical thrust >= Mg'
+                    + (' (paper Fig. 5)' if axis == 'pitch' else ''))
     figure.tight_layout()
     figure.savefig(path, dpi=120)
     plt.close(figure)
@@ -71,11 +93,25 @@ def ratio_lines(table):
     return lines
 
 
+def roll_lines(table):
+    lines = ['posture  roll[deg]        DT [N m]    hip roll [N m]']
+    for posture, methods in table.items():
+        for (deg, dt_min, dt_max), (_, hr_min, hr_max) in zip(methods['dt'],
+                                                              methods['hip_roll']):
+            if deg in (-30, -15, 0, 15, 30):
+                lines.append(f'{posture:7}  {deg:9.1f}  {dt_min:6.2f} .. {dt_max:5.2f}  '
+                             f'{hr_min:7.2f} .. {hr_max:5.2f}')
+    return lines
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--axis', choices=('pitch', 'roll'), default='pitch')
     parser.add_argument('--posture', choices=POSTURES, default='P1')
-    parser.add_argument('--method', choices=METHODS, default='tvc')
+    parser.add_argument('--method', choices=METHODS + ROLL_METHODS,
+                        help='pitch: dt or tvc (default tvc); roll: dt or hip_roll (default dt)')
     parser.add_argument('--pitch-deg', type=float, default=0.0)
+    parser.add_argument('--roll-deg', type=float, default=0.0)
     parser.add_argument('--waist-fan-spacing', type=float, metavar='M',
                         help='L in m (default: the URDF waist-fan spacing)')
     parser.add_argument('--json', action='store_true', help='print {"tau_min", "tau_max"}')
@@ -83,22 +119,47 @@ def main(argv=None):
     args = parser.parse_args(argv)
     if args.waist_fan_spacing is not None and not 0 < args.waist_fan_spacing < 5:
         parser.error('--waist-fan-spacing must be between 0 and 5 m')
+    if args.axis == 'roll':
+        return roll_main(parser, args)
+    method = args.method or 'tvc'
+    if method not in METHODS:
+        parser.error(f'--method for the pitch axis is one of {", ".join(METHODS)}')
     if args.plot:
         table = bounds_table(args.waist_fan_spacing)
         plot(args.plot, table)
         print('\n'.join(ratio_lines(table)))
         print(f'figure: {args.plot}')
         return 0
-    bounds = pitch_torque_bounds(parameters(args.posture, args.waist_fan_spacing), args.method,
+    bounds = pitch_torque_bounds(parameters(args.posture, args.waist_fan_spacing), method,
                                  math.radians(args.pitch_deg))
+    return print_bounds(args, method, args.pitch_deg, bounds)
+
+
+def roll_main(parser, args):
+    method = args.method or 'dt'
+    if method not in ROLL_METHODS:
+        parser.error(f'--method for the roll axis is one of {", ".join(ROLL_METHODS)}')
+    if args.plot:
+        table = roll_table()
+        plot(args.plot, table, 'roll')
+        print('\n'.join(roll_lines(table)))
+        print(f'figure: {args.plot}')
+        return 0
+    postures, _ = load_postures(resources.config_path('postures.yaml'))
+    model = RobotModel.from_file(resources.urdf_path())
+    bounds = roll_torque_bounds(model, postures[args.posture], method, math.radians(args.roll_deg))
+    return print_bounds(args, method, args.roll_deg, bounds)
+
+
+def print_bounds(args, method, angle_deg, bounds):
     if bounds is None:
-        print(f'no thrust holds the weight at {args.pitch_deg} deg', file=sys.stderr)
+        print(f'no thrust holds the weight at {angle_deg} deg', file=sys.stderr)
         return 1
     tau_min, tau_max = (round(v, 2) for v in bounds)
     if args.json:
         print(json.dumps({'tau_min': tau_min, 'tau_max': tau_max}))
     else:
-        print(f'{args.posture} {args.method} at {args.pitch_deg} deg: '
+        print(f'{args.posture} {args.axis} {method} at {angle_deg} deg: '
               f'{tau_min} ... {tau_max} N m')
     return 0
 

@@ -1,5 +1,5 @@
 """The force model (eqs. 1-3) against hand-worked cases and an independent r x F sum, and
-the pitch-torque bounds against hand-worked and brute-force optima."""
+the pitch- and roll-torque bounds against hand-worked and brute-force optima."""
 import json
 import math
 
@@ -10,10 +10,12 @@ from jethr2_control import torque_bounds
 from jethr2_control.model import (
     GRAVITY,
     ForceModelParameters,
+    _fan_roll_terms,
     _tvc_range_at,
     net_wrench,
     pitch_torque,
     pitch_torque_bounds,
+    roll_torque_bounds,
 )
 
 SIMPLE = ForceModelParameters(mass=17.0, waist_fan_spacing=0.3, foot_fan_spacing=0.2,
@@ -147,3 +149,31 @@ def test_plot_writes_fig5_and_prints_ratios(tmp_path, capsys, monkeypatch):
     assert torque_bounds.main(['--plot', str(tmp_path / 'fig5.png')]) == 0
     assert (tmp_path / 'fig5.png').stat().st_size > 10_000
     assert 'TVC/DT max' in capsys.readouterr().out
+
+
+def test_roll_bounds_of_the_foot_fans_thrust_difference_by_hand(robot_model, postures):
+    """Level, the weight needs 166.8 N: waist fans and one foot fan at 50 N, the other foot
+    fan at the rest; the roll torque is L_f / 2 times the difference."""
+    weight = robot_model.total_mass * 9.81
+    low, high = roll_torque_bounds(robot_model, postures['P1'], 'dt', 0.0)
+    assert high == pytest.approx(0.1 * (50.0 - (weight - 150.0)), abs=1e-6)
+    assert low == pytest.approx(-high)
+    tilted = roll_torque_bounds(robot_model, postures['P1'], 'dt', math.radians(30))
+    assert tilted[1] < high  # tilted, more of the thrust goes to holding the weight
+    assert roll_torque_bounds(robot_model, postures['P1'], 'dt', math.radians(60)) is None
+
+
+def test_a_hip_rolled_outward_rolls_the_body_the_other_way(robot_model, postures):
+    """The swung-out leg moves the CoM towards it further than the tilted thrust pushes
+    back: the left hip rolled out makes a negative roll torque (README, roll control)."""
+    joints = dict(postures['P1'].joint_positions)
+    joints['left_hip_roll'] = math.radians(10)
+    torque, _ = _fan_roll_terms(robot_model, joints, 0.0)
+    assert torque.sum() * 41.7 == pytest.approx(-1.9, abs=0.1)
+
+
+def test_torque_bounds_roll_cli(capsys):
+    assert torque_bounds.main(['--axis', 'roll', '--method', 'dt', '--json']) == 0
+    assert json.loads(capsys.readouterr().out) == {'tau_min': -3.32, 'tau_max': 3.32}
+    with pytest.raises(SystemExit):
+        torque_bounds.main(['--axis', 'roll', '--method', 'tvc'])
