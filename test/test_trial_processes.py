@@ -16,6 +16,8 @@ import pytest
 from rosbags.highlevel import AnyReader
 
 from jethr2_msgs_py import contract
+from jethr2_msgs_py.params import defaults
+from jethr2_sim.physics import PLANT_PARAMETERS
 from jethr2_trials.takeoff_trial import TrialError, run_trial
 
 pytestmark = pytest.mark.slow  # processes of many seconds: `pytest -m "not slow"` skips them
@@ -65,9 +67,11 @@ def test_pitch_yaw_trial_flies_records_and_reproduces(tmp_path):
     assert json.loads((tmp_path / 'a' / 'metrics.json').read_text()) == metrics
     with AnyReader([bag]) as reader:
         counts = {c.topic: c.msgcount for c in reader.connections}
+    range_rate_hz = defaults(PLANT_PARAMETERS)['range_rate_hz']
     for topic in contract.RECORDED_TOPICS:
-        if topic not in contract.LATCHED_TOPICS:
-            assert counts[f'/{topic}'] >= 3.0 * 250, topic  # every sample of 3 s at 250 Hz
+        if topic not in contract.LATCHED_TOPICS:  # every sample of 3 s, at 250 Hz or 100 Hz
+            rate_hz = range_rate_hz if topic == contract.TOPIC_RANGE else 250
+            assert counts[f'/{topic}'] >= 3.0 * rate_hz, topic
     again, _ = run_trial('pitch_yaw', 3.0, tmp_path / 'b', seed=0, env=env)
     for run in (again, metrics):
         del run['real_time_factor']  # wall-clock speed, the one thing that may differ
