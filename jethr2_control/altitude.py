@@ -140,9 +140,11 @@ class HeightLoop:
         self.integral = 0.0
         self.saturated = 0
 
-    def acceleration(self, height_error: float, climb_rate_error: float, dt: float) -> float:
-        """Vertical acceleration asked for [m/s^2]; errors are setpoint minus estimate."""
-        step = self.ki * height_error * dt
+    def acceleration(self, height_error: float, climb_rate_error: float, dt: float,
+                     integrate: bool = True) -> float:
+        """Vertical acceleration asked for [m/s^2]; errors are setpoint minus estimate.
+        integrate=False holds the I term (the climb, whose lag is no steady error)."""
+        step = self.ki * height_error * dt if integrate else 0.0
         if not (self.saturated > 0 and step > 0 or self.saturated < 0 and step < 0):
             self.integral = max(-self.integral_limit,
                                 min(self.integral_limit, self.integral + step))

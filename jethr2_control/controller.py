@@ -21,6 +21,7 @@ from jethr2_control.altitude import (
 )
 from jethr2_control.attitude import FootPitch, RollLaw, TvcAttitudeLaw, clamp, euler_rates
 from jethr2_control.drift import DriftDamper
+from jethr2_control.model import ForceModelParameters, pitch_torque
 from jethr2_control.takeoff import (
     GRAVITY,
     GroundClearance,
@@ -94,9 +95,9 @@ PARAMETERS = (
               0.0, 1000.0),
     ParamSpec('max_pitch_trim_n', 8.0, 'limit of the waist-fan thrust difference (front - '
               'rear) / 2 [N]', 0.0, 25.0),
-    ParamSpec('drift_gain', 0.1, 'hover mission: body lean against the horizontal velocity '
+    ParamSpec('drift_gain', 0.15, 'hover mission: body lean against the horizontal velocity '
               'integrated from the IMU [rad/(m/s)]; 0 = off', 0.0, 1.0),
-    ParamSpec('max_lean_deg', 1.5, 'largest lean the drift damping asks for [deg]', 0.0, 15.0),
+    ParamSpec('max_lean_deg', 1.6, 'largest lean the drift damping asks for [deg]', 0.0, 15.0),
     ParamSpec('height_kp', 6.0, 'vertical acceleration per height error [1/s^2]', 0.0, 100.0),
     ParamSpec('height_kd', 4.0, 'vertical acceleration per climb-rate error [1/s]', 0.0, 50.0),
     ParamSpec('height_ki', 4.0, 'vertical acceleration per integrated height error [1/s^3]',
@@ -226,6 +227,10 @@ class TvcController:
                                       cfg['height_integral_limit_m_s2'])
         sensor = model.link_transform(contract.RANGE_FRAME, {})
         self.rangefinder = RangefinderMount(tuple(sensor[:3, 3]), tuple(sensor[:3, 0]))
+        force_model = ForceModelParameters.from_robot(model, self.posture)
+        self._trim_per_newton = pitch_torque(force_model, 1.0, 1.0, 1.0, 1.0, 0.0, 0.0) / (
+            force_model.waist_fan_spacing)
+        self._trim_learned_n = 0.0
         self.drift = DriftDamper(cfg['drift_gain'], math.radians(cfg['max_lean_deg']))
         self.profile = ThrustProfile(cfg['takeoff_thrust_n'], cfg['thrust_ramp_time_s'])
         self.liftoff = LiftoffDetector(cfg['liftoff_accel_margin_m_s2'],
@@ -241,6 +246,7 @@ class TvcController:
         self._hover_since_ns: Optional[int] = None
         self._touchdown_since_ns: Optional[int] = None
         self._ranges: list[tuple[int, float]] = []  # (stamp, distance) not yet fused
+        self._newest_range_ns = -1
         self._yaw_setpoint = 0.0
         self._beyond_limit_since: Optional[int] = None
         self._feet = (0.0, 0.0)  # last foot pitch commands, base_link [rad]
@@ -281,6 +287,7 @@ class TvcController:
         self.law.reset()
         self.roll_law.reset()
         self.height_loop.reset()
+        self._trim_learned_n = 0.0
         self.height.set_reference_here()
         self.status.height_setpoint_m = None
         self.status.touchdown_stamp_ns = None
@@ -308,7 +315,11 @@ class TvcController:
     def range_received(self, stamp_ns: int, distance_m: float) -> None:
         """A rangefinder reading (REP-117: +-inf or NaN = no reading). It is fused at the
         first IMU sample stamped at or after it, so that the order in which the two
-        streams arrive does not matter."""
+        streams arrive does not matter. A reading not newer than the last one (a lockstep
+        resend) is a repeat and ignored."""
+        if stamp_ns <= self._newest_range_ns:
+            return
+        self._newest_range_ns = stamp_ns
         self._ranges.append((stamp_ns, distance_m))
         del self._ranges[:-100]  # a stalled IMU must not grow the queue without end
 
@@ -369,17 +380,28 @@ class TvcController:
                 self.status.roll_differential_n = self.roll_law.update(
                     roll - roll_setpoint, roll_rate, dt)
             if self._hovering_mission():
-                # the waist fans' thrust difference slowly takes over what the feet's common
-                # pitch holds, so that in a steady hover the feet hang nearly flat
-                self.status.pitch_trim_n = clamp(
-                    self.status.pitch_trim_n + self.config['pitch_trim_rate'] * foot.common * dt,
-                    -self.config['max_pitch_trim_n'], self.config['max_pitch_trim_n'])
+                # what the feet's common pitch still holds, the waist fans slowly learn
+                limit = self.config['max_pitch_trim_n']
+                self._trim_learned_n = clamp(
+                    self._trim_learned_n + self.config['pitch_trim_rate'] * foot.common * dt,
+                    -limit, limit)
             self.status.foot = foot
             reach = self._foot_reach()
             feet = (clamp(foot.left, -reach, reach), clamp(foot.right, -reach, reach))
         self._feet = feet
+        if self._hovering_mission() and self.status.phase in (
+                Phase.TAKEOFF, Phase.HOVER, Phase.LANDING):
+            self.status.pitch_trim_n = self._pitch_trim()
         self._commands = self._make_commands(sample.stamp_ns, feet)
         return self._commands
+
+    def _pitch_trim(self) -> float:
+        """Waist-fan thrust difference (front - rear) / 2 [N] that carries the pitch torque
+        of four equal fans on flat feet (the model's CoM ahead of the thrust centre), plus
+        what was learned in the air, so that the feet hang nearly flat: pitched feet push
+        the robot forward, and strike the ground toe first."""
+        limit = self.config['max_pitch_trim_n']
+        return clamp(self._trim_per_newton * self.thrust_n + self._trim_learned_n, -limit, limit)
 
     def check_watchdog(self, now_ns: int) -> Optional[Commands]:
         """Called by a timer. On IMU silence, the failsafe ramps thrust down on its own
@@ -558,7 +580,8 @@ class TvcController:
                 self._touchdown_feet = self._feet
         loop = self.height_loop
         accel = self._accel_asked = loop.acceleration(
-            status.height_setpoint_m - self.height.height, climb - self.height.climb_rate, dt)
+            status.height_setpoint_m - self.height.height, climb - self.height.climb_rate, dt,
+            integrate=status.phase != Phase.TAKEOFF)
         per_fan = collective_thrust(self.model.total_mass, accel,
                                     self._lift_per_newton(sample)) / len(contract.FAN_NAMES)
         # attitude first: the foot fans keep the roll difference's headroom (_fan_thrusts)

@@ -13,7 +13,7 @@ from jethr2_msgs_py.rotations import rotation_matrix
 
 
 class DriftDamper:
-    def __init__(self, gain_rad_per_m_s: float, max_lean_rad: float, leak_time_s: float = 10.0):
+    def __init__(self, gain_rad_per_m_s: float, max_lean_rad: float, leak_time_s: float = 60.0):
         self.gain = gain_rad_per_m_s
         self.max_lean = max_lean_rad
         self.leak_time_s = leak_time_s

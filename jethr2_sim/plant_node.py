@@ -70,6 +70,7 @@ class SimPlantNode(Node):
                            round(values['lockstep_timeout_s'] * 1e9))
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._last_sample = None
+        self._last_range = None
 
         pub = qos.PUBLISH
         # Latched, so a late joiner learns the sim time even while the plant is paused.
@@ -182,9 +183,9 @@ class SimPlantNode(Node):
         physics = self.physics
         stamp = time_from_ns(physics.time_ns)
         self.clock_pub.publish(ClockMsg(clock=stamp))
-        if not resend:
-            # before the IMU sample, so that it is in when the sample that fuses it comes
-            self._publish_range()
+        # before the IMU sample, so that it is in when the sample that fuses it comes; a
+        # resend repeats the last reading too (a controller that joined late needs one)
+        self._publish_range(resend)
         if sample is not None:
             self.imu_pub.publish(imu_to_msg(sample))
             self._last_sample = sample
@@ -196,13 +197,18 @@ class SimPlantNode(Node):
             self.fan_pub.publish(fan_thrusts_msg(physics.time_ns, physics.fan_thrusts()))
             self.odom_pub.publish(odometry_msg(physics.body_state()))
 
-    def _publish_range(self):
+    def _publish_range(self, resend):
         """When the rangefinder has a reading (100 Hz beside a 250 Hz IMU)."""
+        if resend:
+            if self._last_range is not None:
+                self.range_pub.publish(self._last_range)
+            return
         distance = self.physics.range_due()
         if distance is not None:
             cfg = self.physics.config
-            self.range_pub.publish(range_msg(self.physics.time_ns, distance, cfg.range_min_m,
-                                             cfg.range_max_m, contract.RANGE_FIELD_OF_VIEW_RAD))
+            self._last_range = range_msg(self.physics.time_ns, distance, cfg.range_min_m,
+                                         cfg.range_max_m, contract.RANGE_FIELD_OF_VIEW_RAD)
+            self.range_pub.publish(self._last_range)
 
     def publish_diagnostics(self):
         rejected = self.counters['rejected_joint_commands'] + self.counters['rejected_fan_commands']

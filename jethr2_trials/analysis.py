@@ -21,6 +21,9 @@ from jethr2_msgs_py.rotations import euler_from_quaternion, rotation_matrix, wra
 
 LIFTOFF_HEIGHT_M = 0.01  # ground-truth climb that counts as liftoff
 PHENOMENA_WINDOW_S = 1.5  # the paper's dive and spin show within this after liftoff
+# the soles touch a little above the standing height: in the air the legs' position loops
+# carry no weight, standing they give under it by about 1-2 cm
+TOUCHDOWN_HEIGHT_M = 0.03
 HOVER_BAND_M = 0.05  # "within 5 cm of the hover height"
 ANGLES = ('roll', 'pitch', 'yaw')
 
@@ -166,8 +169,9 @@ def compute_metrics(trial, duration_s=None, hover_height_m=None, hover_time_s=No
 def hover_metrics(trial, lift_t, ground, attitude_t, degrees, hover_height_m, hover_time_s):
     """From ground truth: when the height first came within HOVER_BAND_M of hover_height_m
     (after liftoff), the RMS height error over the hover_time_s that follow, the touchdown
-    (the first return below LIFTOFF_HEIGHT_M after that) and its vertical speed, and the
-    largest |roll|, |pitch|, |yaw| from 1 s after liftoff to touchdown."""
+    (the first return within TOUCHDOWN_HEIGHT_M of the standing height after that) and the
+    vertical speed of the 0.1 s before it, and the largest |roll|, |pitch|, |yaw| from 1 s
+    after liftoff to touchdown."""
     t, height = trial.height.t, trial.height.values - ground
     metrics = dict.fromkeys(('time_to_hover_height_s', 'hover_rms_height_error_m',
                              'touchdown_time_s', 'touchdown_vertical_speed_m_s',
@@ -180,13 +184,13 @@ def hover_metrics(trial, lift_t, ground, attitude_t, degrees, hover_height_m, ho
     metrics['time_to_hover_height_s'] = reached_t - lift_t
     hold = (t >= reached_t) & (t <= reached_t + hover_time_s)
     metrics['hover_rms_height_error_m'] = float(np.sqrt(np.mean((height[hold] - hover_height_m) ** 2)))
-    down = np.nonzero((t > reached_t) & (height <= LIFTOFF_HEIGHT_M))[0]
+    down = np.nonzero((t > reached_t) & (height <= TOUCHDOWN_HEIGHT_M))[0]
     end_t = float(t[-1])
     if len(down):
         i = down[0]
         end_t = float(t[i])
         metrics['touchdown_time_s'] = end_t - lift_t
-        j = max(0, np.searchsorted(t, end_t - 0.04) - 1)  # over the last 40 ms of the descent
+        j = max(0, np.searchsorted(t, end_t - 0.1) - 1)
         metrics['touchdown_vertical_speed_m_s'] = float(
             abs(height[i] - height[j]) / max(t[i] - t[j], 1e-9))
     flight = (attitude_t >= lift_t + 1.0) & (attitude_t <= end_t)

@@ -232,9 +232,9 @@ def test_controller_survives_hostile_inputs_and_keeps_its_safe_state(ros_context
         joints.publish(joint_state_msg(0, contract.JOINT_NAMES,
                                        position=[0.0] * len(contract.JOINT_NAMES)))
         # the hover mission (the default) needs a height too; REP-117 no-readings first
-        for distance in (math.nan, -math.inf, math.inf, 0.6):
-            ranges.publish(range_msg(0, distance, contract.RANGE_MIN_M, contract.RANGE_MAX_M,
-                                     contract.RANGE_FIELD_OF_VIEW_RAD))
+        for stamp_ns, distance in enumerate((math.nan, -math.inf, math.inf, 0.6)):
+            ranges.publish(range_msg(stamp_ns, distance, contract.RANGE_MIN_M,
+                                     contract.RANGE_MAX_M, contract.RANGE_FIELD_OF_VIEW_RAD))
         good_sample()
         return spinner.call(arm, SetBool.Request(data=True)).success
     spinner.until(fresh_joints, 10.0, 'arming')

@@ -1,7 +1,10 @@
 """range_driver against the TFmini-S emulator on real pseudo-terminals: every distance
 code and range edge, corrupt frames and garbage, random bytes, an unplugged and replugged
-device, and a port that is not there."""
+device, and a port that is not there; and both as processes, as a user runs them."""
 import math
+import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -15,6 +18,7 @@ from jethr2_hw.tfmini.node import RangeDriverNode
 from jethr2_msgs_py import contract, qos
 from jethr2_sim.emulators.pty_device import PtyDevice
 from jethr2_sim.emulators.tfmini import TfminiEmulator
+from processes import stop
 from serial_devices import driver_on, missing_port_reported, unplug_and_replug
 
 # in range, the edges, too close, beyond 12 m, every documented code and an unknown one
@@ -115,3 +119,45 @@ def test_a_missing_port_reports_why(ros_context, spinner, tmp_path):
     spinner.add(range_driver(ros_context, tmp_path / 'absent', reconnect_period=0.1))
     listener = RangeListener(spinner.add(Node('listener', context=ros_context)))
     assert missing_port_reported(spinner, listener.diagnostics)
+
+
+@pytest.mark.slow  # two processes of seconds each
+def test_driver_and_emulator_as_processes_survive_corruption_and_an_unplug(
+        ros_context, spinner, tmp_path):
+    """As a user runs them: the emulator process sends 0.42 m with a fifth of the frames
+    corrupt and a fifth behind garbage; range_driver (a process) publishes only the intact
+    ones, counts the rest, reports the emulator's end as a lost device and takes the
+    restarted one back."""
+    link = tmp_path / 'tfmini'
+
+    def emulator():
+        return subprocess.Popen(
+            [sys.executable, '-m', 'jethr2_sim.emulators.tfmini', '--link', str(link),
+             '--corrupt', '0.2', '--garbage', '0.2', '--seed', '3'], env=os.environ,
+            stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    device = emulator()
+    driver = subprocess.Popen(
+        [sys.executable, '-m', 'jethr2_hw.tfmini.node', '--ros-args', '-p', f'port:={link}',
+         '-p', 'reconnect_period:=0.1', '-p', 'stale_timeout:=0.5'], env=os.environ,
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    try:
+        listener = RangeListener(spinner.add(Node('listener', context=ros_context)))
+
+        def count(key):
+            return int(listener.latest(key) or 0)
+        spinner.until(lambda: len(listener.ranges) >= 200 and count('checksum_failures') >= 20,
+                      60.0, lambda: f'200 readings and 20 corrupt frames counted: '
+                      f'{len(listener.ranges)}, {listener.latest("checksum_failures")}')
+        assert {m.range for m in listener.ranges} == {np.float32(0.42)}
+        assert {m.header.frame_id for m in listener.ranges} == {contract.RANGE_FRAME}
+        stop(device)  # unplugged
+        spinner.until(lambda: listener.diagnostics[-1].level == DiagnosticStatus.ERROR, 10.0,
+                      'an error once the device is gone')
+        before = len(listener.ranges)
+        device = emulator()
+        spinner.until(lambda: len(listener.ranges) > before + 50, 30.0, 'readings again')
+        spinner.until(lambda: count('reconnects') >= 1, 10.0, 'the reconnect counted')
+    finally:
+        stop(driver)
+        stop(device)
+    assert driver.returncode == 0
