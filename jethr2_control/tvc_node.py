@@ -56,7 +56,7 @@ class TvcControllerNode(Node):
         # before the IMU's: a range reading and the IMU sample that fuses it may come in one
         # wait, and the subscription made first is taken first
         self.create_subscription(
-            Range, contract.TOPIC_RANGE, self.on_range, qos.SENSOR_SUBSCRIBE)
+            Range, contract.TOPIC_RANGE, self.on_range, qos.RANGE_SUBSCRIBE)
         self.create_subscription(
             Imu, contract.TOPIC_IMU, self.on_imu, qos.SENSOR_SUBSCRIBE)
         self.create_subscription(

@@ -19,6 +19,10 @@ SENSOR_SUBSCRIBE = qos_profile_sensor_data
 # sample is answered: a best-effort reader that drops that one never sees the joints.
 STATES_SUBSCRIBE = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE)
+# The height estimate fuses every range reading by its stamp, and the hover mission fails
+# safe after range_timeout_s without one: a reader that may drop them (best effort, 5 deep,
+# a loaded executor) could end a flight that had its readings.
+RANGE_SUBSCRIBE = STATES_SUBSCRIBE
 # Commands must not be lost: lockstep simulation waits for them.
 COMMANDS = PUBLISH
 # A late joiner must still learn that the robot is e-stopped.

@@ -48,6 +48,8 @@ class PlantConfig:
     accel_bias_m_s2: float
     com_offset_m: tuple[float, float, float]
     ankle_position_error_deg: float
+    ankle_backlash_deg: float
+    joint_latency_s: float
     fan_thrust_error: dict[str, float]
     fan_spin_direction: dict[str, float]  # +1: rotor counter-clockwise about the fan's +z (thrust) axis
     fan_time_constant_s: float
@@ -80,6 +82,11 @@ PLANT_PARAMETERS = (
     ParamSpec('com_offset_m', [0.005, 0.0, 0.0], 'CoM error [x, y, z] against the URDF [m]'),
     ParamSpec('ankle_position_error_deg', 2.0, 'left minus right ankle angle at equal command '
               '[deg]', -20.0, 20.0),
+    ParamSpec('ankle_backlash_deg', 0.0, 'play of each ankle drive (the 28:50 belt): the foot '
+              'follows its command only once the command has moved through it [deg]',
+              0.0, 10.0),
+    ParamSpec('joint_latency_s', 0.0, 'delay from a joint command to the joint acting on it '
+              '(the CAN bus and the ODrive\'s loop) [s]', 0.0, 0.2),
     ParamSpec('fan_thrust_error', [0.01, -0.01, 0.003, -0.003],
               f'relative thrust error per fan, in the order {", ".join(contract.FAN_NAMES)}'),
     ParamSpec('fan_spin_direction', [1, -1, -1, 1],
@@ -202,7 +209,10 @@ class JetHR2Physics:
         self._base_inertial_pos, self._base_inertial_orn = dyn[3], dyn[4]
 
         self.joint_targets: dict[str, float] = {}
-        self.set_joint_targets(posture_joint_positions)
+        self._pending_targets: list[tuple[int, dict[str, float]]] = []
+        self._ankle_output: dict[str, float] = {}  # ankle angle the backlash holds [rad]
+        self.joint_targets.update(posture_joint_positions)
+        self._drive_joints(posture_joint_positions)
         self.fan_commands = {name: 0.0 for name in contract.FAN_NAMES}
         self.fans = FanModel(cfg.fan_time_constant_s, cfg.fan_thrust_error)
         self._place_standing(posture_joint_positions)
@@ -242,15 +252,31 @@ class JetHR2Physics:
 
     # -- inputs --------------------------------------------------------------------
     def set_joint_targets(self, targets: Mapping[str, float]) -> None:
-        """Position targets {joint: rad}; PyBullet keeps motor settings until changed."""
+        """Position targets {joint: rad}, acting after joint_latency_s."""
         self.joint_targets.update(targets)
+        self._pending_targets.append((self.time_ns + round(self.config.joint_latency_s * 1e9),
+                                      dict(targets)))
+        self._apply_due_targets()
+
+    def _apply_due_targets(self) -> None:
+        while self._pending_targets and self._pending_targets[0][0] <= self.time_ns:
+            self._drive_joints(self._pending_targets.pop(0)[1])
+
+    def _drive_joints(self, targets: Mapping[str, float]) -> None:
+        """PyBullet keeps motor settings until changed."""
         half_error = math.radians(self.config.ankle_position_error_deg) / 2
+        half_play = math.radians(self.config.ankle_backlash_deg) / 2
         for name, target in targets.items():
             joint = self.model.joints[name]
             if name == 'left_ankle_pitch':
                 target += half_error
             elif name == 'right_ankle_pitch':
                 target -= half_error
+            if name.endswith('_ankle_pitch') and half_play > 0.0:
+                # the foot stays where the play left it until the drive takes it up again
+                held = self._ankle_output.get(name, target)
+                target = max(target - half_play, min(target + half_play, held))
+                self._ankle_output[name] = target
             self._p.setJointMotorControl2(
                 self.robot, self.joint_index[name], pybullet.POSITION_CONTROL,
                 targetPosition=target, force=joint.effort, maxVelocity=joint.velocity,
@@ -272,6 +298,7 @@ class JetHR2Physics:
 
     def _physics_step(self) -> None:
         p, cfg = self._p, self.config
+        self._apply_due_targets()
         thrusts = self.fans.step(self.fan_commands, self.dt)
         links = p.getLinkStates(self.robot, self._fan_link_indices, computeForwardKinematics=True)
         for (name, thrust), link in zip(thrusts.items(), links):

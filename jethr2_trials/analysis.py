@@ -159,7 +159,6 @@ def compute_metrics(trial, duration_s=None, hover_height_m=None, hover_time_s=No
     window = t <= PHENOMENA_WINDOW_S
     metrics['pitch_max_within_1_5s_deg'] = float(degrees[1][window].max())
     metrics['yaw_abs_max_within_1_5s_deg'] = float(np.abs(degrees[2][window]).max())
-    metrics['final_fan_thrust_max_n'] = float(trial.fan_thrust.values[-1].max())
     if hover_height_m is not None and ground is not None:
         metrics.update(hover_metrics(trial, lift_t, ground, t + lift_t, degrees,
                                      hover_height_m, hover_time_s or 0.0))
@@ -167,16 +166,19 @@ def compute_metrics(trial, duration_s=None, hover_height_m=None, hover_time_s=No
 
 
 def hover_metrics(trial, lift_t, ground, attitude_t, degrees, hover_height_m, hover_time_s):
-    """From ground truth: when the height first came within HOVER_BAND_M of hover_height_m
+    """The last fan command's largest thrust (a landed robot's fans are at 0), and from
+    ground truth: when the height first came within HOVER_BAND_M of hover_height_m
     (after liftoff), the RMS height error over the hover_time_s that follow, the touchdown
     (the first return within TOUCHDOWN_HEIGHT_M of the standing height after that) and the
     vertical speed of the 0.1 s before it, and the largest |roll|, |pitch|, |yaw| from 1 s
     after liftoff to touchdown."""
     t, height = trial.height.t, trial.height.values - ground
-    metrics = dict.fromkeys(('time_to_hover_height_s', 'hover_rms_height_error_m',
+    metrics = dict.fromkeys(('final_fan_thrust_max_n', 'time_to_hover_height_s',
+                             'hover_rms_height_error_m',
                              'touchdown_time_s', 'touchdown_vertical_speed_m_s',
                              'roll_abs_max_flight_deg', 'pitch_abs_max_flight_deg',
                              'yaw_abs_max_flight_deg'))
+    metrics['final_fan_thrust_max_n'] = float(trial.fan_thrust.values[-1].max())
     near = np.nonzero((t >= lift_t) & (np.abs(height - hover_height_m) <= HOVER_BAND_M))[0]
     if not len(near):
         return metrics

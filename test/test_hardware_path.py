@@ -1,6 +1,7 @@
 """The unchanged tvc_controller on the hardware path: INS550 emulator -> imu_driver ->
-tvc_controller -> fan_bridge -> Maestro emulator, and odrive_bridge with emulated axes for
-joint_states and joint_commands.
+tvc_controller -> fan_bridge -> Maestro emulator, TFmini-S emulator -> range_driver (the
+hover mission, the controller's default, arms only with a height), and odrive_bridge with
+emulated axes for joint_states and joint_commands.
 
 One controller parameter differs from the defaults: imu_timeout_periods, 100 (400 ms, its
 maximum) instead of 3. With four busy Python processes on this 2-core machine the IMU stream
@@ -40,7 +41,7 @@ P1_KNEE_RAD = math.radians(75.266)  # config/postures.yaml
 
 
 def test_controller_drives_the_hardware_bridges(spinner, ros_context, tmp_path):
-    ins_link = tmp_path / 'ins550'
+    ins_link, range_link = tmp_path / 'ins550', tmp_path / 'tfmini'
     maestro_device = PtyDevice(tmp_path / 'maestro')
     maestro = MaestroEmulator(maestro_device)
     channel = f'hw-{uuid.uuid4().hex}'
@@ -55,6 +56,10 @@ def test_controller_drives_the_hardware_bridges(spinner, ros_context, tmp_path):
                                   stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
                  for command in (('jethr2_sim.emulators.ins550', '--link', str(ins_link)),
                                  ('jethr2_hw.ins550.node', '--ros-args', '-p', f'port:={ins_link}',
+                                  '-p', 'reconnect_period:=0.1'),
+                                 ('jethr2_sim.emulators.tfmini', '--link', str(range_link),
+                                  '--distance-cm', '60'),
+                                 ('jethr2_hw.tfmini.node', '--ros-args', '-p', f'port:={range_link}',
                                   '-p', 'reconnect_period:=0.1'),
                                  ('jethr2_control.tvc_node', '--ros-args',
                                   '-p', 'imu_timeout_periods:=100.0'))]

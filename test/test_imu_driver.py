@@ -74,10 +74,13 @@ def test_corrupt_frames_are_dropped_and_every_valid_one_published(
     valid = set(emulator.sent_valid)
     spinner.until(lambda: {frame_index(m) for m in listener.imu} >= valid, 10.0,
                   'every valid frame')
+    # a corrupt frame after the last valid one may still be in the driver's read
+    spinner.until(lambda: node.parser.checksum_failures >= len(emulator.sent_corrupt), 10.0,
+                  lambda: f'{len(emulator.sent_corrupt)} checksum failures counted: '
+                  f'{node.parser.checksum_failures}')
     received = [frame_index(m) for m in listener.imu]
     assert len(emulator.sent_corrupt) >= 10 and emulator.garbage_bytes > 0
     assert set(received) == valid and len(received) == len(valid)  # no corrupt one, no dup
-    assert node.parser.checksum_failures >= len(emulator.sent_corrupt)
     assert node.parser.bytes_discarded >= emulator.garbage_bytes
     msg = listener.imu[-1]
     assert msg.header.frame_id == 'imu_link'
