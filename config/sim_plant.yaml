@@ -13,6 +13,7 @@ sim_plant:
     lockstep_resend_s: 0.05
     lockstep_timeout_s: 2.0
     joint_limit_tolerance_rad: 0.001
+    build: nominal
     physics_rate_hz: 500.0
     imu_rate_hz: 250.0
     imu_latency_s: 0.004
@@ -23,6 +24,9 @@ sim_plant:
     accel_bias_m_s2: 0.02
     com_offset_m: [0.005, 0.0, 0.0]
     ankle_position_error_deg: 2.0
+    ankle_backlash_deg: 0.0
+    foot_fan_tilt_deg: 0.0
+    joint_latency_s: 0.0
     fan_thrust_error: [0.01, -0.01, 0.003, -0.003]
     fan_spin_direction: [1, -1, -1, 1]
     fan_time_constant_s: 0.08

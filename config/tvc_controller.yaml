@@ -28,9 +28,9 @@ tvc_controller:
     roll_ki: 40.0
     max_roll_differential_n: 8.0
     pitch_trim_rate: 40.0
-    max_pitch_trim_n: 8.0
-    drift_gain: 0.1
-    max_lean_deg: 1.5
+    max_pitch_trim_n: 10.0
+    drift_gain: 0.15
+    max_lean_deg: 1.6
     height_kp: 6.0
     height_kd: 4.0
     height_ki: 4.0

@@ -93,7 +93,7 @@ PARAMETERS = (
               'trim over from the feet, waist thrust difference per second per radian of '
               'common foot pitch [N/(s rad)]; the feet then touch down nearly flat; 0 = off',
               0.0, 1000.0),
-    ParamSpec('max_pitch_trim_n', 8.0, 'limit of the waist-fan thrust difference (front - '
+    ParamSpec('max_pitch_trim_n', 10.0, 'limit of the waist-fan thrust difference (front - '
               'rear) / 2 [N]', 0.0, 25.0),
     ParamSpec('drift_gain', 0.15, 'hover mission: body lean against the horizontal velocity '
               'integrated from the IMU [rad/(m/s)]; 0 = off', 0.0, 1.0),
@@ -354,6 +354,8 @@ class TvcController:
         vertical = (rotation_matrix(sample.orientation)
                     @ np.asarray(sample.linear_acceleration))[2]
         self._update_height(sample, vertical, dt)
+        if self.status.phase in (Phase.DISARMED, Phase.ARMED):  # standing, no thrust yet
+            self.drift.calibrate(sample.orientation, sample.linear_acceleration, dt)
         self._check_attitude_limit(roll, pitch, sample.stamp_ns)
         self._check_range(sample.stamp_ns)
         self._update_thrust(sample, vertical, dt)

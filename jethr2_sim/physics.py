@@ -49,6 +49,7 @@ class PlantConfig:
     com_offset_m: tuple[float, float, float]
     ankle_position_error_deg: float
     ankle_backlash_deg: float
+    foot_fan_tilt_deg: float
     joint_latency_s: float
     fan_thrust_error: dict[str, float]
     fan_spin_direction: dict[str, float]  # +1: rotor counter-clockwise about the fan's +z (thrust) axis
@@ -67,7 +68,26 @@ class PlantConfig:
         return plant_config({**defaults(PLANT_PARAMETERS), **overrides})
 
 
+# As-built error sets. nominal: the parameters' defaults, the robot close to its model.
+# paper: calibrated to the paper's flights with both loops on (pitch settling near 5 deg,
+# mean foot pitch near 25 deg, about 1 m at 2 s after liftoff; README, "The paper build"):
+# the CoM 36 mm ahead of the model (the paper's own suspicion: "the anterior-posterior
+# asymmetry of the center of mass"), fans 3 % stronger than their curves (the nominal
+# +-1 % spread kept), the left ankle 3 deg ahead of the right (the paper's fast spin
+# without yaw control) and 1.5 deg of play in each ankle's belt drive. A build sets these
+# parameters where they are left at their nominal defaults; one given explicitly still wins.
+BUILDS: dict[str, dict[str, Any]] = {
+    'nominal': {},
+    'paper': {'com_offset_m': [0.036, 0.0, 0.0],
+              'fan_thrust_error': [0.04, 0.02, 0.033, 0.027],
+              'ankle_position_error_deg': 3.0,
+              'ankle_backlash_deg': 1.5},
+}
+
 PLANT_PARAMETERS = (
+    ParamSpec('build', 'nominal', 'as-built error set the other error parameters start from '
+              '(BUILDS): nominal, or paper (calibrated to the paper\'s flights)',
+              choices=tuple(BUILDS)),
     ParamSpec('physics_rate_hz', 500.0, 'physics steps per second', 100.0, 5000.0),
     ParamSpec('imu_rate_hz', 250.0, 'IMU sample rate (the INS550 gives 250 Hz)', 10.0, 1000.0),
     ParamSpec('imu_latency_s', 0.004, 'delay from measurement to publication [s]', 0.0, 0.1),
@@ -85,6 +105,10 @@ PLANT_PARAMETERS = (
     ParamSpec('ankle_backlash_deg', 0.0, 'play of each ankle drive (the 28:50 belt): the foot '
               'follows its command only once the command has moved through it [deg]',
               0.0, 10.0),
+    ParamSpec('foot_fan_tilt_deg', 0.0, 'the foot fans\' thrust axis against the foot\'s '
+              'normal, about the foot\'s y axis, + as a foot pitch [deg] (a duct or mount as '
+              'built): the feet must pitch this much further for the same thrust direction',
+              -30.0, 30.0),
     ParamSpec('joint_latency_s', 0.0, 'delay from a joint command to the joint acting on it '
               '(the CAN bus and the ODrive\'s loop) [s]', 0.0, 0.2),
     ParamSpec('fan_thrust_error', [0.01, -0.01, 0.003, -0.003],
@@ -113,6 +137,11 @@ PLANT_PARAMETERS = (
 def plant_config(values: Mapping[str, Any]) -> PlantConfig:
     """PlantConfig from {parameter: value} (lists per fan in contract.FAN_NAMES order)."""
     values = dict(values)
+    nominal = defaults(PLANT_PARAMETERS)
+    for name, value in BUILDS[values.get('build', 'nominal')].items():
+        given = values.get(name, nominal[name])
+        if (list(given) if isinstance(given, (list, tuple)) else given) == nominal[name]:
+            values[name] = value
     for name in ('fan_thrust_error', 'fan_spin_direction'):
         per_fan = list(values[name])
         if len(per_fan) != len(contract.FAN_NAMES):
@@ -205,6 +234,10 @@ class JetHR2Physics:
             p.changeDynamics(self.robot, self.link_index[f'{leg}_foot'],
                              lateralFriction=cfg.foot_friction)
         self._fan_link_indices = [self.link_index[name] for name in contract.FAN_NAMES]
+        tilt = math.radians(cfg.foot_fan_tilt_deg)
+        self._thrust_axis = {name: np.array([0.0, 0.0, 1.0]) for name in contract.FAN_NAMES}
+        for name in (contract.LEFT_FOOT_FAN, contract.RIGHT_FOOT_FAN):
+            self._thrust_axis[name] = np.array([math.sin(tilt), 0.0, math.cos(tilt)])
         dyn = p.getDynamicsInfo(self.robot, -1)
         self._base_inertial_pos, self._base_inertial_orn = dyn[3], dyn[4]
 
@@ -304,7 +337,7 @@ class JetHR2Physics:
         for (name, thrust), link in zip(thrusts.items(), links):
             index = self.link_index[name]
             pos, orn = link[4:6]
-            axis = rotation_matrix(orn)[:, 2]
+            axis = rotation_matrix(orn) @ self._thrust_axis[name]
             p.applyExternalForce(self.robot, index, (axis * thrust).tolist(), pos,
                                  pybullet.WORLD_FRAME)
             reaction = -cfg.fan_spin_direction[name] * cfg.fan_reaction_torque_m * thrust

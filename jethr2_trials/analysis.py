@@ -24,7 +24,11 @@ PHENOMENA_WINDOW_S = 1.5  # the paper's dive and spin show within this after lif
 # the soles touch a little above the standing height: in the air the legs' position loops
 # carry no weight, standing they give under it by about 1-2 cm
 TOUCHDOWN_HEIGHT_M = 0.03
-HOVER_BAND_M = 0.05  # "within 5 cm of the hover height"
+HOVER_BAND_M = 0.05
+# where the paper reads its numbers, in s after liftoff
+PAPER_PITCH_WINDOW_S = (1.5, 2.2)
+PAPER_FOOT_WINDOW_S = (1.3, 2.2)
+PAPER_YAW_WINDOW_S = (0.5, 2.2)  # "within 5 cm of the hover height"
 ANGLES = ('roll', 'pitch', 'yaw')
 
 
@@ -159,10 +163,30 @@ def compute_metrics(trial, duration_s=None, hover_height_m=None, hover_time_s=No
     window = t <= PHENOMENA_WINDOW_S
     metrics['pitch_max_within_1_5s_deg'] = float(degrees[1][window].max())
     metrics['yaw_abs_max_within_1_5s_deg'] = float(np.abs(degrees[2][window]).max())
+    metrics.update(paper_numbers(trial, lift_t, t, degrees))
     if hover_height_m is not None and ground is not None:
         metrics.update(hover_metrics(trial, lift_t, ground, t + lift_t, degrees,
                                      hover_height_m, hover_time_s or 0.0))
     return metrics
+
+
+def paper_numbers(trial, lift_t, attitude_t, degrees):
+    """The four numbers the paper gives for its flights with both loops on (Sec. IV), from
+    liftoff: the pitch it settles at (mean over 1.5-2.2 s, where the paper reads it), the
+    mean foot pitch after 1.3 s (to 2.2 s), and the yaw oscillation (half its peak-to-peak
+    from 0.5 to 2.2 s); the height at 2 s is height_at_liftoff_plus_2s_m. None where the
+    flight is shorter."""
+    def mean_in(t, values, start, end):
+        keep = (t >= start) & (t <= end)
+        return float(values[keep].mean()) if keep.any() else None
+    settled = mean_in(attitude_t, degrees[1], *PAPER_PITCH_WINDOW_S)
+    feet = trial.foot_pitch
+    foot = (mean_in(feet.t - lift_t, np.degrees(feet.values.mean(axis=1)), *PAPER_FOOT_WINDOW_S)
+            if len(feet.t) else None)
+    keep = (attitude_t >= PAPER_YAW_WINDOW_S[0]) & (attitude_t <= PAPER_YAW_WINDOW_S[1])
+    yaw = float(np.ptp(degrees[2][keep]) / 2) if keep.any() else None
+    return {'pitch_settled_deg': settled, 'foot_pitch_mean_settled_deg': foot,
+            'yaw_oscillation_deg': yaw}
 
 
 def hover_metrics(trial, lift_t, ground, attitude_t, degrees, hover_height_m, hover_time_s):

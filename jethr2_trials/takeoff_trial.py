@@ -30,6 +30,7 @@ from jethr2_msgs_py import contract, qos
 from jethr2_msgs_py.convert import ns_from_time
 from jethr2_msgs_py.ros_node import StopRequest
 from jethr2_sim.pacing import MODES
+from jethr2_sim.physics import BUILDS
 from jethr2_trials.analysis import compute_metrics, load_trial
 
 STARTUP_TIMEOUT_S = 60.0
@@ -188,7 +189,7 @@ class TrialClient:
 
 def run_trial(condition='pitch_yaw', duration_s=3.0, out_dir=None, seed=0, pacing='lockstep',
               posture='P1', plant_parameters=None, controller_parameters=None, env=None,
-              mission='paper', hover_height_m=1.0, hover_time_s=3.0):
+              mission='paper', hover_height_m=1.0, hover_time_s=3.0, build='nominal'):
     """Run one trial; returns (metrics dict, bag path). Raises TrialError on failure."""
     pitch, yaw = CONDITIONS[condition]
     controller_parameters = {'mission': mission, 'hover_height_m': hover_height_m,
@@ -205,7 +206,7 @@ def run_trial(condition='pitch_yaw', duration_s=3.0, out_dir=None, seed=0, pacin
     client = None
     try:
         processes.start('sim_plant', 'jethr2_sim.plant_node', ros_args(
-            seed=seed, pacing=pacing, start_paused=True, posture=posture,
+            seed=seed, pacing=pacing, start_paused=True, posture=posture, build=build,
             **(plant_parameters or {})))
         processes.start('tvc_controller', 'jethr2_control.tvc_node', ros_args(
             use_sim_time=True, enable_pitch_control=pitch, enable_yaw_control=yaw,
@@ -246,7 +247,8 @@ def run_trial(condition='pitch_yaw', duration_s=3.0, out_dir=None, seed=0, pacin
     hovering = controller_parameters['mission'] == 'hover'
     metrics = compute_metrics(load_trial(bag), duration_s,
                               hover_height_m if hovering else None, hover_time_s)
-    metrics.update(condition=condition, mission=mission, seed=seed, pacing=pacing, posture=posture,
+    metrics.update(condition=condition, mission=mission, build=build, seed=seed, pacing=pacing,
+                   posture=posture,
                    duration_s=duration_s, real_time_factor=round(real_time_factor, 3))
     (out / 'metrics.json').write_text(json.dumps(metrics, indent=2) + '\n')
     return metrics, bag
@@ -264,6 +266,9 @@ def main(argv=None):
     parser.add_argument('--mission', choices=MISSIONS, default='paper',
                         help="paper: the paper's open-loop thrust (default); hover: climb to "
                         '--hover-height, hold it --hover-time, land and disarm')
+    parser.add_argument('--build', choices=tuple(BUILDS), default='nominal',
+                        help="the plant's as-built error set (default nominal; paper: "
+                        "calibrated to the paper's flights)")
     parser.add_argument('--hover-height', type=float, default=1.0, metavar='M')
     parser.add_argument('--hover-time', type=float, default=3.0, metavar='S')
     args = parser.parse_args(argv)
@@ -280,7 +285,7 @@ def main(argv=None):
             metrics, bag = run_trial(args.condition, args.duration, args.out, args.seed,
                                      args.pacing, args.posture, mission=args.mission,
                                      hover_height_m=args.hover_height,
-                                     hover_time_s=args.hover_time)
+                                     hover_time_s=args.hover_time, build=args.build)
     except KeyboardInterrupt:
         print('interrupted: every process stopped', file=sys.stderr)
         return 130

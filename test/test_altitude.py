@@ -88,14 +88,36 @@ def test_a_roll_to_the_left_side_up_takes_thrust_from_the_left_foot():
 
 def test_drift_leans_against_the_velocity_along_the_heading():
     damper = DriftDamper(0.1, math.radians(3), leak_time_s=1e9)
-    for _ in range(250):  # 1 s at 0.5 m/s^2 forward
-        roll, pitch = damper.update(level(), (0.5, 0.0, GRAVITY), 0.004)
+    for k in range(750):  # 1 s at 0.5 m/s^2 forward, then 2 s coasting at 0.5 m/s
+        roll, pitch = damper.update(level(), (0.5 if k < 250 else 0.0, 0.0, GRAVITY), 0.004)
+    assert damper.velocity == pytest.approx((0.5, 0.0), abs=1e-6)
     assert pitch == pytest.approx(-0.05, rel=0.01) and roll == pytest.approx(0.0, abs=1e-9)
     turned = DriftDamper(0.1, 1.0, leak_time_s=1e9)  # heading 90 deg: world +x is the right
-    for _ in range(250):
-        roll, pitch = turned.update(tuple(quaternion_from_euler(0, 0, math.pi / 2)),
-                                    (0.0, -0.5, GRAVITY), 0.004)
+    heading = tuple(quaternion_from_euler(0, 0, math.pi / 2))
+    for k in range(750):
+        roll, pitch = turned.update(heading, (0.0, -0.5 if k < 250 else 0.0, GRAVITY), 0.004)
     assert roll == pytest.approx(-0.05, rel=0.01) and pitch == pytest.approx(0.0, abs=1e-6)
+
+
+def test_a_kick_of_the_feet_does_not_reach_the_lean_at_once():
+    """One sample of 20 m/s^2 (the feet's own motion) moves the lean by far less than the
+    0.46 deg it would unfiltered: fed back at once, it made the feet chatter."""
+    damper = DriftDamper(0.1, math.radians(3), leak_time_s=1e9)
+    for _ in range(10):
+        damper.update(level(), (0.0, 0.0, GRAVITY), 0.004)
+    _, pitch = damper.update(level(), (20.0, 0.0, GRAVITY), 0.004)
+    assert abs(pitch) < 0.05 * 0.1 * 20.0 * 0.004
+
+
+def test_the_bias_read_standing_is_taken_out_in_the_air():
+    damper = DriftDamper(0.1, math.radians(3), leak_time_s=1e9)
+    for _ in range(500):  # standing 2 s: the IMU reads 0.03 m/s^2 forward that is not there
+        damper.calibrate(level(), (0.03, -0.02, GRAVITY), 0.004)
+    assert damper.bias == pytest.approx((0.03, -0.02), abs=1e-6)
+    damper.reset()  # liftoff: the velocity starts again, the bias stays
+    for _ in range(2500):  # 10 s of hover on the same biased readings
+        damper.update(level(), (0.03, -0.02, GRAVITY), 0.004)
+    assert damper.velocity == pytest.approx((0.0, 0.0), abs=1e-6)
 
 
 def imu(k, accel_z=GRAVITY):

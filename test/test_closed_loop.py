@@ -4,11 +4,14 @@ import numpy as np
 import pytest
 
 from jethr2_trials.offline import fly
+from jethr2_trials.paper_experiment import PAPER_CONTROLLER
+
+PAPER = {'mission': 'paper', **PAPER_CONTROLLER}
 
 
 @pytest.mark.parametrize('seed', [0, 1, 2])
 def test_both_loops_fly_stably(seed):
-    trial = fly('pitch_yaw', duration_s=3.0, seed=seed)
+    trial = fly('pitch_yaw', duration_s=3.0, seed=seed, control=PAPER)
     assert trial.liftoff_t is not None and trial.liftoff_t < 1.0
     after = trial.after_liftoff()
     within_2s = after & (trial.t <= trial.liftoff_t + 2.0)
@@ -23,6 +26,6 @@ def test_both_loops_fly_stably(seed):
 @pytest.mark.parametrize('condition, angle, at_least_deg', [
     ('off', 'pitch', 25.0), ('pitch_only', 'yaw', 40.0)])
 def test_without_a_loop_the_paper_s_dive_and_spin_appear(condition, angle, at_least_deg):
-    trial = fly(condition, duration_s=2.5, seed=0)
+    trial = fly(condition, duration_s=2.5, seed=0, control=PAPER)
     window = trial.after_liftoff() & (trial.t <= trial.liftoff_t + 1.5)
     assert np.abs(getattr(trial, angle)[window]).max() >= at_least_deg

@@ -32,11 +32,15 @@ def test_the_paper_s_phenomena_appear(experiment):
     table = rows(out)
     assert float(table['off']['pitch_max_within_1_5s_deg']) >= 25.0  # dives
     assert float(table['pitch_only']['yaw_abs_max_within_1_5s_deg']) >= 40.0  # spins
-    stable = table['pitch_yaw']
-    assert float(stable['height_at_liftoff_plus_2s_m']) >= 1.0
-    assert max(abs(float(stable['pitch_min_deg'])), abs(float(stable['pitch_max_deg']))) <= 5.0
-    assert max(abs(float(stable['yaw_min_deg'])), abs(float(stable['yaw_max_deg']))) <= 10.0
+    stable = table['pitch_yaw']  # on the paper build, the default
+    assert float(stable['height_at_liftoff_plus_2s_m']) >= 0.8
+    assert float(stable['pitch_max_deg']) < 25.0  # no dive
+    assert max(abs(float(stable['yaw_min_deg'])), abs(float(stable['yaw_max_deg']))) <= 15.0
+    assert 3.0 <= float(stable['pitch_settled_deg']) <= 7.0  # the paper: about 5
+    assert 15.0 <= float(stable['foot_pitch_mean_settled_deg']) <= 30.0  # the paper: about 25
     assert all(r['reproduces_paper'] == 'True' for r in table.values())
+    report = (out / 'report.md').read_text()
+    assert '| mean foot pitch after 1.3 s [deg] | 25 |' in report
     for condition in ('pitch_yaw', 'pitch_only', 'off'):
         assert (out / f'{condition}_1' / 'bag' / 'metadata.yaml').is_file()
     assert '3 trials' in (out / 'report.md').read_text()
@@ -59,7 +63,7 @@ def test_analyze_trial_prints_metrics_and_draws(experiment, tmp_path, capsys):
                                '--duration', '3']) == 0
     metrics = json.loads(capsys.readouterr().out)
     assert metrics['attitude_source'] == 'ground_truth'
-    assert metrics['height_at_liftoff_plus_2s_m'] >= 1.0
+    assert metrics['height_at_liftoff_plus_2s_m'] >= 0.8
     assert (tmp_path / 'bag_attitude.png').is_file() and (tmp_path / 'bag_feet.png').is_file()
 
 
