@@ -50,6 +50,9 @@ NODE_PARAMETERS = (
 POLL_PERIOD_S = 0.001
 FAST_BUDGET_NS = 20_000_000  # wall time per poll spent stepping (fast pacing)
 DIAGNOSTICS_PERIOD_S = 1.0
+# Paused before the first step, the rangefinder still sees the ground: its reading is
+# repeated (same stamp), so that a controller whose subscription matched after it can arm.
+PAUSED_RANGE_PERIOD_S = 0.1
 
 
 class SimPlantNode(Node):
@@ -91,6 +94,8 @@ class SimPlantNode(Node):
         self.create_service(SetBool, contract.SERVICE_PAUSE, self.on_pause)
         self.create_timer(POLL_PERIOD_S, self.pace, clock=self._wall)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics, clock=self._wall)
+        self.create_timer(PAUSED_RANGE_PERIOD_S, self._repeat_range_while_paused,
+                          clock=self._wall)
 
     def destroy_node(self):
         self.physics.close()
@@ -208,6 +213,12 @@ class SimPlantNode(Node):
             cfg = self.physics.config
             self._last_range = range_msg(self.physics.time_ns, distance, cfg.range_min_m,
                                          cfg.range_max_m, contract.RANGE_FIELD_OF_VIEW_RAD)
+            self.range_pub.publish(self._last_range)
+
+    def _repeat_range_while_paused(self):
+        """Only before the first step: paused later (a trial's end), the streams must go
+        quiet, so that a recorder can be seen to have caught up."""
+        if self.paused and self._last_range is not None and self.counters['steps'] <= 1:
             self.range_pub.publish(self._last_range)
 
     def publish_diagnostics(self):

@@ -8,7 +8,14 @@ import pytest
 from jethr2_msgs_py import contract, resources
 from jethr2_msgs_py.params import defaults
 from jethr2_msgs_py.rotations import euler_from_quaternion, quaternion_from_euler
-from jethr2_sim.physics import PLANT_PARAMETERS, FanModel, JetHR2Physics, PlantConfig, plant_config
+from jethr2_sim.physics import (
+    BUILDS,
+    PLANT_PARAMETERS,
+    FanModel,
+    JetHR2Physics,
+    PlantConfig,
+    plant_config,
+)
 
 QUIET = dict(gyro_noise_rad_s=0.0, accel_noise_m_s2=0.0, orientation_noise_rad=0.0,
              gyro_bias_rad_s=0.0, accel_bias_m_s2=0.0)
@@ -146,3 +153,39 @@ def test_rangefinder_noise_has_its_sigma_and_leaves_the_imu_draws_alone(physics)
     # the IMU sees the same noise whether or not the rangefinder was read in between
     quiet = physics(range_noise_m=0.02)
     assert run(noisy, 0.2) == run(quiet, 0.2)
+
+
+def test_a_build_sets_the_errors_left_at_their_defaults_only():
+    paper = plant_config({**defaults(PLANT_PARAMETERS), 'build': 'paper'})
+    assert paper.com_offset_m == tuple(BUILDS['paper']['com_offset_m'])
+    assert paper.ankle_backlash_deg == BUILDS['paper']['ankle_backlash_deg']
+    mine = plant_config({**defaults(PLANT_PARAMETERS), 'build': 'paper',
+                         'com_offset_m': [0.02, 0.0, 0.0]})
+    assert mine.com_offset_m == (0.02, 0.0, 0.0)  # given explicitly: it wins
+    assert mine.ankle_position_error_deg == BUILDS['paper']['ankle_position_error_deg']
+    nominal = plant_config(defaults(PLANT_PARAMETERS))
+    assert nominal.com_offset_m == (0.005, 0.0, 0.0) and nominal.ankle_backlash_deg == 0.0
+
+
+def test_ankle_play_holds_the_foot_until_the_command_takes_it_up(physics):
+    sim = physics(ankle_backlash_deg=2.0, ankle_position_error_deg=0.0)
+    name = 'right_ankle_pitch'
+    start = sim.joint_targets[name]
+    held = []
+    for offset_deg in (0.0, 0.8, -0.8, 3.0, 2.5):
+        sim.set_joint_targets({name: start + math.radians(offset_deg)})
+        held.append(math.degrees(sim._ankle_output[name] - start))
+    # +-0.8 deg stays inside the 1 deg half-play; 3 deg drags the foot to 2; 2.5 leaves it
+    assert held == pytest.approx([0.0, 0.0, 0.0, 2.0, 2.0])
+
+
+def test_joint_commands_act_after_the_latency(physics):
+    sim = physics(joint_latency_s=0.02)
+    name = 'left_knee'
+    sim.set_joint_targets({name: sim.joint_targets[name] + 0.1})
+    for _ in range(4):  # 16 ms: not yet
+        sim.step()
+    assert sim._pending_targets
+    for _ in range(2):  # by 24 ms
+        sim.step()
+    assert not sim._pending_targets

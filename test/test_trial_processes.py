@@ -78,6 +78,24 @@ def test_pitch_yaw_trial_flies_records_and_reproduces(tmp_path):
     assert again == metrics  # lockstep and a fixed seed: the same trial
 
 
+def test_hover_mission_climbs_holds_and_lands_upright(tmp_path):
+    """Issue 11's flight, nominal build, judged from the bag's ground truth."""
+    marker, env = marked_env()
+    m, bag = run_trial('pitch_yaw', 12.0, tmp_path, seed=7, env=env, mission='hover',
+                       hover_height_m=1.0, hover_time_s=3.0)
+    assert processes_with(marker) == []
+    assert m['time_to_hover_height_s'] <= 4.0
+    assert m['hover_rms_height_error_m'] <= 0.05
+    assert m['roll_abs_max_flight_deg'] <= 2.0 and m['pitch_abs_max_flight_deg'] <= 2.0
+    assert m['yaw_abs_max_flight_deg'] <= 5.0
+    assert m['touchdown_vertical_speed_m_s'] <= 0.5
+    assert abs(m['roll_final_deg']) <= 5.0 and abs(m['pitch_final_deg']) <= 5.0  # upright
+    assert m['final_fan_thrust_max_n'] == 0.0
+    with AnyReader([bag]) as reader:  # the height source is in the bag
+        counts = {c.topic: c.msgcount for c in reader.connections}
+    assert counts[f'/{contract.TOPIC_RANGE}'] >= 12.0 * 100
+
+
 def test_a_failing_node_ends_the_trial_cleanly(tmp_path):
     marker, env = marked_env()
     with pytest.raises(TrialError, match='sim_plant exited'):
