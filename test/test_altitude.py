@@ -2,7 +2,6 @@
 loop, the roll law, drift damping, and the controller's hover mission without ROS."""
 import math
 
-import numpy as np
 import pytest
 
 from jethr2_control.altitude import (
@@ -163,22 +162,3 @@ def test_thrust_allocation_keeps_the_differences_under_the_fans_limit(hover):
     assert (front - rear) / 2 == pytest.approx(3.0)
     hover.thrust_n = 0.0  # no thrust, no difference: a difference never starts a fan
     assert set(hover._fan_thrusts().values()) == {0.0}
-
-
-@pytest.mark.slow
-def test_the_hover_mission_offline_climbs_holds_lands_and_disarms():
-    from jethr2_trials.offline import fly
-    trial = fly('pitch_yaw', 12.0, seed=7, control={'mission': 'hover'})
-    status = trial.controller.status
-    assert status.phase == Phase.DISARMED and status.reason.startswith('landed: touched down')
-    liftoff = trial.liftoff_t
-    touchdown = (status.touchdown_stamp_ns - trial.controller._takeoff_stamp_ns) * 1e-9
-    near = np.nonzero(np.abs(trial.height - 1.0) <= 0.05)[0]
-    assert trial.t[near[0]] - liftoff <= 4.0
-    hold = (trial.t >= trial.t[near[0]]) & (trial.t <= trial.t[near[0]] + 3.0)
-    assert np.sqrt(np.mean((trial.height[hold] - 1.0) ** 2)) <= 0.05
-    flight = (trial.t >= liftoff + 1.0) & (trial.t <= touchdown)
-    assert np.abs(trial.roll[flight]).max() <= 2.0
-    assert np.abs(trial.pitch[flight]).max() <= 2.0
-    assert np.abs(trial.yaw[flight]).max() <= 5.0
-    assert trial.thrusts[-1].max() == 0.0

@@ -3,6 +3,7 @@ flight acceptance with as-built disturbances, quickly, for several seeds."""
 import numpy as np
 import pytest
 
+from jethr2_control.takeoff import Phase
 from jethr2_trials.offline import fly
 from jethr2_trials.paper_experiment import PAPER_CONTROLLER
 
@@ -29,3 +30,21 @@ def test_without_a_loop_the_paper_s_dive_and_spin_appear(condition, angle, at_le
     trial = fly(condition, duration_s=2.5, seed=0, control=PAPER)
     window = trial.after_liftoff() & (trial.t <= trial.liftoff_t + 1.5)
     assert np.abs(getattr(trial, angle)[window]).max() >= at_least_deg
+
+
+@pytest.mark.slow
+def test_the_hover_mission_offline_climbs_holds_lands_and_disarms():
+    trial = fly('pitch_yaw', 12.0, seed=7, control={'mission': 'hover'})
+    status = trial.controller.status
+    assert status.phase == Phase.DISARMED and status.reason.startswith('landed: touched down')
+    liftoff = trial.liftoff_t
+    touchdown = (status.touchdown_stamp_ns - trial.controller._takeoff_stamp_ns) * 1e-9
+    near = np.nonzero(np.abs(trial.height - 1.0) <= 0.05)[0]
+    assert trial.t[near[0]] - liftoff <= 4.0
+    hold = (trial.t >= trial.t[near[0]]) & (trial.t <= trial.t[near[0]] + 3.0)
+    assert np.sqrt(np.mean((trial.height[hold] - 1.0) ** 2)) <= 0.05
+    flight = (trial.t >= liftoff + 1.0) & (trial.t <= touchdown)
+    assert np.abs(trial.roll[flight]).max() <= 2.0
+    assert np.abs(trial.pitch[flight]).max() <= 2.0
+    assert np.abs(trial.yaw[flight]).max() <= 5.0
+    assert trial.thrusts[-1].max() == 0.0
