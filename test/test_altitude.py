@@ -2,7 +2,10 @@
 loop, the roll law, drift damping, and the controller's hover mission without ROS."""
 import math
 
+import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from jethr2_control.altitude import (
     HeightEstimator,
@@ -162,3 +165,155 @@ def test_thrust_allocation_keeps_the_differences_under_the_fans_limit(hover):
     assert (front - rear) / 2 == pytest.approx(3.0)
     hover.thrust_n = 0.0  # no thrust, no difference: a difference never starts a fan
     assert set(hover._fan_thrusts().values()) == {0.0}
+
+
+class ReferenceFilter:
+    """The textbook Kalman filter, matrices written out, for the estimator to agree with."""
+
+    def __init__(self, accel_sigma, range_sigma, bias_walk):
+        self.x = np.zeros(3)
+        self.p = np.diag([1.0, 1.0, 0.1])
+        self.q_a, self.r, self.q_b = accel_sigma ** 2, range_sigma ** 2, bias_walk ** 2
+
+    def predict(self, force, dt):
+        f = np.array([[1, dt, -dt * dt / 2], [0, 1, -dt], [0, 0, 1]])
+        b = np.array([dt * dt / 2, dt, 0.0])
+        self.x = f @ self.x + b * (force - GRAVITY)
+        q = self.q_a * np.outer(b, b) + np.diag([0.0, 0.0, self.q_b * dt])
+        self.p = f @ self.p @ f.T + q
+
+    def correct(self, z):
+        h = np.array([[1.0, 0.0, 0.0]])
+        s = (h @ self.p @ h.T)[0, 0] + self.r
+        k = (self.p @ h.T)[:, 0] / s
+        self.x = self.x + k * (z - self.x[0])
+        self.p = (np.eye(3) - np.outer(k, h[0])) @ self.p
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(st.floats(-5.0, 5.0), st.floats(0.001, 0.02),
+                          st.one_of(st.none(), st.floats(-0.25, 0.25))),
+                min_size=1, max_size=40),
+       st.floats(0.05, 2.0), st.floats(0.005, 0.1), st.floats(0.001, 0.1))
+def test_the_estimate_is_the_textbook_kalman_filter(steps, accel_sigma, range_sigma, walk):
+    """Every prediction and every fused reading (within the outlier gate) as the reference
+    computes it, state and covariance."""
+    estimator = HeightEstimator(accel_sigma, range_sigma, 10.0, 1.0, bias_walk_m_s3=walk)
+    reference = ReferenceFilter(accel_sigma, range_sigma, walk)
+    estimator.correct(0.7, 0)  # the first reading is the reference height
+    stamp = 0
+    for accel, dt, reading in steps:
+        estimator.predict(GRAVITY + accel, dt)
+        reference.predict(GRAVITY + accel, dt)
+        stamp += round(dt * 1e9)
+        if reading is not None:
+            assert estimator.correct(0.7 + reading, stamp)
+            reference.correct(reading)
+            assert estimator.last_fused_ns == stamp
+        np.testing.assert_allclose(estimator.x, reference.x, rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(estimator.p, reference.p, rtol=1e-9, atol=1e-12)
+
+
+def test_the_estimator_s_bookkeeping():
+    estimator = HeightEstimator(0.5, 0.03, 0.3, 0.3)
+    assert not estimator.initialised and estimator.range_age_ns(5) is None
+    assert not estimator.range_lost(10**12)  # no stream to lose yet
+    estimator.predict(GRAVITY + 5.0, 0.1)  # nothing to predict from before a reading
+    estimator.set_reference_here()
+    assert estimator.x.tolist() == [0.0, 0.0, 0.0] and estimator.reference is None
+    assert estimator.correct(0.6, 7) and estimator.initialised
+    assert estimator.reference == 0.6 and estimator.range_age_ns(10) == 3
+    assert estimator.counters == {'range_fused': 1, 'range_outliers': 0, 'range_no_reading': 0}
+    estimator.predict(GRAVITY + 1.0, 0.1)
+    estimator.predict(GRAVITY, 0.0)  # a repeat stamp: nothing moves
+    assert estimator.height == pytest.approx(0.005) and estimator.climb_rate == pytest.approx(0.1)
+    estimator.set_reference_here()  # here is zero now, at rest
+    assert (estimator.height, estimator.climb_rate) == (0.0, 0.0)
+    assert estimator.reference == pytest.approx(0.605)
+    for k in range(9):  # nine outliers are dropped, the tenth moves the estimate
+        assert not estimator.correct(0.605 + 0.31, 100 + k)
+    assert estimator.last_fused_ns == 7 and estimator.counters['range_outliers'] == 9
+    assert estimator.correct(0.605 + 0.31, 200) and estimator.height == pytest.approx(0.31)
+    assert estimator.counters['range_outliers'] == 10 and estimator.last_fused_ns == 200
+    assert not estimator.correct(0.605 + 0.31 + 0.31, 300)  # a fresh run of outliers
+    assert estimator.correct(0.605 + 0.31 + 0.29, 301)  # inside the gate: fused, run reset
+    for k in range(9):
+        assert not estimator.correct(0.0, 400 + k)
+    assert not estimator.correct(math.nan, 500)
+    assert estimator.counters['range_no_reading'] == 1
+    assert estimator.range_lost(301 + 300_000_001) and not estimator.range_lost(301 + 300_000_000)
+
+
+def test_the_height_loop_in_every_direction():
+    loop = HeightLoop(kp=2.0, ki=1.0, kd=0.5, max_accel_m_s2=3.0, integral_limit_m_s2=1.0)
+    assert loop.acceleration(0.1, 0.2, 0.5) == pytest.approx(2.0 * 0.1 + 0.5 * 0.2 + 0.05)
+    loop.saturated = -1  # at zero thrust: down is frozen, up is free
+    loop.acceleration(-1.0, 0.0, 0.5)
+    assert loop.integral == pytest.approx(0.05)
+    loop.acceleration(1.0, 0.0, 0.5)
+    assert loop.integral == pytest.approx(0.55)
+    loop.saturated = 0
+    loop.acceleration(1.0, 0.0, 0.5, integrate=False)  # the climb holds it
+    assert loop.integral == pytest.approx(0.55)
+    for _ in range(10):
+        loop.acceleration(-1.0, 0.0, 1.0)
+    assert loop.integral == -1.0
+    assert loop.acceleration(-10.0, 0.0, 0.0) == -3.0
+    loop.saturated = 1
+    loop.reset()
+    assert (loop.integral, loop.saturated) == (0.0, 0)
+    assert collective_thrust(17.0, 0.0, 0.2) == pytest.approx(17.0 * GRAVITY / 0.5)  # floor
+
+
+def test_the_bias_is_a_mean_at_first_then_a_running_one():
+    damper = DriftDamper(0.1, 0.1)
+    damper.calibrate(level(), (0.02, 0.0, GRAVITY), 0.004)
+    damper.calibrate(level(), (0.04, 0.01, GRAVITY), 0.004)
+    assert damper.bias == pytest.approx((0.03, 0.005))  # the plain mean of two
+    for _ in range(2000):
+        damper.calibrate(level(), (0.0, 0.0, GRAVITY), 0.004)
+    assert damper.bias == pytest.approx((0.0, 0.0), abs=1e-6)
+    weight = 1.0 - math.exp(-0.004 / 0.5)
+    damper.calibrate(level(), (1.0, 0.0, GRAVITY), 0.004)
+    assert damper.bias[0] == pytest.approx(weight, rel=1e-3)
+
+
+def test_the_drift_velocity_leaks_and_the_lean_is_clamped_both_ways():
+    damper = DriftDamper(1.0, 0.02, leak_time_s=2.0)
+    damper.velocity = np.array([1.0, -1.0])
+    damper.lean_roll.value, damper.lean_pitch.value = 0.0, 0.0
+    roll, pitch = damper.update(level(), (0.0, 0.0, GRAVITY), 0.1)
+    assert damper.velocity == pytest.approx((math.exp(-0.05), -math.exp(-0.05)))
+    alpha = 1.0 - math.exp(-2.0 * math.pi * 1.0 * 0.1)
+    assert pitch == pytest.approx(-0.02 * alpha) and roll == pytest.approx(-0.02 * alpha)
+    damper.velocity = np.array([-1.0, 1.0])
+    damper.lean_roll.value, damper.lean_pitch.value = 0.0, 0.0
+    roll, pitch = damper.update(level(), (0.0, 0.0, GRAVITY), 0.1)
+    assert pitch == pytest.approx(0.02 * alpha) and roll == pytest.approx(0.02 * alpha)
+
+
+def test_the_edges_of_the_gates_and_the_defaults():
+    """A beam exactly 60 deg off the vertical still measures; an innovation exactly at the
+    gate is fused; the watchdog's edge; the documented defaults (bias walk 0.01 m/s^3, a
+    60 s drift leak)."""
+    slant = RangefinderMount((0.0, 0.0, 0.0), (math.sqrt(0.75), 0.0, -0.5))
+    assert base_height(1.0, level(), slant) == pytest.approx(0.5)
+    estimator = HeightEstimator(0.5, 0.03, 0.25, 2.0)
+    assert estimator.bias_variance == pytest.approx(0.01 ** 2)
+    estimator.correct(0.5, 0)
+    assert estimator.correct(0.75, 1) and estimator.counters['range_outliers'] == 0
+    assert estimator.counters['range_fused'] == 2
+    estimator.correct(None, 2)
+    estimator.correct(math.inf, 3)
+    assert estimator.counters['range_no_reading'] == 2
+    assert not estimator.range_lost(1 + 2_000_000_000) and estimator.range_lost(2 + 2_000_000_000)
+    assert DriftDamper(0.1, 0.1).leak_time_s == 60.0
+
+
+def test_a_heading_of_90_deg_turns_forward_onto_world_y():
+    damper = DriftDamper(0.1, 1.0, leak_time_s=1e9)
+    heading = tuple(quaternion_from_euler(0, 0, math.pi / 2))
+    for k in range(750):  # pushed along the body's x, which is world +y
+        roll, pitch = damper.update(heading, (0.5 if k < 250 else 0.0, 0.0, GRAVITY), 0.004)
+    assert damper.velocity == pytest.approx((0.0, 0.5), abs=1e-6)
+    assert pitch == pytest.approx(-0.05, rel=0.01) and roll == pytest.approx(0.0, abs=1e-6)
