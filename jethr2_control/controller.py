@@ -46,6 +46,7 @@ CONDITIONS = {
 # hover: climb to a height, hold it, descend, touch down, disarm (height and roll held);
 # paper: the paper's open-loop thrust profile until land
 MISSIONS = ('hover', 'paper')
+TRIM_LIFT_MARGIN = 1.05  # the pitch trim may cost lift only down to 105 % of the weight
 TOUCHDOWN_LEAD_M = 0.02  # the setpoint this far below the estimate: the ground holds us up
 APPROACH_RATE_PER_S = 2.0  # climb rate per metre still to climb near the hover height
 AIRBORNE_PHASES = (Phase.TAKEOFF, Phase.HOVER, Phase.LANDING, Phase.FAILSAFE)
@@ -402,7 +403,14 @@ class TvcController:
         of four equal fans on flat feet (the model's CoM ahead of the thrust centre), plus
         what was learned in the air, so that the feet hang nearly flat: pitched feet push
         the robot forward, and strike the ground toe first."""
-        limit = self.config['max_pitch_trim_n']
+        # Free up to what the front fan and the foot fans have left (what the waist pair
+        # cannot carry goes to the feet, _fan_thrusts); beyond, each newton of trim costs two
+        # of lift, allowed only while the fans still make 5 % more than the weight (weak
+        # fans at the takeoff thrust would otherwise never leave the ground).
+        room = self.config['max_fan_thrust_n'] - self.thrust_n
+        free = 2 * room - abs(self.status.roll_differential_n)
+        spare = len(contract.FAN_NAMES) * self.thrust_n - TRIM_LIFT_MARGIN * self.model.total_mass * GRAVITY
+        limit = min(self.config['max_pitch_trim_n'], max(0.0, free + max(0.0, spare) / 2))
         return clamp(self._trim_per_newton * self.thrust_n + self._trim_learned_n, -limit, limit)
 
     def check_watchdog(self, now_ns: int) -> Optional[Commands]:

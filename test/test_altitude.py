@@ -317,3 +317,104 @@ def test_a_heading_of_90_deg_turns_forward_onto_world_y():
         roll, pitch = damper.update(heading, (0.5 if k < 250 else 0.0, 0.0, GRAVITY), 0.004)
     assert damper.velocity == pytest.approx((0.0, 0.5), abs=1e-6)
     assert pitch == pytest.approx(-0.05, rel=0.01) and roll == pytest.approx(0.0, abs=1e-6)
+
+
+class PointMass:
+    """The robot as a point mass on a flat floor, level: what its IMU and rangefinder read
+    for the controller's fan commands. Enough for the mission's logic, not for attitude."""
+
+    def __init__(self, controller, floor_kick=True):
+        self.controller = controller
+        self.mass = controller.model.total_mass
+        self.z, self.v, self.k = 0.0, 0.0, 0
+        self.floor_kick = floor_kick
+        self.mount = controller.rangefinder
+        self.phases = []
+
+    def step(self, thrust_n):
+        dt = PERIOD_NS * 1e-9
+        lift = sum(thrust_n.values()) * self.controller._lift_per_newton(imu(self.k))
+        specific = lift / self.mass
+        arriving = self.z > 0.0 and self.v < 0.0
+        self.v += (specific - GRAVITY) * dt
+        self.z += self.v * dt
+        if self.z <= 0.0:  # the floor holds the robot up; arriving, the IMU feels the stop
+            kick = -self.v / dt if self.floor_kick and arriving else 0.0
+            specific = max(GRAVITY + kick, specific)
+            self.z, self.v = 0.0, 0.0
+        self.k += 1
+        if self.k % 2 == 0:  # 125 Hz of readings, fused by stamp
+            self.controller.range_received(self.k * PERIOD_NS, self.z - self.mount.position[2])
+        return imu(self.k, specific)
+
+    def fly(self, seconds):
+        sample = imu(self.k)
+        commands = self.controller.update(sample, sample.stamp_ns)
+        for _ in range(round(seconds / (PERIOD_NS * 1e-9))):
+            sample = self.step(commands.fan_thrusts_n)
+            commands = self.controller.update(sample, sample.stamp_ns)
+            status = self.controller.status
+            if not self.phases or self.phases[-1][0] != status.phase:
+                self.phases.append((status.phase, self.k * PERIOD_NS * 1e-9, self.z))
+        return commands
+
+
+def hover_controller(postures, robot_model, **config):
+    controller = TvcController({'joint_states_timeout_s': 0.0, 'hover_time_s': 1.0, **config},
+                               postures, robot_model)
+    controller.range_received(0, -controller.rangefinder.position[2])
+    controller.update(imu(0), 0)
+    assert controller.arm(True, 0) == (True, 'armed')
+    assert controller.takeoff() == (True, 'takeoff started')
+    return controller
+
+
+def test_the_hover_mission_climbs_holds_descends_touches_down_and_disarms(postures, robot_model):
+    controller = hover_controller(postures, robot_model)
+    robot = PointMass(controller)
+    commands = robot.fly(12.0)
+    phases = [p for p, _, _ in robot.phases]
+    assert phases == [Phase.TAKEOFF, Phase.HOVER, Phase.LANDING, Phase.DISARMED]
+    (_, _, _), (_, hover_t, hover_z), (_, landing_t, landing_z), (_, end_t, end_z) = robot.phases
+    assert hover_z == pytest.approx(1.0, abs=0.1) and landing_t - hover_t == pytest.approx(1.0)
+    assert landing_z == pytest.approx(1.0, abs=0.05) and end_z == 0.0
+    assert controller.status.reason == 'landed: touched down, fans idle, disarmed'
+    assert controller.status.touchdown_stamp_ns is not None
+    assert set(commands.fan_thrusts_n.values()) == {0.0}
+    # the descent: 0.3 m/s, then 0.15 m/s below the flare height; landing took about that
+    assert end_t - landing_t == pytest.approx(0.7 / 0.3 + 0.3 / 0.15, abs=0.6)
+
+
+def test_a_landing_too_soft_to_kick_is_found_by_the_stopped_descent(postures, robot_model):
+    controller = hover_controller(postures, robot_model)
+    robot = PointMass(controller, floor_kick=False)
+    robot.fly(12.0)
+    assert controller.status.phase == Phase.DISARMED
+    assert controller.status.reason == 'landed: touched down, fans idle, disarmed'
+
+
+def test_land_ends_an_endless_hover_and_a_land_before_liftoff_ramps_down(postures, robot_model):
+    controller = hover_controller(postures, robot_model, hover_time_s=0.0)
+    robot = PointMass(controller)
+    robot.fly(6.0)
+    assert controller.status.phase == Phase.HOVER  # 0 = until land
+    assert controller.land() == (True, 'landing: descending at 0.3 m/s')
+    robot.fly(8.0)
+    assert controller.status.phase == Phase.DISARMED
+    early = hover_controller(postures, robot_model)
+    robot = PointMass(early)
+    robot.fly(0.1)  # the thrust ramps up, not airborne yet
+    assert early.land() == (True, 'landing: thrust ramps down')
+    robot.fly(1.0)
+    assert (early.status.phase, early.status.reason) == (Phase.ARMED, 'landed: thrust at zero')
+
+
+def test_weak_fans_climb_saturated_and_the_integral_does_not_wind_up(postures, robot_model):
+    controller = hover_controller(postures, robot_model, max_fan_thrust_n=44.0)
+    robot = PointMass(controller)
+    saturated = []
+    for _ in range(40):
+        robot.fly(0.1)
+        saturated.append(controller.status.thrust_saturated)
+    assert any(saturated)
+    assert controller.height_loop.integral <= controller.config['height_integral_limit_m_s2']
