@@ -330,6 +330,8 @@ class PointMass:
         self.floor_kick = floor_kick
         self.mount = controller.rangefinder
         self.phases = []
+        self.contact_ns = None  # the last arrival on the floor
+        self.setpoints = []  # (phase, height setpoint) after every sample
 
     def step(self, thrust_n):
         dt = PERIOD_NS * 1e-9
@@ -339,6 +341,8 @@ class PointMass:
         self.v += (specific - GRAVITY) * dt
         self.z += self.v * dt
         if self.z <= 0.0:  # the floor holds the robot up; arriving, the IMU feels the stop
+            if arriving:
+                self.contact_ns = (self.k + 1) * PERIOD_NS
             kick = -self.v / dt if self.floor_kick and arriving else 0.0
             specific = max(GRAVITY + kick, specific)
             self.z, self.v = 0.0, 0.0
@@ -354,6 +358,7 @@ class PointMass:
             sample = self.step(commands.fan_thrusts_n)
             commands = self.controller.update(sample, sample.stamp_ns)
             status = self.controller.status
+            self.setpoints.append((status.phase, status.height_setpoint_m, status.reason))
             if not self.phases or self.phases[-1][0] != status.phase:
                 self.phases.append((status.phase, self.k * PERIOD_NS * 1e-9, self.z))
         return commands
@@ -418,3 +423,94 @@ def test_weak_fans_climb_saturated_and_the_integral_does_not_wind_up(postures, r
         saturated.append(controller.status.thrust_saturated)
     assert any(saturated)
     assert controller.height_loop.integral <= controller.config['height_integral_limit_m_s2']
+
+
+def test_the_pitch_trim_starts_from_the_model_and_never_costs_lift(postures, robot_model):
+    """Feed-forward: the pitch torque of four equal fans on flat feet over the waist fans'
+    spacing, (4 x_c - 2 p_fx) / L by eq. (3); beyond the fans' room only while 5 % of the
+    weight is spare."""
+    joints = postures['P1'].joint_positions
+    com = robot_model.center_of_mass(joints)
+    fan_x = robot_model.position(contract.LEFT_FOOT_FAN, joints)[0]
+    spacing = (robot_model.position(contract.WAIST_FRONT_FAN, joints)
+               - robot_model.position(contract.WAIST_REAR_FAN, joints))[0]
+    controller = hover_controller(postures, robot_model)
+    assert controller._trim_per_newton == pytest.approx((4 * com[0] - 2 * fan_x) / spacing)
+    PointMass(controller).fly(0.1)  # the ramp: 9.6 N a fan, plenty of room
+    assert controller.status.pitch_trim_n == pytest.approx(
+        controller._trim_per_newton * controller.thrust_n)
+    controller.thrust_n, controller.status.roll_differential_n = 49.0, 1.0
+    weight = robot_model.total_mass * GRAVITY
+    assert controller._pitch_trim() == pytest.approx(
+        min(10.0, 2 * 1.0 - 1.0 + (4 * 49.0 - 1.05 * weight) / 2))
+    controller.thrust_n = 40.0  # hover: all the room it needs, up to max_pitch_trim_n
+    controller._trim_learned_n = 8.0
+    assert controller._pitch_trim() == 10.0
+    controller._trim_learned_n = -30.0
+    assert controller._pitch_trim() == -10.0
+
+
+def test_the_feet_striking_the_floor_end_the_flight_at_once(postures, robot_model):
+    controller = hover_controller(postures, robot_model, touchdown_time_s=5.0)
+    robot = PointMass(controller)
+    robot.fly(12.0)
+    assert controller.status.phase == Phase.DISARMED
+    assert controller.status.touchdown_stamp_ns - robot.contact_ns <= 2 * PERIOD_NS
+    reasons = [r for _, _, r in robot.setpoints]
+    assert 'hovering at 1.0 m' in reasons and 'landing after 1.0 s of hover' in reasons
+    assert 'touched down: fans ramp down' in reasons
+
+
+def test_a_stopped_descent_ends_it_after_touchdown_time_s(postures, robot_model):
+    controller = hover_controller(postures, robot_model, touchdown_accel_m_s2=50.0,
+                                  touchdown_time_s=0.2)
+    robot = PointMass(controller, floor_kick=False)
+    robot.fly(12.0)
+    assert controller.status.phase == Phase.DISARMED
+    waited = (controller.status.touchdown_stamp_ns - robot.contact_ns) * 1e-9
+    assert 0.2 <= waited <= 0.6  # the lead builds up, then touchdown_time_s
+
+
+def test_the_setpoint_climbs_slows_down_descends_and_flares(postures, robot_model):
+    controller = hover_controller(postures, robot_model)
+    robot = PointMass(controller)
+    robot.fly(12.0)
+    dt = PERIOD_NS * 1e-9
+    rates = [(phase, (b - a) / dt, a) for (phase, a, _), (_, b, _) in
+             zip(robot.setpoints, robot.setpoints[1:]) if a is not None and b is not None]
+    climbing = [(r, sp) for phase, r, sp in rates if phase == Phase.TAKEOFF]
+    assert climbing[0][0] == pytest.approx(0.6)
+    late = [(r, sp) for r, sp in climbing if sp > 0.9]
+    assert all(r == pytest.approx(2.0 * (1.0 - sp), rel=1e-6) for r, sp in late)
+    descending = [r for phase, r, _ in rates if phase == Phase.LANDING]
+    assert min(descending) == pytest.approx(-0.3) and max(descending) <= 0.0
+    assert any(r == pytest.approx(-0.15) for r in descending)
+    assert min(sp for _, sp, _ in robot.setpoints if sp is not None) >= -0.5
+
+
+def test_a_steady_hover_is_not_saturated_and_the_lift_follows_tilt_and_feet(postures,
+                                                                           robot_model):
+    controller = hover_controller(postures, robot_model, hover_time_s=0.0)
+    robot = PointMass(controller)
+    robot.fly(5.0)
+    assert controller.status.phase == Phase.HOVER and not controller.status.thrust_saturated
+    assert controller.height_loop.saturated == 0
+    controller._feet = (0.3, -0.1)
+    pitch = 0.2
+    sample = ImuSample(0, level(pitch=pitch), (0.0, 0.0, 0.0), (0.0, 0.0, GRAVITY))
+    expected = (2 * math.cos(pitch) + math.cos(pitch + 0.3) + math.cos(pitch - 0.1)) / 4
+    assert controller._lift_per_newton(sample) == pytest.approx(expected)
+    sample = ImuSample(0, level(roll=0.2), (0.0, 0.0, 0.0), (0.0, 0.0, GRAVITY))
+    expected = math.cos(0.2) * (2 + math.cos(0.3) + math.cos(0.1)) / 4
+    assert controller._lift_per_newton(sample) == pytest.approx(expected)
+
+
+def test_range_readings_repeat_and_overflow(postures, robot_model):
+    controller = TvcController({'joint_states_timeout_s': 0.0}, postures, robot_model)
+    controller.range_received(5, 0.6)
+    controller.range_received(5, 0.7)  # a repeat of stamp 5: ignored
+    controller.range_received(4, 0.8)  # older: ignored
+    assert controller._ranges == [(5, 0.6)]
+    for k in range(6, 206):
+        controller.range_received(k, 0.6)
+    assert len(controller._ranges) == 100 and controller._ranges[0][0] == 106
