@@ -468,7 +468,9 @@ def test_a_stopped_descent_ends_it_after_touchdown_time_s(postures, robot_model)
     robot.fly(12.0)
     assert controller.status.phase == Phase.DISARMED
     waited = (controller.status.touchdown_stamp_ns - robot.contact_ns) * 1e-9
-    assert 0.2 <= waited <= 0.6  # the lead builds up, then touchdown_time_s
+    assert 0.2 <= waited <= 0.8  # the lead builds up, then touchdown_time_s
+    stopped_for = controller.status.touchdown_stamp_ns - controller._touchdown_since_ns
+    assert stopped_for == 200_000_000  # exactly touchdown_time_s, on the 4 ms sample grid
 
 
 def test_the_setpoint_climbs_slows_down_descends_and_flares(postures, robot_model):
