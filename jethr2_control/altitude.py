@@ -14,9 +14,8 @@ from typing import Optional
 
 import numpy as np
 
+from jethr2_control.takeoff import GRAVITY
 from jethr2_msgs_py.rotations import rotation_matrix
-
-GRAVITY = 9.81
 
 
 @dataclass(frozen=True)

@@ -49,7 +49,8 @@ MISSIONS = ('hover', 'paper')
 TRIM_LIFT_MARGIN = 1.05  # the pitch trim may cost lift only down to 105 % of the weight
 TOUCHDOWN_LEAD_M = 0.02  # the setpoint this far below the estimate: the ground holds us up
 APPROACH_RATE_PER_S = 2.0  # climb rate per metre still to climb near the hover height
-AIRBORNE_PHASES = (Phase.TAKEOFF, Phase.HOVER, Phase.LANDING, Phase.FAILSAFE)
+FLYING_PHASES = (Phase.TAKEOFF, Phase.HOVER, Phase.LANDING)  # the mission's own phases
+AIRBORNE_PHASES = (*FLYING_PHASES, Phase.FAILSAFE)
 
 PARAMETERS = (
     ParamSpec('mission', 'hover', 'what takeoff flies: hover (climb to hover_height_m, hold, '
@@ -392,8 +393,7 @@ class TvcController:
             reach = self._foot_reach()
             feet = (clamp(foot.left, -reach, reach), clamp(foot.right, -reach, reach))
         self._feet = feet
-        if self._hovering_mission() and self.status.phase in (
-                Phase.TAKEOFF, Phase.HOVER, Phase.LANDING):
+        if self._hovering_mission() and self.status.phase in FLYING_PHASES:
             self.status.pitch_trim_n = self._pitch_trim()
         self._commands = self._make_commands(sample.stamp_ns, feet)
         return self._commands
@@ -489,8 +489,7 @@ class TvcController:
         if self._beyond_limit_since is None:
             self._beyond_limit_since = stamp_ns
         held_s = (stamp_ns - self._beyond_limit_since) * 1e-9
-        if held_s >= self.config['attitude_limit_time_s'] and self.status.phase in (
-                Phase.TAKEOFF, Phase.HOVER, Phase.LANDING):
+        if held_s >= self.config['attitude_limit_time_s'] and self.status.phase in FLYING_PHASES:
             self._enter_failsafe(
                 f'attitude roll {math.degrees(roll):.1f} pitch {math.degrees(pitch):.1f} deg '
                 f'beyond {self.config["attitude_limit_deg"]} deg')
@@ -510,7 +509,7 @@ class TvcController:
 
     def _check_range(self, stamp_ns: int) -> None:
         if (self._hovering_mission() and self.status.airborne
-                and self.status.phase in (Phase.TAKEOFF, Phase.HOVER, Phase.LANDING)
+                and self.status.phase in FLYING_PHASES
                 and self.height.range_lost(stamp_ns)):
             age = self.height.range_age_ns(stamp_ns)
             assert age is not None  # range_lost needs a fused reading
@@ -527,9 +526,13 @@ class TvcController:
         phase = self.status.phase
         cfg = self.config
         self.status.thrust_saturated = False
-        if phase == Phase.TAKEOFF and not self.status.airborne:
+        if phase in FLYING_PHASES and self.status.height_setpoint_m is not None:
+            self._fly_mission(sample, vertical, dt)  # hover mission, airborne
+        elif phase == Phase.TAKEOFF:
             self.thrust_n = self.profile.thrust((sample.stamp_ns - self._takeoff_stamp_ns) * 1e-9)
-            if self.liftoff.update(vertical):
+            if self.status.airborne:
+                self.clearance.update(vertical, dt)
+            elif self.liftoff.update(vertical):
                 self.status.airborne = True
                 self.status.liftoff_stamp_ns = sample.stamp_ns
                 self.clearance.reset()
@@ -538,12 +541,6 @@ class TvcController:
                 self.drift.reset()
                 if self._hovering_mission():
                     self.status.height_setpoint_m = max(0.0, self.height.height)
-        elif (phase in (Phase.TAKEOFF, Phase.HOVER, Phase.LANDING)
-              and self.status.height_setpoint_m is not None):
-            self._fly_mission(sample, vertical, dt)
-        elif phase == Phase.TAKEOFF:
-            self.thrust_n = self.profile.thrust((sample.stamp_ns - self._takeoff_stamp_ns) * 1e-9)
-            self.clearance.update(vertical, dt)
         elif phase == Phase.LANDING:
             self.thrust_n = ramp_down(self.thrust_n, cfg['landing_ramp_n_per_s'], dt)
             if self.thrust_n == 0.0:

@@ -29,16 +29,20 @@ POSTURES = ('P1', 'P2', 'P3')
 PLOT_PITCH_DEG = np.arange(-30, 31, 2.5)
 
 
-def parameters(posture, waist_fan_spacing=None):
+def robot():
+    """(postures, model) of the shipped robot: config/postures.yaml and the URDF."""
     postures, _ = load_postures(resources.config_path('postures.yaml'))
-    model = RobotModel.from_file(resources.urdf_path())
+    return postures, RobotModel.from_file(resources.urdf_path())
+
+
+def parameters(posture, waist_fan_spacing=None):
+    postures, model = robot()
     return ForceModelParameters.from_robot(model, postures[posture], waist_fan_spacing)
 
 
 def roll_table():
     """{posture: {method: [(roll_deg, tau_min, tau_max), ...]}} over the plot's angles."""
-    postures, _ = load_postures(resources.config_path('postures.yaml'))
-    model = RobotModel.from_file(resources.urdf_path())
+    postures, model = robot()
     return {posture: {method: [(deg, *roll_torque_bounds(model, postures[posture], method,
                                                          math.radians(deg)))
                                for deg in PLOT_PITCH_DEG] for method in ROLL_METHODS}
@@ -145,8 +149,7 @@ def roll_main(parser, args):
         print('\n'.join(roll_lines(table)))
         print(f'figure: {args.plot}')
         return 0
-    postures, _ = load_postures(resources.config_path('postures.yaml'))
-    model = RobotModel.from_file(resources.urdf_path())
+    postures, model = robot()
     bounds = roll_torque_bounds(model, postures[args.posture], method, math.radians(args.roll_deg))
     return print_bounds(args, method, args.roll_deg, bounds)
 
