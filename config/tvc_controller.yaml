@@ -28,7 +28,7 @@ tvc_controller:
     roll_ki: 40.0
     max_roll_differential_n: 8.0
     pitch_trim_rate: 40.0
-    max_pitch_trim_n: 10.0
+    max_pitch_trim_n: 20.0
     drift_gain: 0.15
     max_lean_deg: 1.6
     height_kp: 6.0

@@ -95,8 +95,8 @@ PARAMETERS = (
               'trim over from the feet, waist thrust difference per second per radian of '
               'common foot pitch [N/(s rad)]; the feet then touch down nearly flat; 0 = off',
               0.0, 1000.0),
-    ParamSpec('max_pitch_trim_n', 10.0, 'limit of the waist-fan thrust difference (front - '
-              'rear) / 2 [N]', 0.0, 25.0),
+    ParamSpec('max_pitch_trim_n', 20.0, 'limit of the waist-fan thrust difference (front - '
+              'rear) / 2 [N]; the fans\' headroom and the lift margin limit it further', 0.0, 25.0),
     ParamSpec('drift_gain', 0.15, 'hover mission: body lean against the horizontal velocity '
               'integrated from the IMU [rad/(m/s)]; 0 = off', 0.0, 1.0),
     ParamSpec('max_lean_deg', 1.6, 'largest lean the drift damping asks for [deg]', 0.0, 15.0),

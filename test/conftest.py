@@ -1,5 +1,7 @@
-"""Test session set-up: DDS stays on loopback, on a domain of this session's own, before
-any rclpy import; every in-process ROS test gets a Context of its own."""
+"""Test session set-up: DDS stays on loopback, before any rclpy import; every test runs on
+a ROS domain of its own (and the processes it starts with it), and every in-process ROS
+test gets a Context of its own."""
+import itertools
 import os
 import random
 
@@ -16,9 +18,20 @@ from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from jethr2_msgs_py import resources  # noqa: E402
 from jethr2_msgs_py.robot_model import RobotModel, load_postures  # noqa: E402
 
+_DOMAINS = itertools.count(random.randint(0, 99))
+
+
+@pytest.fixture(autouse=True)
+def ros_domain(monkeypatch):
+    """The next of domains 1-100: a process that an earlier test left shutting down (or its
+    late samples) cannot reach into this test's nodes."""
+    domain = str(1 + next(_DOMAINS) % 100)
+    monkeypatch.setenv('ROS_DOMAIN_ID', domain)
+    return domain
+
 
 @pytest.fixture
-def ros_context():
+def ros_context(ros_domain):
     context = Context()
     rclpy.init(context=context)
     yield context
