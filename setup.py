@@ -18,6 +18,7 @@ EXECUTABLES = {
     'bag_recover': 'jethr2_trials.segmented_bag:main',
     'analyze_trial': 'jethr2_trials.analyze_trial:main',
     'paper_experiment': 'jethr2_trials.paper_experiment:main',
+    'trial_campaign': 'jethr2_trials.campaign:main',
 }
 
 setup(

@@ -23,6 +23,7 @@ sim_plant:
     gyro_bias_rad_s: 0.001
     accel_bias_m_s2: 0.02
     com_offset_m: [0.005, 0.0, 0.0]
+    mass_error: 0.0
     ankle_position_error_deg: 2.0
     ankle_backlash_deg: 0.0
     foot_fan_tilt_deg: 0.0

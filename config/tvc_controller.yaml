@@ -27,6 +27,8 @@ tvc_controller:
     roll_kd: 25.0
     roll_ki: 40.0
     max_roll_differential_n: 8.0
+    pitch_dt_kp: 300.0
+    pitch_dt_kd: 30.0
     pitch_trim_rate: 40.0
     max_pitch_trim_n: 20.0
     drift_gain: 0.15

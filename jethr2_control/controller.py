@@ -19,7 +19,15 @@ from jethr2_control.altitude import (
     base_height,
     collective_thrust,
 )
-from jethr2_control.attitude import FootPitch, RollLaw, TvcAttitudeLaw, clamp, euler_rates
+from jethr2_control.attitude import (
+    FootPitch,
+    LowPass,
+    Pid,
+    RollLaw,
+    TvcAttitudeLaw,
+    clamp,
+    euler_rates,
+)
 from jethr2_control.drift import DriftDamper
 from jethr2_control.model import ForceModelParameters, pitch_torque
 from jethr2_control.takeoff import (
@@ -95,6 +103,12 @@ PARAMETERS = (
               'trim over from the feet, waist thrust difference per second per radian of '
               'common foot pitch [N/(s rad)]; the feet then touch down nearly flat; 0 = off',
               0.0, 1000.0),
+    ParamSpec('pitch_dt_kp', 300.0, 'waist-fan thrust difference (front - rear) / 2 per '
+              'pitch error [N/rad], from the takeoff command on: it acts while the feet still '
+              'stand flat, when a CoM off the model tips the robot onto its toes at liftoff; '
+              '0 = off (the paper: the feet alone)', 0.0, 5000.0),
+    ParamSpec('pitch_dt_kd', 30.0, 'waist-fan thrust difference per pitch rate [N/(rad/s)]',
+              0.0, 500.0),
     ParamSpec('max_pitch_trim_n', 20.0, 'limit of the waist-fan thrust difference (front - '
               'rear) / 2 [N]; the fans\' headroom and the lift margin limit it further', 0.0, 25.0),
     ParamSpec('drift_gain', 0.15, 'hover mission: body lean against the horizontal velocity '
@@ -233,6 +247,8 @@ class TvcController:
         self._trim_per_newton = pitch_torque(force_model, 1.0, 1.0, 1.0, 1.0, 0.0, 0.0) / (
             force_model.waist_fan_spacing)
         self._trim_learned_n = 0.0
+        self.pitch_dt = Pid(cfg['pitch_dt_kp'], 0.0, cfg['pitch_dt_kd'], 0.0)
+        self.pitch_dt_rate = LowPass(cfg['rate_filter_hz'])
         self.drift = DriftDamper(cfg['drift_gain'], math.radians(cfg['max_lean_deg']))
         self.profile = ThrustProfile(cfg['takeoff_thrust_n'], cfg['thrust_ramp_time_s'])
         self.liftoff = LiftoffDetector(cfg['liftoff_accel_margin_m_s2'],
@@ -288,6 +304,7 @@ class TvcController:
         self.liftoff.reset()
         self.law.reset()
         self.roll_law.reset()
+        self.pitch_dt_rate.reset()
         self.height_loop.reset()
         self._trim_learned_n = 0.0
         self.height.set_reference_here()
@@ -363,14 +380,14 @@ class TvcController:
         self._update_thrust(sample, vertical, dt)
         feet = (0.0, 0.0)
         self.status.roll_differential_n = 0.0
+        roll_rate, pitch_rate, yaw_rate = euler_rates(roll, pitch, sample.angular_velocity)
+        roll_setpoint, pitch_setpoint = 0.0, math.radians(self.config['pitch_setpoint_deg'])
         if self.status.touchdown_stamp_ns is not None and self.status.phase == Phase.LANDING:
             # On the ground the law would push the toes into it: the feet flatten as the
             # weight comes onto them, in step with the thrust's ramp-down.
             share = self.thrust_n / self._touchdown_thrust_n if self._touchdown_thrust_n else 0.0
             feet = (self._touchdown_feet[0] * share, self._touchdown_feet[1] * share)
         elif self.status.airborne and self.status.phase in AIRBORNE_PHASES:
-            roll_rate, pitch_rate, yaw_rate = euler_rates(roll, pitch, sample.angular_velocity)
-            roll_setpoint, pitch_setpoint = 0.0, math.radians(self.config['pitch_setpoint_deg'])
             if self._hovering_mission():
                 lean_roll, lean_pitch = self.drift.update(
                     sample.orientation, sample.linear_acceleration, dt)
@@ -380,9 +397,6 @@ class TvcController:
                 pitch - pitch_setpoint, pitch_rate,
                 yaw - self._yaw_setpoint, yaw_rate, dt,
                 self.config['enable_pitch_control'], self.config['enable_yaw_control'])
-            if self.config['enable_roll_control']:
-                self.status.roll_differential_n = self.roll_law.update(
-                    roll - roll_setpoint, roll_rate, dt)
             if self._hovering_mission():
                 # what the feet's common pitch still holds, the waist fans slowly learn
                 limit = self.config['max_pitch_trim_n']
@@ -393,16 +407,29 @@ class TvcController:
             reach = self._foot_reach()
             feet = (clamp(foot.left, -reach, reach), clamp(foot.right, -reach, reach))
         self._feet = feet
-        if self._hovering_mission() and self.status.phase in FLYING_PHASES:
-            self.status.pitch_trim_n = self._pitch_trim()
+        if self.config['enable_roll_control'] and self.status.phase in FLYING_PHASES:
+            # from the takeoff command on, as the pitch trim: a robot light on its feet
+            # but not yet airborne can tip over sideways
+            self.status.roll_differential_n = self.roll_law.update(
+                roll - roll_setpoint, roll_rate, dt)
+        if self.status.phase in FLYING_PHASES:
+            self.status.pitch_trim_n = self._pitch_trim(pitch - pitch_setpoint, pitch_rate, dt)
         self._commands = self._make_commands(sample.stamp_ns, feet)
         return self._commands
 
-    def _pitch_trim(self) -> float:
-        """Waist-fan thrust difference (front - rear) / 2 [N] that carries the pitch torque
-        of four equal fans on flat feet (the model's CoM ahead of the thrust centre), plus
-        what was learned in the air, so that the feet hang nearly flat: pitched feet push
-        the robot forward, and strike the ground toe first."""
+    def _pitch_trim(self, pitch_error: float, pitch_rate: float, dt: float) -> float:
+        """Waist-fan thrust difference (front - rear) / 2 [N]. In the hover mission it
+        carries the pitch torque of four equal fans on flat feet (the model's CoM ahead of
+        the thrust centre), plus what was learned in the air, so that the feet hang nearly
+        flat: pitched feet push the robot forward, and strike the ground toe first. In both
+        missions, with pitch control on, a PD on the pitch error (pitch_dt_kp, _kd) adds to
+        it: the feet cannot act before they clear the ground."""
+        trim = 0.0
+        if self._hovering_mission():
+            trim = self._trim_per_newton * self.thrust_n + self._trim_learned_n
+        rate = self.pitch_dt_rate.update(pitch_rate, dt)
+        if self.config['enable_pitch_control']:
+            trim += self.pitch_dt.update(pitch_error, rate, dt)
         # Free up to what the front fan and the foot fans have left (what the waist pair
         # cannot carry goes to the feet, _fan_thrusts); beyond, each newton of trim costs two
         # of lift, allowed only while the fans still make 5 % more than the weight (weak
@@ -410,8 +437,10 @@ class TvcController:
         room = self.config['max_fan_thrust_n'] - self.thrust_n
         free = 2 * room - abs(self.status.roll_differential_n)
         spare = len(contract.FAN_NAMES) * self.thrust_n - TRIM_LIFT_MARGIN * self.model.total_mass * GRAVITY
+        if not self.status.airborne:
+            spare = 0.0  # a robot heavier than its model must still leave the ground
         limit = min(self.config['max_pitch_trim_n'], max(0.0, free + max(0.0, spare) / 2))
-        return clamp(self._trim_per_newton * self.thrust_n + self._trim_learned_n, -limit, limit)
+        return clamp(trim, -limit, limit)
 
     def check_watchdog(self, now_ns: int) -> Optional[Commands]:
         """Called by a timer. On IMU silence, the failsafe ramps thrust down on its own

@@ -47,6 +47,7 @@ class PlantConfig:
     gyro_bias_rad_s: float
     accel_bias_m_s2: float
     com_offset_m: tuple[float, float, float]
+    mass_error: float
     ankle_position_error_deg: float
     ankle_backlash_deg: float
     foot_fan_tilt_deg: float
@@ -100,6 +101,8 @@ PLANT_PARAMETERS = (
     ParamSpec('accel_bias_m_s2', 0.02, 'sigma of the constant accelerometer bias [m/s^2]',
               0.0, 1.0),
     ParamSpec('com_offset_m', [0.005, 0.0, 0.0], 'CoM error [x, y, z] against the URDF [m]'),
+    ParamSpec('mass_error', 0.0, 'relative error of the total mass against the URDF, every '
+              'link in proportion (the CoM stays put)', -0.5, 0.5),
     ParamSpec('ankle_position_error_deg', 2.0, 'left minus right ankle angle at equal command '
               '[deg]', -20.0, 20.0),
     ParamSpec('ankle_backlash_deg', 0.0, 'play of each ankle drive (the 28:50 belt): the foot '
@@ -230,6 +233,12 @@ class JetHR2Physics:
                 self.joint_index[info[1].decode()] = i
             p.changeDynamics(self.robot, i, linearDamping=0.0, angularDamping=0.0)
         p.changeDynamics(self.robot, -1, linearDamping=0.0, angularDamping=0.0)
+        if cfg.mass_error:
+            scale = 1.0 + cfg.mass_error
+            for link in (-1, *range(p.getNumJoints(self.robot))):
+                mass, _, inertia = p.getDynamicsInfo(self.robot, link)[:3]
+                p.changeDynamics(self.robot, link, mass=mass * scale,
+                                 localInertiaDiagonal=[i * scale for i in inertia])
         for leg in contract.LEGS:
             p.changeDynamics(self.robot, self.link_index[f'{leg}_foot'],
                              lateralFriction=cfg.foot_friction)

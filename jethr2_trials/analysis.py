@@ -21,6 +21,7 @@ from jethr2_msgs_py.rotations import euler_from_quaternion, rotation_matrix, wra
 
 LIFTOFF_HEIGHT_M = 0.01  # ground-truth climb that counts as liftoff
 PHENOMENA_WINDOW_S = 1.5  # the paper's dive and spin show within this after liftoff
+CLIMB_WINDOW_S = 2.0  # the paper mission's climb, as trial_campaign judges it
 # the soles touch a little above the standing height: in the air the legs' position loops
 # carry no weight, standing they give under it by about 1-2 cm
 TOUCHDOWN_HEIGHT_M = 0.03
@@ -163,6 +164,12 @@ def compute_metrics(trial, duration_s=None, hover_height_m=None, hover_time_s=No
     window = t <= PHENOMENA_WINDOW_S
     metrics['pitch_max_within_1_5s_deg'] = float(degrees[1][window].max())
     metrics['yaw_abs_max_within_1_5s_deg'] = float(np.abs(degrees[2][window]).max())
+    climb = t <= CLIMB_WINDOW_S
+    for name, values in zip(ANGLES, degrees):
+        metrics[f'{name}_abs_max_within_2s_deg'] = float(np.abs(values[climb]).max())
+    if ground is not None:
+        climbing = (trial.height.t >= lift_t) & (trial.height.t <= lift_t + CLIMB_WINDOW_S)
+        metrics['max_height_within_2s_m'] = float(trial.height.values[climbing].max() - ground)
     metrics.update(paper_numbers(trial, lift_t, t, degrees))
     if hover_height_m is not None and ground is not None:
         metrics.update(hover_metrics(trial, lift_t, ground, t + lift_t, degrees,

@@ -11,6 +11,7 @@ from jethr2_msgs_py import contract, resources
 from jethr2_msgs_py.robot_model import RobotModel, foot_pitch, load_postures
 from jethr2_msgs_py.rotations import euler_from_quaternion, wrap_angle
 from jethr2_sim.physics import JetHR2Physics, PlantConfig
+from jethr2_trials.analysis import Series, Trial
 
 
 @dataclass
@@ -25,11 +26,24 @@ class OfflineTrial:
     climb_rate: np.ndarray  # m/s, ground truth
     height_estimate: np.ndarray  # m, the controller's
     thrusts: np.ndarray  # N, commanded, one column per fan in contract.FAN_NAMES order
+    command_t: np.ndarray  # s since the takeoff command: the stamp of the commands in force
     liftoff_t: float  # s since takeoff, ground truth (None: never)
     controller: TvcController
 
     def after_liftoff(self):
         return self.t >= self.liftoff_t
+
+    def recording(self):
+        """The flight as analysis.Trial, as a bag of it would hold it (ground truth;
+        commands at their stamps), so that analysis.compute_metrics judges both alike."""
+        sent = np.unique(self.command_t, return_index=True)[1]
+        feet = np.radians(np.column_stack((self.foot_left, self.foot_right)))
+        return Trial(
+            attitude=Series(self.t, np.radians(np.column_stack((self.roll, self.pitch, self.yaw)))),
+            attitude_source='ground_truth', height=Series(self.t, self.height),
+            fan_thrust=Series(self.command_t[sent], self.thrusts[sent]),
+            foot_pitch=Series(self.command_t[sent], feet[sent]),
+            imu_vertical_force=Series(np.zeros(0), np.zeros(0)))
 
 
 def fly(condition='pitch_yaw', duration_s=3.0, seed=0, posture='P1', plant=None, control=None,
@@ -66,6 +80,7 @@ def fly(condition='pitch_yaw', duration_s=3.0, seed=0, posture='P1', plant=None,
         yaw0 = euler_from_quaternion(start.orientation)[2]
         rows, liftoff_t = [], None
         feet, thrusts = (0.0, 0.0), (0.0,) * len(contract.FAN_NAMES)
+        command_t = 0.0
         while physics.time_ns - t0 < duration_s * 1e9:
             commands = controller.update(sample, sample.stamp_ns)
             if isinstance(commands, Commands):
@@ -74,6 +89,7 @@ def fly(condition='pitch_yaw', duration_s=3.0, seed=0, posture='P1', plant=None,
                 feet = tuple(math.degrees(foot_pitch(commands.joint_positions, leg))
                              for leg in contract.LEGS)
                 thrusts = tuple(commands.fan_thrusts_n[name] for name in contract.FAN_NAMES)
+                command_t = (commands.stamp_ns - t0) * 1e-9
             sample = advance()
             body = physics.body_state()
             t = (body.stamp_ns - t0) * 1e-9
@@ -83,9 +99,9 @@ def fly(condition='pitch_yaw', duration_s=3.0, seed=0, posture='P1', plant=None,
                 liftoff_t = t
             rows.append((t, height, math.degrees(roll), math.degrees(pitch),
                          math.degrees(wrap_angle(yaw - yaw0)), *feet, body.linear_velocity[2],
-                         controller.height.height, thrusts))
+                         controller.height.height, thrusts, command_t))
     finally:
         physics.close()
-    *columns, thrust_rows = zip(*rows)
+    *columns, thrust_rows, command_t = zip(*rows)
     return OfflineTrial(*(np.array(c) for c in columns), thrusts=np.array(thrust_rows),
-                        liftoff_t=liftoff_t, controller=controller)
+                        command_t=np.array(command_t), liftoff_t=liftoff_t, controller=controller)

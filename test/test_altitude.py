@@ -442,15 +442,19 @@ def test_the_pitch_trim_starts_from_the_model_and_never_costs_lift(postures, rob
     controller.thrust_n, controller.status.roll_differential_n = 49.0, 1.0
     controller._trim_learned_n = 5.0  # asks for more than the lift margin allows
     weight = robot_model.total_mass * GRAVITY
-    assert controller._pitch_trim() == pytest.approx(2 * 1.0 - 1.0 + (4 * 49.0 - 1.05 * weight) / 2)
+    level = (0.0, 0.0, 0.004)  # pitch error, pitch rate, dt: the PD part adds nothing
+    assert controller._pitch_trim(*level) == 2 * 1.0 - 1.0  # standing: the fans' room only
+    controller.status.airborne = True
+    assert controller._pitch_trim(*level) == pytest.approx(
+        2 * 1.0 - 1.0 + (4 * 49.0 - 1.05 * weight) / 2)
     controller.thrust_n = 40.0  # hover: all the room it needs, up to max_pitch_trim_n
     controller.status.roll_differential_n = 0.0
     controller._trim_learned_n = 30.0
-    assert controller._pitch_trim() == controller.config['max_pitch_trim_n'] == 20.0
+    assert controller._pitch_trim(*level) == controller.config['max_pitch_trim_n'] == 20.0
     controller._trim_learned_n = -30.0
-    assert controller._pitch_trim() == -20.0
+    assert controller._pitch_trim(*level) == -20.0
     controller.status.roll_differential_n = 2.0  # the front fan's room, 10 N, less the roll's
-    assert controller._pitch_trim() == -18.0
+    assert controller._pitch_trim(*level) == -18.0
 
 
 def test_the_feet_striking_the_floor_end_the_flight_at_once(postures, robot_model):

@@ -10,6 +10,7 @@ from jethr2_msgs_py import contract
 from jethr2_msgs_py.robot_model import foot_pitch
 from jethr2_msgs_py.rotations import euler_from_quaternion, quaternion_from_euler
 from jethr2_msgs_py.samples import ImuSample
+from jethr2_trials.paper_experiment import PAPER_CONTROLLER
 
 PERIOD_NS = 4_000_000
 INVALID = Refusal.INVALID
@@ -27,7 +28,7 @@ def sample(k, roll=0.0, pitch=0.0, yaw=0.0, rates=(0.0, 0.0, 0.0), accel_z=GRAVI
 
 
 # The paper's mission and law, whose numbers these tests know; the hover mission has its own.
-PAPER = {'mission': 'paper', 'enable_roll_control': False, 'pitch_ki': 0.0, 'yaw_ki': 0.0}
+PAPER = {'mission': 'paper', **PAPER_CONTROLLER}
 
 
 @pytest.fixture
@@ -580,3 +581,35 @@ def test_a_reset_detector_needs_every_confirming_sample_again():
     detector.update(GRAVITY + 1)
     detector.reset()
     assert [detector.update(GRAVITY + 1) for _ in range(3)] == [False, False, True]
+
+
+def test_the_waist_fans_hold_the_pitch_from_the_takeoff_command_on(make):
+    """Before liftoff the feet stand flat: the waist fans' difference acts on the pitch
+    error and rate (nose down: more front thrust), within the fans' room only."""
+    controller = armed(make(pitch_dt_kp=300.0, pitch_dt_kd=20.0, rate_filter_hz=0.0))
+    controller.takeoff()
+    for k in range(1, 100):  # the ramp, on the ground
+        commands = controller.update(sample(k, pitch=0.02, rates=(0.0, 0.1, 0.0)), k * PERIOD_NS)
+    assert not controller.status.airborne
+    assert controller.status.pitch_trim_n == pytest.approx(300.0 * 0.02 + 20.0 * 0.1)
+    fans = commands.fan_thrusts_n
+    assert fans[contract.WAIST_FRONT_FAN] - fans[contract.WAIST_REAR_FAN] == pytest.approx(16.0)
+    assert feet(commands) == [0.0, 0.0]
+    off = armed(make(pitch_dt_kp=300.0, enable_pitch_control=False))
+    off.takeoff()
+    off.update(sample(1, pitch=0.02), PERIOD_NS)
+    assert off.status.pitch_trim_n == 0.0
+
+
+def test_the_roll_difference_acts_from_the_takeoff_command_on(make):
+    """A robot light on its feet can tip sideways before it is airborne."""
+    controller = armed(make(enable_roll_control=True, roll_kp=100.0, roll_ki=0.0, roll_kd=0.0))
+    assert controller.update(sample(1, roll=0.02), PERIOD_NS).fan_thrusts_n[
+        contract.LEFT_FOOT_FAN] == 0.0  # armed: nothing runs
+    controller.takeoff()
+    for k in range(2, 60):
+        commands = controller.update(sample(k, roll=0.02), k * PERIOD_NS)
+    assert not controller.status.airborne
+    assert controller.status.roll_differential_n == pytest.approx(-2.0)
+    fans = commands.fan_thrusts_n
+    assert fans[contract.RIGHT_FOOT_FAN] - fans[contract.LEFT_FOOT_FAN] == pytest.approx(4.0)

@@ -189,3 +189,17 @@ def test_joint_commands_act_after_the_latency(physics):
     for _ in range(2):  # by 24 ms
         sim.step()
     assert not sim._pending_targets
+
+
+def test_a_heavier_robot_needs_more_thrust_to_leave_the_ground(physics):
+    """48 N a fan lifts the nominal robot within a second, not one 10 % heavier."""
+    climbed = {}
+    for mass_error in (0.0, 0.1):
+        sim = physics(mass_error=mass_error, fan_thrust_error=[0.0] * 4, **QUIET)
+        sim.set_fan_commands({name: 48.0 for name in contract.FAN_NAMES})
+        z0 = sim.body_state().position[2]
+        run(sim, 1.0)
+        climbed[mass_error] = sim.body_state().position[2] - z0
+    assert climbed[0.0] > 0.1
+    assert climbed[0.1] < 0.01
+

@@ -18,6 +18,7 @@ from rosbags.highlevel import AnyReader
 from jethr2_msgs_py import contract
 from jethr2_msgs_py.params import defaults
 from jethr2_sim.physics import PLANT_PARAMETERS
+from jethr2_trials.campaign import RULES
 from jethr2_trials.takeoff_trial import TrialError, run_trial
 
 pytestmark = pytest.mark.slow  # processes of many seconds: `pytest -m "not slow"` skips them
@@ -84,13 +85,8 @@ def test_hover_mission_climbs_holds_and_lands_upright(tmp_path):
     m, bag = run_trial('pitch_yaw', 12.0, tmp_path, seed=7, env=env, mission='hover',
                        hover_height_m=1.0, hover_time_s=3.0)
     assert processes_with(marker) == []
-    assert m['time_to_hover_height_s'] <= 4.0
-    assert m['hover_rms_height_error_m'] <= 0.05
-    assert m['roll_abs_max_flight_deg'] <= 2.0 and m['pitch_abs_max_flight_deg'] <= 2.0
-    assert m['yaw_abs_max_flight_deg'] <= 5.0
-    assert m['touchdown_vertical_speed_m_s'] <= 0.5
-    assert abs(m['roll_final_deg']) <= 5.0 and abs(m['pitch_final_deg']) <= 5.0  # upright
-    assert m['final_fan_thrust_max_n'] == 0.0
+    failsafes = (tmp_path / 'tvc_controller.log').read_text().count('phase failsafe')
+    assert RULES['hover'].check({**m, 'failsafes': failsafes}) is None, m  # issue 11's criteria
     with AnyReader([bag]) as reader:  # the height source is in the bag
         counts = {c.topic: c.msgcount for c in reader.connections}
     assert counts[f'/{contract.TOPIC_RANGE}'] >= 12.0 * 100

@@ -1,0 +1,372 @@
+"""trial_campaign: how often the controller survives a robot built a little differently.
+
+  trial_campaign --trials N --seed S [--mission paper|hover] [--condition pitch_yaw|...]
+                 [--spread K] [--workers W] [--engine local|ray] [--ray-address ADDR]
+                 [--transport offline|ros] [--worst K] [--resume] --out DIR
+
+Trial i of campaign S flies the error set uncertainty.draw(S, i, K) with its own plant
+seed, whatever the worker count or engine. It is judged by one rule per mission (RULES)
+and becomes row i of DIR/campaign.csv. DIR/summary.json gives the success rate with its
+95 % Wilson interval. DIR/report.md has the sensitivity figure and the worst trials,
+flown again through the ROS processes into bags (DIR/worst/) that analyze_trial opens.
+Ctrl-C keeps the finished rows, and --resume goes on from them.
+
+Engines: local (a process pool on this machine) or ray (the same trial function as Ray
+tasks, on a local instance or on the cluster at --ray-address; README "Campaigns").
+Transports: offline (jethr2_trials.offline: the same controller and plant classes, no
+DDS) or ros (takeoff_trial's processes in lockstep, one ROS domain per trial).
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import os
+import sys
+import tempfile
+import time
+from collections.abc import Callable, Generator
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import asdict, dataclass
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Any, Optional
+
+from jethr2_control.controller import CONDITIONS, MISSIONS
+from jethr2_trials import uncertainty
+from jethr2_trials.analysis import compute_metrics
+
+HOVER_HEIGHT_M = 1.0
+HOVER_TIME_S = 3.0
+DURATION_S = {'paper': 4.0, 'hover': 12.0}  # after the takeoff command
+ENGINES = ('local', 'ray')
+TRANSPORTS = ('offline', 'ros')
+WALL_TIME_COLUMN = 'wall_time_s'
+
+
+@dataclass(frozen=True)
+class Rule:
+    text: str
+    metrics: tuple[str, ...]  # the judged metrics, campaign.csv columns
+    attitude: tuple[str, ...]  # the metrics whose largest is the trial's worst attitude
+    check: Callable[[dict], Optional[str]]  # metrics -> None, or why the trial failed
+
+
+def _paper_failure(m: dict) -> Optional[str]:
+    if m['liftoff_time_s'] is None:
+        return 'no liftoff'
+    if m['failsafes']:
+        return 'failsafe'
+    if m.get('max_height_within_2s_m') is None or m['max_height_within_2s_m'] < 1.0:
+        return 'below 1.0 m 2 s after liftoff'
+    for angle, limit in (('roll', 10.0), ('pitch', 5.0), ('yaw', 10.0)):
+        if m[f'{angle}_abs_max_within_2s_deg'] > limit:
+            return f'|{angle}| beyond {limit:g} deg'
+    return None
+
+
+def _hover_failure(m: dict) -> Optional[str]:
+    if m['liftoff_time_s'] is None:
+        return 'no liftoff'
+    if m['failsafes']:
+        return 'failsafe'
+    if m.get('time_to_hover_height_s') is None or m['time_to_hover_height_s'] > 4.0:
+        return 'not within 5 cm of the height within 4 s'
+    if m['hover_rms_height_error_m'] > 0.05:
+        return 'hover RMS height error beyond 5 cm'
+    if m['touchdown_vertical_speed_m_s'] is None:
+        return 'no touchdown'
+    for angle, limit in (('roll', 2.0), ('pitch', 2.0), ('yaw', 5.0)):
+        if m[f'{angle}_abs_max_flight_deg'] > limit:
+            return f'|{angle}| beyond {limit:g} deg in flight'
+    if m['touchdown_vertical_speed_m_s'] > 0.5:
+        return 'touchdown faster than 0.5 m/s'
+    if abs(m['roll_final_deg']) > 5.0 or abs(m['pitch_final_deg']) > 5.0:
+        return 'not upright at the end'
+    if m['final_fan_thrust_max_n'] != 0.0:
+        return 'fans still running at the end'
+    return None
+
+
+RULES = {
+    'paper': Rule(
+        'at least 1.0 m within 2 s of liftoff; |roll| <= 10 deg, |pitch| <= 5 deg and '
+        '|yaw| <= 10 deg in those 2 s; no failsafe',
+        ('liftoff_time_s', 'max_height_within_2s_m', 'roll_abs_max_within_2s_deg',
+         'pitch_abs_max_within_2s_deg', 'yaw_abs_max_within_2s_deg', 'failsafes'),
+        ('roll_abs_max_within_2s_deg', 'pitch_abs_max_within_2s_deg'),
+        _paper_failure),
+    'hover': Rule(
+        'issue 11: within 5 cm of 1.0 m within 4 s of liftoff; RMS height error <= 5 cm over '
+        'the 3 s hover; |roll|, |pitch| <= 2 deg and |yaw| <= 5 deg from 1 s after liftoff to '
+        'touchdown; touchdown at <= 0.5 m/s; upright (|roll|, |pitch| <= 5 deg) and every fan '
+        'at 0 at the end; no failsafe',
+        ('liftoff_time_s', 'time_to_hover_height_s', 'hover_rms_height_error_m',
+         'roll_abs_max_flight_deg', 'pitch_abs_max_flight_deg', 'yaw_abs_max_flight_deg',
+         'touchdown_vertical_speed_m_s', 'roll_final_deg', 'pitch_final_deg',
+         'final_fan_thrust_max_n', 'failsafes'),
+        ('roll_abs_max_flight_deg', 'pitch_abs_max_flight_deg'),
+        _hover_failure),
+}
+
+
+@dataclass(frozen=True)
+class Campaign:
+    """What makes the campaign's table: the same values give the same campaign.csv."""
+    trials: int
+    seed: int
+    mission: str = 'paper'
+    condition: str = 'pitch_yaw'
+    spread: float = 1.0
+    transport: str = 'offline'
+
+    def controller_parameters(self) -> dict:
+        return {'mission': self.mission, 'hover_height_m': HOVER_HEIGHT_M,
+                'hover_time_s': HOVER_TIME_S}
+
+    def columns(self) -> list[str]:
+        return ['index', 'trial_seed', *uncertainty.NAMES, 'success', 'failure',
+                *RULES[self.mission].metrics, 'worst_attitude_deg', WALL_TIME_COLUMN]
+
+
+def run_one(campaign: Campaign, index: int, work_dir: Optional[str] = None) -> dict[str, Any]:
+    """Trial `index`: its row of campaign.csv. The one trial function of every engine."""
+    started = time.monotonic()
+    errors = uncertainty.draw(campaign.seed, index, campaign.spread)
+    seed = uncertainty.trial_seed(campaign.seed, index)
+    plant = uncertainty.plant_parameters(errors)
+    duration_s = DURATION_S[campaign.mission]
+    hover = campaign.mission == 'hover'
+    if campaign.transport == 'ros':
+        metrics, failsafes = _fly_ros(campaign, index, seed, plant, duration_s, work_dir)
+    else:
+        from jethr2_trials.offline import fly
+        trial = fly(campaign.condition, duration_s, seed=seed, plant=plant,
+                    control=campaign.controller_parameters(), standing_s=0.0)
+        metrics = compute_metrics(trial.recording(), duration_s,
+                                  HOVER_HEIGHT_M if hover else None, HOVER_TIME_S)
+        failsafes = trial.controller.status.counters['failsafes']
+    metrics['failsafes'] = failsafes
+    rule = RULES[campaign.mission]
+    failure = rule.check(metrics)
+    attitude = [abs(metrics[key]) for key in rule.attitude if metrics.get(key) is not None]
+    return {'index': index, 'trial_seed': seed, **errors, 'success': failure is None,
+            'failure': failure or '', **{key: metrics.get(key) for key in rule.metrics},
+            'worst_attitude_deg': max(attitude) if attitude else math.inf,
+            WALL_TIME_COLUMN: round(time.monotonic() - started, 3)}
+
+
+def _fly_ros(campaign: Campaign, index: int, seed: int, plant: dict, duration_s: float,
+             work_dir: Optional[str]) -> tuple[dict, int]:
+    """The trial through sim_plant, tvc_controller and the recorder, on a domain of its
+    own counted from ours (workers run side by side); the failsafes from the controller's
+    log."""
+    from jethr2_trials.takeoff_trial import run_trial
+    with tempfile.TemporaryDirectory(dir=work_dir) as scratch:
+        domain = 1 + (int(os.environ.get('ROS_DOMAIN_ID', '0')) + index) % 100
+        env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
+        out = Path(scratch) / f'trial_{index:05d}'
+        metrics, _ = run_trial(campaign.condition, duration_s, out, seed=seed,
+                               plant_parameters=plant, env=env, mission=campaign.mission,
+                               hover_height_m=HOVER_HEIGHT_M, hover_time_s=HOVER_TIME_S)
+        log = (out / 'tvc_controller.log').read_text(errors='replace')
+    return metrics, log.count('phase failsafe')
+
+
+def wilson_interval(successes: int, trials: int, z: float = 1.959964) -> tuple[float, float]:
+    """95 % Wilson score interval of a success rate."""
+    if trials == 0:
+        return 0.0, 1.0
+    rate = successes / trials
+    centre = (rate + z * z / (2 * trials)) / (1 + z * z / trials)
+    half = z * math.sqrt(rate * (1 - rate) / trials + z * z / (4 * trials * trials)) / (
+        1 + z * z / trials)
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+# -- engines -------------------------------------------------------------------------
+def _local(campaign: Campaign, indices: list[int], workers: int) -> Generator[dict, None, None]:
+    # spawn: a worker must not inherit the parent's ROS or PyBullet state
+    with ProcessPoolExecutor(workers, mp_context=get_context('spawn')) as pool:
+        pending = {pool.submit(run_one, campaign, i) for i in indices}
+        try:
+            while pending:
+                done, pending = wait(pending, return_when=FIRST_COMPLETED)
+                for future in done:
+                    yield future.result()
+        finally:
+            for future in pending:
+                future.cancel()
+
+
+def _ray(campaign: Campaign, indices: list[int], workers: int,
+         address: Optional[str]) -> Generator[dict, None, None]:
+    os.environ.setdefault('RAY_USAGE_STATS_ENABLED', '0')  # no usage report leaves the machine
+    if address is None:
+        # a local instance: every Ray process on the loopback address
+        os.environ.setdefault('RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER', '0')
+    import ray
+    if address is None:
+        ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
+    else:
+        ray.init(address=address, log_to_driver=False)
+    try:
+        task = ray.remote(num_cpus=1)(run_one)
+        pending = [task.remote(campaign, i) for i in indices]
+        while pending:
+            done, pending = ray.wait(pending, num_returns=1)
+            yield ray.get(done[0])
+    finally:
+        ray.shutdown()
+
+
+# -- the table -----------------------------------------------------------------------
+def _cell(value: Any) -> str:
+    if value is None:
+        return ''
+    if isinstance(value, bool):
+        return str(value).lower()
+    return repr(value) if isinstance(value, float) else str(value)
+
+
+def _parse(text: str) -> Any:
+    if text in ('true', 'false'):
+        return text == 'true'
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return text if text else None
+
+
+def read_rows(path: Path) -> list[dict]:
+    with path.open(newline='') as f:
+        return [{k: _parse(v) for k, v in row.items()} for row in csv.DictReader(f)]
+
+
+def write_rows(path: Path, columns: list[str], rows: list[dict]) -> None:
+    tmp = path.with_suffix('.csv.tmp')
+    with tmp.open('w', newline='') as f:
+        writer = csv.writer(f, lineterminator='\n')
+        writer.writerow(columns)
+        for row in sorted(rows, key=lambda r: r['index']):
+            writer.writerow([_cell(row[c]) for c in columns])
+    tmp.replace(path)
+
+
+class Progress:
+    """trials done, successes and an ETA on stderr."""
+
+    def __init__(self, total: int, done: int, successes: int):
+        self.total, self.done, self.successes = total, done, successes
+        self.started, self.at_start = time.monotonic(), done
+
+    def update(self, row: dict) -> None:
+        self.done += 1
+        self.successes += bool(row['success'])
+        flown = self.done - self.at_start
+        eta = (time.monotonic() - self.started) / flown * (self.total - self.done)
+        print(f'{self.done}/{self.total} trials, {self.successes} ok, ETA {eta:.0f} s'
+              + (f'; #{row["index"]}: {row["failure"]}' if not row['success'] else ''),
+              file=sys.stderr, flush=True)
+
+
+def run(campaign: Campaign, out: Path, workers: int = 1, engine: str = 'local',
+        ray_address: Optional[str] = None, resume: bool = False) -> tuple[list[dict], bool]:
+    """Fly the campaign into out/campaign.csv; (rows, finished). Ctrl-C stops it with
+    every finished row written."""
+    out.mkdir(parents=True, exist_ok=True)
+    table, spec = out / 'campaign.csv', out / 'campaign.json'
+    rows: list[dict] = []
+    if resume:
+        if not spec.exists() or not table.exists():
+            raise SystemExit(f'--resume: no campaign in {out}')
+        if json.loads(spec.read_text()) != asdict(campaign):
+            raise SystemExit(f'--resume: {spec} describes another campaign: '
+                             f'{spec.read_text().strip()}')
+        rows = read_rows(table)
+    elif table.exists():
+        raise SystemExit(f'{table} exists: --resume it or choose another --out')
+    spec.write_text(json.dumps(asdict(campaign), indent=2) + '\n')
+    columns = campaign.columns()
+    done = {row['index'] for row in rows}
+    todo = [i for i in range(campaign.trials) if i not in done]
+    progress = Progress(campaign.trials, len(done), sum(bool(r['success']) for r in rows))
+    results = (_ray(campaign, todo, workers, ray_address) if engine == 'ray'
+               else _local(campaign, todo, workers))
+    finished = False
+    if not rows:
+        write_rows(table, columns, rows)
+    try:
+        with table.open('a', newline='') as f:  # each row as it lands: a crash loses none
+            writer = csv.writer(f, lineterminator='\n')
+            for row in results:
+                rows.append(row)
+                writer.writerow([_cell(row[c]) for c in columns])
+                f.flush()
+                progress.update(row)
+        finished = True
+    except KeyboardInterrupt:
+        print(f'interrupted: {len(rows)} of {campaign.trials} trials in {table}; '
+              '--resume goes on', file=sys.stderr)
+    finally:
+        results.close()
+        write_rows(table, columns, rows)  # in index order
+    return sorted(rows, key=lambda r: r['index']), finished
+
+
+def summary(campaign: Campaign, rows: list[dict], wall_time_s: float, finished: bool) -> dict:
+    successes = sum(bool(r['success']) for r in rows)
+    low, high = wilson_interval(successes, len(rows))
+    reasons: dict[str, int] = {}
+    for row in rows:
+        if not row['success']:
+            reasons[row['failure']] = reasons.get(row['failure'], 0) + 1
+    return {'trials': len(rows), 'successes': successes,
+            'success_rate': successes / len(rows) if rows else None,
+            'wilson_95': [low, high], 'finished': finished, 'wall_time_s': round(wall_time_s, 1),
+            'rule': RULES[campaign.mission].text, 'failures': reasons,
+            'campaign': asdict(campaign)}
+
+
+def main(argv: Optional[list[str]] = None) -> int:
+    parser = argparse.ArgumentParser(prog='trial_campaign', description=__doc__.split('\n')[0])
+    parser.add_argument('--trials', type=int, required=True)
+    parser.add_argument('--seed', type=int, required=True)
+    parser.add_argument('--mission', choices=MISSIONS, default='paper')
+    parser.add_argument('--condition', choices=tuple(CONDITIONS), default='pitch_yaw')
+    parser.add_argument('--spread', type=float, default=1.0,
+                        help='scale of every tolerance (default 1)')
+    parser.add_argument('--workers', type=int, default=os.cpu_count() or 1)
+    parser.add_argument('--engine', choices=ENGINES, default='local')
+    parser.add_argument('--ray-address', help='a Ray cluster (default: a local instance)')
+    parser.add_argument('--transport', choices=TRANSPORTS, default='offline')
+    parser.add_argument('--worst', type=int, default=3,
+                        help='worst trials flown again through ROS for the report (default 3)')
+    parser.add_argument('--resume', action='store_true',
+                        help='go on from DIR/campaign.csv')
+    parser.add_argument('--out', type=Path, required=True)
+    args = parser.parse_args(argv)
+    if args.trials < 1 or args.workers < 1 or args.spread < 0:
+        parser.error('--trials and --workers must be >= 1, --spread >= 0')
+    if args.ray_address and args.engine != 'ray':
+        parser.error('--ray-address needs --engine ray')
+    campaign = Campaign(args.trials, args.seed, args.mission, args.condition, args.spread,
+                        args.transport)
+    started = time.monotonic()
+    rows, finished = run(campaign, args.out, args.workers, args.engine, args.ray_address,
+                         args.resume)
+    result = summary(campaign, rows, time.monotonic() - started, finished)
+    if finished:
+        from jethr2_trials.campaign_report import write_report
+        write_report(campaign, rows, result, args.out, args.worst)
+    (args.out / 'summary.json').write_text(json.dumps(result, indent=2) + '\n')
+    print(json.dumps({k: result[k] for k in ('trials', 'successes', 'success_rate',
+                                             'wilson_95', 'wall_time_s')}))
+    return 0 if finished else 130
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,127 @@
+"""trial_campaign's report: DIR/report.md, the sensitivity figure (each drawn error
+against the worst attitude, failures marked), what the failures have in common, and the
+worst trials flown again through the ROS processes into bags (DIR/worst/trial_NNNNN/bag)."""
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from jethr2_trials import uncertainty
+
+FIGURE = 'sensitivity.png'
+COMMON_SHOWN = 5  # parameters listed under "what the failures have in common"
+
+
+def sensitivity_figure(rows: list[dict], path: Path) -> None:
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    names = uncertainty.NAMES
+    cols = 4
+    lines = math.ceil(len(names) / cols)
+    fig, axes = plt.subplots(lines, cols, figsize=(4 * cols, 2.6 * lines), squeeze=False)
+    worst = np.array([min(r['worst_attitude_deg'], 90.0) for r in rows])
+    failed = np.array([not r['success'] for r in rows])
+    for ax, name in zip(axes.flat, names):
+        x = np.array([r[name] for r in rows])
+        ax.scatter(x[~failed], worst[~failed], s=8, color='tab:blue', label='success')
+        ax.scatter(x[failed], worst[failed], s=18, marker='x', color='tab:red', label='failure')
+        ax.set_xlabel(name, fontsize=8)
+        ax.set_ylabel('worst |roll|, |pitch| [deg]', fontsize=7)
+        ax.tick_params(labelsize=7)
+    for ax in list(axes.flat)[len(names):]:
+        ax.axis('off')
+    axes.flat[0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+
+
+def in_common(rows: list[dict], spread: float) -> list[tuple[str, float, float, float]]:
+    """(parameter, mean of the failures, mean of the successes, their difference in
+    tolerance widths), largest difference first: what the failures share."""
+    failed = [r for r in rows if not r['success']]
+    passed = [r for r in rows if r['success']]
+    if not failed or not passed:
+        return []
+    found = []
+    for tolerance in uncertainty.TOLERANCES:
+        bad = float(np.mean([r[tolerance.name] for r in failed]))
+        good = float(np.mean([r[tolerance.name] for r in passed]))
+        width = tolerance.width * spread or 1.0
+        found.append((tolerance.name, bad, good, (bad - good) / width))
+    return sorted(found, key=lambda f: -abs(f[3]))
+
+
+def worst_rows(rows: list[dict], count: int) -> list[dict]:
+    """The failures first, then the rest, each by its worst attitude."""
+    return sorted(rows, key=lambda r: (bool(r['success']), -r['worst_attitude_deg']))[:count]
+
+
+def reflow(campaign, row: dict, out: Path) -> tuple[Path, dict]:
+    """Trial `row` once more, through the ROS processes in lockstep, into a bag."""
+    from jethr2_trials.campaign import DURATION_S, HOVER_HEIGHT_M, HOVER_TIME_S
+    from jethr2_trials.takeoff_trial import run_trial
+    errors = {name: row[name] for name in uncertainty.NAMES}
+    metrics, bag = run_trial(
+        campaign.condition, DURATION_S[campaign.mission], out, seed=row['trial_seed'],
+        plant_parameters=uncertainty.plant_parameters(errors), mission=campaign.mission,
+        hover_height_m=HOVER_HEIGHT_M, hover_time_s=HOVER_TIME_S)
+    return bag, metrics
+
+
+def write_report(campaign, rows: list[dict], result: dict, out: Path, worst: int) -> None:
+    from jethr2_trials.campaign import RULES
+    rule = RULES[campaign.mission]
+    sensitivity_figure(rows, out / FIGURE)
+    low, high = result['wilson_95']
+    lines = [
+        f'# Campaign: {result["trials"]} trials, {campaign.mission} mission, '
+        f'{campaign.condition}, spread {campaign.spread:g}, seed {campaign.seed}', '',
+        f'Success rule: {rule.text}.', '',
+        f'**Success rate {result["success_rate"]:.3f}** ({result["successes"]} of '
+        f'{result["trials"]}); 95 % Wilson interval [{low:.3f}, {high:.3f}]. Transport: '
+        f'{campaign.transport}; wall time {result["wall_time_s"]} s.', '',
+    ]
+    if result['failures']:
+        lines += ['| failure | trials |', '|---|---|']
+        lines += [f'| {reason} | {n} |' for reason, n in
+                  sorted(result['failures'].items(), key=lambda item: -item[1])]
+        lines.append('')
+    lines += [f'![sensitivity]({FIGURE})', '',
+              'Each drawn error against the trial\'s worst |roll| or |pitch| (judged window; '
+              'capped at 90 deg), failures as red crosses.', '']
+    common = in_common(rows, campaign.spread)
+    if common:
+        lines += ['## What the failures have in common', '',
+                  'Mean of each error over the failures and over the successes, and their '
+                  'difference in tolerance widths (sigma, or half-width) at this spread:', '',
+                  '| error | failures | successes | difference [widths] |', '|---|---|---|---|']
+        lines += [f'| {name} | {bad:.4g} | {good:.4g} | {diff:+.2f} |'
+                  for name, bad, good, diff in common[:COMMON_SHOWN]]
+        lines.append('')
+    chosen = worst_rows(rows, worst)
+    if chosen:
+        lines += ['## The worst trials, flown again through ROS', '',
+                  '| trial | failure | worst attitude offline [deg] | same through ROS | bag |',
+                  '|---|---|---|---|---|']
+        for row in chosen:
+            directory = out / 'worst' / f'trial_{row["index"]:05d}'
+            try:
+                bag, metrics = reflow(campaign, row, directory)
+            except Exception as error:  # a report without this one bag, not no report
+                print(f're-flying trial {row["index"]} through ROS failed: {error}',
+                      file=sys.stderr)
+                lines.append(f'| {row["index"]} | {row["failure"] or "-"} | '
+                             f'{row["worst_attitude_deg"]:.2f} | failed: {error} | - |')
+                continue
+            ros = [abs(metrics[key]) for key in rule.attitude if metrics.get(key) is not None]
+            lines.append(f'| {row["index"]} | {row["failure"] or "-"} | '
+                         f'{row["worst_attitude_deg"]:.2f} | '
+                         f'{max(ros) if ros else float("nan"):.2f} | '
+                         f'`{bag.relative_to(out)}` |')
+        lines += ['', 'Open one with `analyze_trial DIR/worst/trial_NNNNN/bag`.', '']
+    (out / 'report.md').write_text('\n'.join(lines))

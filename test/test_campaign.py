@@ -1,0 +1,234 @@
+"""Campaigns: the as-built uncertainty, the success rules, the table that the same seed
+reproduces on any engine and worker count, Ctrl-C and --resume, and the fast offline
+trial standing for the same trial through the ROS processes."""
+import csv
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from jethr2_msgs_py.params import defaults
+from jethr2_sim.physics import BUILDS, PLANT_PARAMETERS, plant_config
+from jethr2_trials import campaign, uncertainty
+from jethr2_trials.campaign import RULES, Campaign, run, run_one, wilson_interval
+
+FAST = Campaign(trials=4, seed=3)
+
+
+def strip_wall_time(path):
+    with path.open(newline='') as f:
+        rows = list(csv.reader(f))
+    column = rows[0].index(campaign.WALL_TIME_COLUMN)
+    return [row[:column] + row[column + 1:] for row in rows]
+
+
+# -- the uncertainty ---------------------------------------------------------------
+def test_every_tolerance_has_a_kind_a_width_and_a_reason():
+    assert len(set(uncertainty.NAMES)) == len(uncertainty.NAMES)
+    for tolerance in uncertainty.TOLERANCES:
+        assert tolerance.kind in ('normal', 'uniform'), tolerance.name
+        assert tolerance.width > 0.0 and len(tolerance.reason) > 30, tolerance.name
+        assert tolerance.low <= tolerance.centre <= tolerance.high, tolerance.name
+
+
+def test_a_trial_draws_the_same_errors_whatever_else_is_drawn():
+    assert uncertainty.draw(3, 17) == uncertainty.draw(3, 17)
+    assert uncertainty.draw(3, 17) != uncertainty.draw(3, 18) != uncertainty.draw(4, 17)
+    assert uncertainty.trial_seed(3, 17) == uncertainty.trial_seed(3, 17) != uncertainty.trial_seed(3, 18)
+
+
+def test_spread_scales_every_deviation_from_its_centre():
+    centres = {t.name: t.centre for t in uncertainty.TOLERANCES}
+    assert uncertainty.draw(5, 0, spread=0.0) == centres
+    for index in range(20):
+        one, two = uncertainty.draw(5, index, 1.0), uncertainty.draw(5, index, 2.0)
+        for t in uncertainty.TOLERANCES:
+            if t.low < two[t.name] < t.high:  # not clipped at a physical bound
+                assert two[t.name] - t.centre == pytest.approx(2 * (one[t.name] - t.centre)), t.name
+    with pytest.raises(ValueError):
+        uncertainty.draw(5, 0, spread=-1.0)
+
+
+def test_normal_errors_are_cut_at_three_sigma_and_uniform_ones_at_their_width():
+    draws = [uncertainty.draw(1, i) for i in range(2000)]
+    for t in uncertainty.TOLERANCES:
+        values = np.array([d[t.name] for d in draws])
+        reach = (uncertainty.NORMAL_CUT_SIGMA if t.kind == 'normal' else 1.0) * t.width
+        assert np.all(np.abs(values - t.centre) <= reach + 1e-12), t.name
+        if t.kind == 'normal' and t.low == -math.inf:
+            assert np.std(values) == pytest.approx(t.width, rel=0.1), t.name
+
+
+def test_the_spread_reaches_from_the_nominal_build_to_the_paper_build():
+    """Issue 12: every error of the paper build lies inside the tolerances at spread 1."""
+    by_name = {t.name: t for t in uncertainty.TOLERANCES}
+    paper = plant_config({**defaults(PLANT_PARAMETERS), 'build': 'paper'})
+    nominal = plant_config(defaults(PLANT_PARAMETERS))
+    values = {'com_offset_x_m': (nominal.com_offset_m[0], paper.com_offset_m[0]),
+              'ankle_position_error_deg': (nominal.ankle_position_error_deg,
+                                           paper.ankle_position_error_deg),
+              'ankle_backlash_deg': (nominal.ankle_backlash_deg, paper.ankle_backlash_deg)}
+    for column, fan in zip(uncertainty.FAN_COLUMNS, paper.fan_thrust_error):
+        values[column] = (nominal.fan_thrust_error[fan], paper.fan_thrust_error[fan])
+    assert set(BUILDS['paper']) <= {'com_offset_m', 'fan_thrust_error',
+                                    'ankle_position_error_deg', 'ankle_backlash_deg'}
+    for name, ends in values.items():
+        t = by_name[name]
+        reach = (uncertainty.NORMAL_CUT_SIGMA if t.kind == 'normal' else 1.0) * t.width
+        for value in ends:
+            assert abs(value - t.centre) <= reach, (name, value)
+
+
+def test_an_error_set_is_a_valid_plant_configuration():
+    specs = {spec.name: spec for spec in PLANT_PARAMETERS}
+    for index in range(50):
+        parameters = uncertainty.plant_parameters(uncertainty.draw(2, index, spread=3.0))
+        for name, value in parameters.items():
+            if not isinstance(value, list):
+                assert specs[name].check(value) is None, (name, value)
+        config = plant_config({**defaults(PLANT_PARAMETERS), **parameters})
+        assert config.com_offset_m == tuple(parameters['com_offset_m'])
+
+
+# -- the rules ---------------------------------------------------------------------
+PAPER_OK = {'liftoff_time_s': 0.6, 'failsafes': 0, 'max_height_within_2s_m': 2.0,
+            'roll_abs_max_within_2s_deg': 1.0, 'pitch_abs_max_within_2s_deg': 4.0,
+            'yaw_abs_max_within_2s_deg': 9.0}
+HOVER_OK = {'liftoff_time_s': 0.6, 'failsafes': 0, 'time_to_hover_height_s': 2.0,
+            'hover_rms_height_error_m': 0.03, 'roll_abs_max_flight_deg': 1.0,
+            'pitch_abs_max_flight_deg': 1.5, 'yaw_abs_max_flight_deg': 4.0,
+            'touchdown_vertical_speed_m_s': 0.2, 'roll_final_deg': 0.5,
+            'pitch_final_deg': -0.5, 'final_fan_thrust_max_n': 0.0}
+
+
+@pytest.mark.parametrize('change, reason', [
+    ({'liftoff_time_s': None}, 'no liftoff'),
+    ({'failsafes': 1}, 'failsafe'),
+    ({'max_height_within_2s_m': 0.99}, 'below 1.0 m'),
+    ({'roll_abs_max_within_2s_deg': 10.1}, '|roll| beyond 10'),
+    ({'pitch_abs_max_within_2s_deg': 5.1}, '|pitch| beyond 5'),
+    ({'yaw_abs_max_within_2s_deg': 10.1}, '|yaw| beyond 10'),
+])
+def test_the_paper_rule_names_what_failed(change, reason):
+    assert RULES['paper'].check(PAPER_OK) is None
+    assert reason in RULES['paper'].check({**PAPER_OK, **change})
+
+
+@pytest.mark.parametrize('change, reason', [
+    ({'failsafes': 2}, 'failsafe'),
+    ({'time_to_hover_height_s': None}, 'within 4 s'),
+    ({'time_to_hover_height_s': 4.01}, 'within 4 s'),
+    ({'hover_rms_height_error_m': 0.051}, 'RMS'),
+    ({'touchdown_vertical_speed_m_s': None}, 'no touchdown'),
+    ({'roll_abs_max_flight_deg': 2.1}, '|roll| beyond 2'),
+    ({'pitch_abs_max_flight_deg': 2.1}, '|pitch| beyond 2'),
+    ({'yaw_abs_max_flight_deg': 5.1}, '|yaw| beyond 5'),
+    ({'touchdown_vertical_speed_m_s': 0.51}, 'faster than 0.5'),
+    ({'pitch_final_deg': 80.0}, 'not upright'),
+    ({'final_fan_thrust_max_n': 3.0}, 'fans still running'),
+])
+def test_the_hover_rule_names_what_failed(change, reason):
+    assert RULES['hover'].check(HOVER_OK) is None
+    assert reason in RULES['hover'].check({**HOVER_OK, **change})
+
+
+def test_wilson_interval_matches_its_formula_at_known_points():
+    assert wilson_interval(95, 100) == pytest.approx((0.8883, 0.9785), abs=1e-4)
+    assert wilson_interval(0, 10) == pytest.approx((0.0, 0.2775), abs=1e-4)
+    assert wilson_interval(10, 10) == pytest.approx((0.7225, 1.0), abs=1e-4)
+    assert wilson_interval(0, 0) == (0.0, 1.0)
+
+
+# -- the table ---------------------------------------------------------------------
+def test_a_row_holds_the_errors_the_verdict_and_the_judged_metrics():
+    row = run_one(FAST, 2)
+    errors = uncertainty.draw(FAST.seed, 2)
+    assert {name: row[name] for name in uncertainty.NAMES} == errors
+    assert row['trial_seed'] == uncertainty.trial_seed(FAST.seed, 2)
+    assert list(row) == FAST.columns()
+    assert row['success'] == (row['failure'] == '')
+    assert row['liftoff_time_s'] is not None
+    assert row['worst_attitude_deg'] == max(row['roll_abs_max_within_2s_deg'],
+                                            row['pitch_abs_max_within_2s_deg'])
+
+
+@pytest.mark.slow
+def test_the_same_seed_gives_the_same_table_on_any_worker_count(tmp_path):
+    rows_two, finished = run(FAST, tmp_path / 'two', workers=2)
+    assert finished and [r['index'] for r in rows_two] == list(range(FAST.trials))
+    run(FAST, tmp_path / 'one', workers=1)
+    assert strip_wall_time(tmp_path / 'two' / 'campaign.csv') == \
+        strip_wall_time(tmp_path / 'one' / 'campaign.csv')
+
+
+@pytest.mark.slow
+def test_resume_goes_on_from_the_rows_that_are_done(tmp_path):
+    full, partial = tmp_path / 'full', tmp_path / 'partial'
+    run(FAST, full, workers=2)
+    partial.mkdir()
+    (partial / 'campaign.json').write_text((full / 'campaign.json').read_text())
+    lines = (full / 'campaign.csv').read_text().splitlines(keepends=True)
+    (partial / 'campaign.csv').write_text(''.join(lines[:3]))  # the header and two rows
+    with pytest.raises(SystemExit, match='exists'):
+        run(FAST, partial)
+    with pytest.raises(SystemExit, match='another campaign'):
+        run(Campaign(trials=4, seed=4), partial, resume=True)
+    rows, finished = run(FAST, partial, workers=2, resume=True)
+    assert finished and len(rows) == FAST.trials
+    assert strip_wall_time(partial / 'campaign.csv') == strip_wall_time(full / 'campaign.csv')
+
+
+@pytest.mark.slow
+def test_ctrl_c_keeps_the_finished_trials_and_resume_finishes(tmp_path):
+    command = [sys.executable, '-m', 'jethr2_trials.campaign', '--trials', '16', '--seed', '1',
+               '--workers', '2', '--worst', '0', '--out', str(tmp_path)]
+    table = tmp_path / 'campaign.csv'
+    child = subprocess.Popen(command, stderr=subprocess.PIPE, text=True,
+                             start_new_session=True)
+    deadline = time.monotonic() + 120
+    while not (table.exists() and len(table.read_text().splitlines()) >= 3):
+        assert child.poll() is None and time.monotonic() < deadline, child.stderr.read()
+        time.sleep(0.1)
+    os.killpg(child.pid, signal.SIGINT)  # as a terminal's Ctrl-C: the whole group
+    assert child.wait(60) == 130
+    assert 'interrupted' in child.stderr.read()
+    kept = campaign.read_rows(table)
+    assert 2 <= len(kept) < 16 and len({r['index'] for r in kept}) == len(kept)
+    done = subprocess.run(command + ['--resume'], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    rows = campaign.read_rows(table)
+    assert [r['index'] for r in rows] == list(range(16))
+    for row in kept:  # what was done before Ctrl-C is kept as it was
+        assert rows[row['index']] == row
+
+
+@pytest.mark.slow
+def test_a_ray_instance_of_two_cpus_gives_the_same_table(tmp_path):
+    pytest.importorskip('ray')
+    run(FAST, tmp_path / 'local', workers=2)
+    rows, finished = run(FAST, tmp_path / 'ray', workers=2, engine='ray')
+    assert finished and len(rows) == FAST.trials
+    assert strip_wall_time(tmp_path / 'ray' / 'campaign.csv') == \
+        strip_wall_time(tmp_path / 'local' / 'campaign.csv')
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize('mission', ['paper', 'hover'])
+def test_an_offline_trial_stands_for_the_same_trial_through_ros(mission, tmp_path):
+    """Issue 12: the judged metrics agree within 0.1 deg and 1 cm."""
+    spec = Campaign(trials=1, seed=3, mission=mission)
+    offline = run_one(spec, 0)
+    ros = run_one(Campaign(1, 3, mission, transport='ros'), 0, str(tmp_path))
+    assert ros['failure'] == offline['failure'] and ros['failsafes'] == offline['failsafes']
+    for key in RULES[mission].metrics:
+        if key.endswith('_deg'):
+            assert ros[key] == pytest.approx(offline[key], abs=0.1), key
+        elif key.endswith('_m'):
+            assert ros[key] == pytest.approx(offline[key], abs=0.01), key
+        elif key.endswith('_s'):
+            assert ros[key] == pytest.approx(offline[key], abs=0.0041), key  # a sample
