@@ -27,9 +27,12 @@ tvc_controller:
     roll_kd: 25.0
     roll_ki: 40.0
     max_roll_differential_n: 8.0
+    pitch_feedforward: true
+    com_from_ankle_efforts: true
     pitch_dt_kp: 300.0
     pitch_dt_kd: 30.0
     pitch_trim_rate: 40.0
+    pitch_dt_fade_s: 0.5
     max_pitch_trim_n: 20.0
     drift_gain: 0.15
     max_lean_deg: 1.6

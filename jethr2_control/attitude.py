@@ -89,12 +89,15 @@ class TvcAttitudeLaw:
             part.reset()
 
     def update(self, pitch_error: float, pitch_rate: float, yaw_error: float, yaw_rate: float,
-               dt: float, pitch_enabled: bool = True, yaw_enabled: bool = True) -> FootPitch:
+               dt: float, pitch_enabled: bool = True, yaw_enabled: bool = True,
+               common_feedforward: float = 0.0) -> FootPitch:
+        """common_feedforward [rad]: common foot pitch known to be needed (a trim), added
+        to the pitch law's before its limit."""
         pitch_rate = self.pitch_rate.update(pitch_rate, dt)
         yaw_rate = self.yaw_rate.update(yaw_rate, dt)
         common = 0.0
         if pitch_enabled:
-            common = clamp(self.pitch.update(pitch_error, pitch_rate, dt),
+            common = clamp(self.pitch.update(pitch_error, pitch_rate, dt) + common_feedforward,
                            -self.max_common, self.max_common)
         differential = 0.0
         if yaw_enabled:

@@ -30,6 +30,7 @@ from jethr2_control.attitude import (
 )
 from jethr2_control.drift import DriftDamper
 from jethr2_control.model import ForceModelParameters, pitch_torque
+from jethr2_control.standing_com import StandingCom
 from jethr2_control.takeoff import (
     GRAVITY,
     GroundClearance,
@@ -103,12 +104,23 @@ PARAMETERS = (
               'trim over from the feet, waist thrust difference per second per radian of '
               'common foot pitch [N/(s rad)]; the feet then touch down nearly flat; 0 = off',
               0.0, 1000.0),
+    ParamSpec('pitch_feedforward', True, 'the waist fans\' thrust difference carries the pitch '
+              'torque of four equal fans about the model\'s CoM, moved by what the ankle efforts '
+              'showed standing (com_from_ankle_efforts), from the takeoff command on; off in the '
+              'paper'),
+    ParamSpec('com_from_ankle_efforts', True, 'standing, estimate how far the CoM sits ahead '
+              'of the model from the ankle pitch efforts in joint_states (README)'),
     ParamSpec('pitch_dt_kp', 300.0, 'waist-fan thrust difference (front - rear) / 2 per '
               'pitch error [N/rad], from the takeoff command on: it acts while the feet still '
               'stand flat, when a CoM off the model tips the robot onto its toes at liftoff; '
               '0 = off (the paper: the feet alone)', 0.0, 5000.0),
     ParamSpec('pitch_dt_kd', 30.0, 'waist-fan thrust difference per pitch rate [N/(rad/s)]',
               0.0, 500.0),
+    ParamSpec('pitch_dt_fade_s', 0.5, 'paper mission: after liftoff the feed-forward and PD '
+              'of the waist fans fade out over this time, and the feet take the trim over: at '
+              'the paper\'s 48 N a fan the front fan has 2 N of room, so every newton of waist '
+              'trim beyond it costs two of lift, while the feet pitch it for a few tenths [s]',
+              0.0, 10.0),
     ParamSpec('max_pitch_trim_n', 20.0, 'limit of the waist-fan thrust difference (front - '
               'rear) / 2 [N]; the fans\' headroom and the lift margin limit it further', 0.0, 25.0),
     ParamSpec('drift_gain', 0.15, 'hover mission: body lean against the horizontal velocity '
@@ -209,7 +221,8 @@ class Status:
     touchdown_stamp_ns: Optional[int] = None
     foot: Optional[FootPitch] = None
     roll_differential_n: float = 0.0  # foot-fan thrust (left - right) / 2
-    pitch_trim_n: float = 0.0  # waist-fan thrust (front - rear) / 2, hover mission
+    pitch_trim_n: float = 0.0  # waist-fan thrust (front - rear) / 2
+    com_offset_m: Optional[float] = None  # CoM ahead of the model, from the ankle efforts
     height_setpoint_m: Optional[float] = None  # hover mission, once airborne
     thrust_saturated: bool = False
     counters: dict[str, int] = field(default_factory=lambda: {
@@ -246,6 +259,14 @@ class TvcController:
         force_model = ForceModelParameters.from_robot(model, self.posture)
         self._trim_per_newton = pitch_torque(force_model, 1.0, 1.0, 1.0, 1.0, 0.0, 0.0) / (
             force_model.waist_fan_spacing)
+        # four newtons of thrust per newton of each fan act at the CoM's error (eq. 3)
+        self._trim_per_newton_per_m = 4.0 / force_model.waist_fan_spacing
+        # common foot pitch per newton of waist trim per fan: the same torque from the feet,
+        # T L / (2 T (z_c - p_fz)) at any thrust T (eq. 3, small angles)
+        self._foot_pitch_per_trim = force_model.waist_fan_spacing / (
+            2.0 * (force_model.com[1] - force_model.foot_fan[1]))
+        self.standing_com = StandingCom(model, self.posture.joint_positions)
+        self._flight_trim_per_newton = self._trim_per_newton
         self._trim_learned_n = 0.0
         self.pitch_dt = Pid(cfg['pitch_dt_kp'], 0.0, cfg['pitch_dt_kd'], 0.0)
         self.pitch_dt_rate = LowPass(cfg['rate_filter_hz'])
@@ -307,6 +328,10 @@ class TvcController:
         self.pitch_dt_rate.reset()
         self.height_loop.reset()
         self._trim_learned_n = 0.0
+        self.status.com_offset_m = (self.standing_com.offset_m
+                                    if self.config['com_from_ankle_efforts'] else None)
+        self._flight_trim_per_newton = self._trim_per_newton + self._trim_per_newton_per_m * (
+            self.status.com_offset_m or 0.0)
         self.height.set_reference_here()
         self.status.height_setpoint_m = None
         self.status.touchdown_stamp_ns = None
@@ -328,7 +353,17 @@ class TvcController:
             self.thrust_n = 0.0
             self._set_phase(Phase.EMERGENCY_STOP, 'emergency stop')
 
-    def joint_states_received(self, now_ns: int) -> None:
+    def joint_states_received(self, now_ns: int,
+                              ankle_efforts: Optional[tuple[float, float]] = None) -> None:
+        """Fresh joint states; the (left, right) ankle pitch efforts [N m], when they
+        carry them, are a standing sample of the CoM while disarmed or armed."""
+        if (ankle_efforts is not None and self.status.phase in (Phase.DISARMED, Phase.ARMED)
+                and self.config['com_from_ankle_efforts']):
+            pitch = (euler_from_quaternion(self.last_sample.orientation)[1]
+                     if self.last_sample is not None else 0.0)
+            dt = ((now_ns - self.last_joint_states_ns) * 1e-9
+                  if self.last_joint_states_ns is not None else 0.0)
+            self.standing_com.update(sum(ankle_efforts), pitch, dt)
         self.last_joint_states_ns = now_ns
 
     def range_received(self, stamp_ns: int, distance_m: float) -> None:
@@ -396,7 +431,8 @@ class TvcController:
             foot = self.law.update(
                 pitch - pitch_setpoint, pitch_rate,
                 yaw - self._yaw_setpoint, yaw_rate, dt,
-                self.config['enable_pitch_control'], self.config['enable_yaw_control'])
+                self.config['enable_pitch_control'], self.config['enable_yaw_control'],
+                self._foot_feedforward(sample.stamp_ns))
             if self._hovering_mission():
                 # what the feet's common pitch still holds, the waist fans slowly learn
                 limit = self.config['max_pitch_trim_n']
@@ -418,18 +454,23 @@ class TvcController:
         return self._commands
 
     def _pitch_trim(self, pitch_error: float, pitch_rate: float, dt: float) -> float:
-        """Waist-fan thrust difference (front - rear) / 2 [N]. In the hover mission it
-        carries the pitch torque of four equal fans on flat feet (the model's CoM ahead of
-        the thrust centre), plus what was learned in the air, so that the feet hang nearly
-        flat: pitched feet push the robot forward, and strike the ground toe first. In both
-        missions, with pitch control on, a PD on the pitch error (pitch_dt_kp, _kd) adds to
-        it: the feet cannot act before they clear the ground."""
+        """Waist-fan thrust difference (front - rear) / 2 [N]. It carries the pitch torque
+        of four equal fans on flat feet (the model's CoM, moved by what the ankles measured
+        standing, ahead of the thrust centre; pitch_feedforward), in the hover mission plus
+        what was learned in the air, so that the feet hang nearly flat: pitched feet push the
+        robot forward, and strike the ground toe first. With pitch control on, a PD on the
+        pitch error (pitch_dt_kp, _kd) adds to it: the feet cannot act before they clear the
+        ground."""
         trim = 0.0
-        if self._hovering_mission():
-            trim = self._trim_per_newton * self.thrust_n + self._trim_learned_n
+        if self.config['pitch_feedforward']:
+            trim = self._flight_trim_per_newton * self.thrust_n
         rate = self.pitch_dt_rate.update(pitch_rate, dt)
         if self.config['enable_pitch_control']:
             trim += self.pitch_dt.update(pitch_error, rate, dt)
+        if self._hovering_mission():
+            trim += self._trim_learned_n
+        else:
+            trim *= self._waist_share(self.last_sample.stamp_ns if self.last_sample else 0)
         # Free up to what the front fan and the foot fans have left (what the waist pair
         # cannot carry goes to the feet, _fan_thrusts); beyond, each newton of trim costs two
         # of lift, allowed only while the fans still make 5 % more than the weight (weak
@@ -441,6 +482,22 @@ class TvcController:
             spare = 0.0  # a robot heavier than its model must still leave the ground
         limit = min(self.config['max_pitch_trim_n'], max(0.0, free + max(0.0, spare) / 2))
         return clamp(trim, -limit, limit)
+
+    def _waist_share(self, stamp_ns: int) -> float:
+        """Paper mission: the share of the pitch trim the waist fans carry, 1 until liftoff,
+        then falling to 0 over pitch_dt_fade_s as the feet take it over."""
+        liftoff = self.status.liftoff_stamp_ns
+        if self._hovering_mission() or liftoff is None:
+            return 1.0
+        fade_ns = self.config['pitch_dt_fade_s'] * 1e9
+        return clamp(1.0 - (stamp_ns - liftoff) / fade_ns, 0.0, 1.0) if fade_ns else 0.0
+
+    def _foot_feedforward(self, stamp_ns: int) -> float:
+        """Common foot pitch [rad] for the feed-forward trim the waist fans no longer carry."""
+        if not self.config['pitch_feedforward'] or self._hovering_mission():
+            return 0.0
+        return ((1.0 - self._waist_share(stamp_ns)) * self._foot_pitch_per_trim
+                * self._flight_trim_per_newton)
 
     def check_watchdog(self, now_ns: int) -> Optional[Commands]:
         """Called by a timer. On IMU silence, the failsafe ramps thrust down on its own

@@ -117,7 +117,10 @@ class TvcControllerNode(Node):
             self.rejected['joint_states_rejected'] += 1
             self.get_logger().warn(f'joint_states dropped: {error}', throttle_duration_sec=1.0)
             return
-        self.controller.joint_states_received(self._now_ns())
+        efforts = dict(zip(msg.name, msg.effort)) if len(msg.effort) == len(msg.name) else {}
+        ankles = tuple(efforts.get(f'{leg}_ankle_pitch', math.nan) for leg in contract.LEGS)
+        self.controller.joint_states_received(
+            self._now_ns(), ankles if all(math.isfinite(e) for e in ankles) else None)
 
     def on_emergency_stop(self, msg):
         self.controller.set_emergency_stop(msg.data)
@@ -192,6 +195,9 @@ class TvcControllerNode(Node):
                        'thrust_saturated': status.thrust_saturated, **height.counters})
         if status.height_setpoint_m is not None:
             values['height_setpoint_m'] = f'{status.height_setpoint_m:.3f}'
+        standing = self.controller.standing_com.offset_m  # what the ankles show standing
+        if standing is not None:
+            values['com_ahead_of_model_mm'] = f'{standing * 1e3:.1f}'
         if status.foot is not None:
             values['foot_pitch_left_deg'] = f'{math.degrees(status.foot.left):.2f}'
             values['foot_pitch_right_deg'] = f'{math.degrees(status.foot.right):.2f}'

@@ -60,11 +60,15 @@ def fly(condition='pitch_yaw', duration_s=3.0, seed=0, posture='P1', plant=None,
                             PlantConfig.as_built(**(plant or {})), seed=seed)
 
     def advance():
-        """One IMU period; the rangefinder's reading goes in as sim_plant publishes it."""
+        """One IMU period; the rangefinder's reading and the joint states go in as
+        sim_plant publishes them."""
         imu = physics.step()
         distance = physics.range_due()
         if distance is not None:
             controller.range_received(physics.time_ns, distance)
+        states = physics.joint_states()
+        controller.joint_states_received(physics.time_ns, tuple(
+            states[f'{leg}_ankle_pitch'][2] for leg in contract.LEGS))
         return imu
     try:
         sample = None

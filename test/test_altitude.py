@@ -523,3 +523,49 @@ def test_range_readings_repeat_and_overflow(postures, robot_model):
     for k in range(6, 206):
         controller.range_received(k, 0.6)
     assert len(controller._ranges) == 100 and controller._ranges[0][0] == 106
+
+
+def test_the_ankle_efforts_standing_show_how_far_the_com_sits_ahead(postures, robot_model):
+    """The URDF's own CoM gives the efforts it predicts; 1.7 N m more is 10 mm ahead."""
+    from jethr2_control.standing_com import GRAVITY as G
+    from jethr2_control.standing_com import StandingCom
+    com = StandingCom(robot_model, postures['P1'].joint_positions)
+    assert com.offset_m is None
+    level = com.expected_effort(0.0)
+    assert 0.5 < level < 2.0  # the sim's 1.12 N m at the URDF's CoM
+    ahead = G * robot_model.total_mass * 0.010  # 10 mm ahead, all of it above the ankles
+    for _ in range(10):
+        com.update(level + ahead, 0.0, 0.004)
+    assert com.offset_m == pytest.approx(0.010)
+    tilted = StandingCom(robot_model, postures['P1'].joint_positions)
+    tilted.update(tilted.expected_effort(0.05), 0.05, 0.004)  # a sloped floor is no error
+    assert tilted.offset_m == pytest.approx(0.0, abs=1e-12)
+    tilted.update(math.nan, 0.0, 0.004)  # ignored
+    assert tilted.samples == 1
+    wrong = StandingCom(robot_model, postures['P1'].joint_positions)
+    wrong.update(level + 100.0, 0.0, 0.004)  # 0.6 m: a bad reading, not a CoM
+    assert wrong.offset_m is None
+
+
+def test_the_measured_com_moves_the_waist_fans_trim_from_the_takeoff_command_on(
+        postures, robot_model):
+    ahead = GRAVITY * robot_model.total_mass * 0.010  # what 10 mm ahead adds to the efforts
+    flown = {}
+    for measure in (True, False):
+        c = TvcController({'joint_states_timeout_s': 0.0, 'com_from_ankle_efforts': measure},
+                          postures, robot_model)
+        c.range_received(0, -c.rangefinder.position[2])
+        c.update(imu(0), 0)
+        half = (c.standing_com.expected_effort(0.0) + ahead) / 2
+        for k in range(5):  # standing: armed or not
+            c.joint_states_received(k * PERIOD_NS, (half, half))
+        assert c.arm(True, 0)[0] and c.takeoff()[0]
+        c.joint_states_received(6 * PERIOD_NS, (half + 50.0, half))  # in flight: not a sample
+        PointMass(c).fly(0.1)  # the ramp, level
+        flown[measure] = c
+    assert flown[True].status.com_offset_m == pytest.approx(0.010)
+    assert flown[False].status.com_offset_m is None
+    spacing = (robot_model.position(contract.WAIST_FRONT_FAN, {})
+               - robot_model.position(contract.WAIST_REAR_FAN, {}))[0]
+    assert flown[True].status.pitch_trim_n - flown[False].status.pitch_trim_n == pytest.approx(
+        4 * 0.010 / spacing * flown[True].thrust_n)

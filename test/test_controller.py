@@ -613,3 +613,27 @@ def test_the_roll_difference_acts_from_the_takeoff_command_on(make):
     assert controller.status.roll_differential_n == pytest.approx(-2.0)
     fans = commands.fan_thrusts_n
     assert fans[contract.RIGHT_FOOT_FAN] - fans[contract.LEFT_FOOT_FAN] == pytest.approx(4.0)
+
+
+def test_the_paper_mission_hands_the_pitch_trim_from_the_waist_to_the_feet(make):
+    """At the paper's 48 N a fan each newton of waist trim costs lift: after liftoff the
+    feet take the feed-forward over, in pitch_dt_fade_s."""
+    controller = armed(make(pitch_feedforward=True, pitch_dt_kp=0.0, pitch_dt_kd=0.0,
+                            pitch_dt_fade_s=0.4))
+    controller.takeoff()
+    shares, commons = {}, {}
+    for k in range(1, 300):
+        controller.update(sample(k, accel_z=GRAVITY + 3.0), k * PERIOD_NS)
+        if controller.status.liftoff_stamp_ns is not None:
+            since = round((k * PERIOD_NS - controller.status.liftoff_stamp_ns) / PERIOD_NS)
+            shares[since] = controller.status.pitch_trim_n / (
+                controller._flight_trim_per_newton * controller.thrust_n)
+            commons[since] = controller.status.foot.common
+    full_foot = controller._foot_pitch_per_trim * controller._flight_trim_per_newton
+    assert controller._flight_trim_per_newton > 0.0 and full_foot > 0.01  # the CoM sits ahead
+    assert shares[0] == pytest.approx(1.0) and commons[0] == pytest.approx(0.0, abs=1e-9)
+    assert shares[50] == pytest.approx(0.5) and commons[50] == pytest.approx(full_foot / 2)
+    assert shares[100] == 0.0 and commons[150] == pytest.approx(full_foot)
+    off = armed(make(pitch_feedforward=False, pitch_dt_kp=0.0, pitch_dt_kd=0.0))
+    airborne(off)
+    assert off.status.pitch_trim_n == 0.0 and off.status.foot.common == 0.0
