@@ -20,7 +20,8 @@ NODES = {'tvc_controller': [], 'sim_plant': [], 'trial_recorder': ['-p', 'output
          'odrive_bridge': ['-p', 'can_interface:=virtual', '-p', 'can_channel:=colcon-test'],
          'fan_bridge': ['-p', 'port:={tmp}/no-such-port']}
 TOOLS = {name: ['--help'] for name in (
-    'takeoff_trial', 'torque_bounds', 'bag_recover', 'analyze_trial', 'paper_experiment')}
+    'takeoff_trial', 'torque_bounds', 'bag_recover', 'analyze_trial', 'paper_experiment',
+    'trial_campaign')}
 
 
 @pytest.fixture(scope='module')
