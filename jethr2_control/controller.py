@@ -161,6 +161,11 @@ PARAMETERS = (
               0.0, 90.0),
     ParamSpec('max_differential_foot_pitch_deg', 15.0,
               'limit of the left-right foot pitch difference / 2 [deg]', 0.0, 45.0),
+    ParamSpec('takeoff_delay_s', 0.5, 'after the takeoff command the robot stands still this '
+              'long before the fans start, and what it calibrates standing (the height '
+              'reference, the IMU\'s horizontal bias, the CoM from the ankles) averages over '
+              'it; one reading of a rangefinder with 2 cm of noise is no height reference; 0 = '
+              'at once (the paper) [s]', 0.0, 10.0),
     ParamSpec('takeoff_thrust_n', 48.0, 'thrust of every fan at the end of the ramp [N]',
               0.0, 50.0),
     ParamSpec('thrust_ramp_time_s', 0.5, 'time from zero to takeoff thrust [s]', 0.0, 10.0),
@@ -281,7 +286,8 @@ class TvcController:
         self.last_sample: Optional[ImuSample] = None
         self.last_imu_receive_ns: Optional[int] = None
         self.last_joint_states_ns: Optional[int] = None
-        self._takeoff_stamp_ns = 0  # set by takeoff()
+        self._takeoff_stamp_ns = 0  # set when the takeoff starts
+        self._takeoff_due_ns: Optional[int] = None  # the countdown of takeoff_delay_s
         self._hover_since_ns: Optional[int] = None
         self._touchdown_since_ns: Optional[int] = None
         self._ranges: list[tuple[int, float]] = []  # (stamp, distance) not yet fused
@@ -315,11 +321,24 @@ class TvcController:
         return True, 'armed'
 
     def takeoff(self) -> tuple[bool, str]:
+        """Starts the takeoff after takeoff_delay_s of standing, counted in IMU stamps
+        from the newest sample's (deterministic in lockstep)."""
         if self.status.phase != Phase.ARMED:
             return False, f'takeoff needs the armed phase, not {self.status.phase.value}'
+        if self._takeoff_due_ns is not None:
+            return True, 'takeoff already counting down'
         sample = self.last_sample
         assert sample is not None  # arming needs one
-        # The profile starts at the newest sample's stamp: deterministic in lockstep.
+        delay = self.config['takeoff_delay_s']
+        if delay <= 0.0:
+            self._start_takeoff(sample)
+            return True, 'takeoff started'
+        self._takeoff_due_ns = sample.stamp_ns + round(delay * 1e9)
+        self.status.reason = f'armed: takeoff in {delay:g} s'
+        return True, f'takeoff in {delay:g} s: standing still meanwhile'
+
+    def _start_takeoff(self, sample: ImuSample) -> None:
+        self._takeoff_due_ns = None
         self._takeoff_stamp_ns = sample.stamp_ns
         _, _, self._yaw_setpoint = euler_from_quaternion(sample.orientation)
         self.liftoff.reset()
@@ -337,7 +356,6 @@ class TvcController:
         self.status.touchdown_stamp_ns = None
         self._touchdown_since_ns = None
         self._set_phase(Phase.TAKEOFF, 'takeoff')
-        return True, 'takeoff started'
 
     def land(self) -> tuple[bool, str]:
         if self.status.phase not in (Phase.TAKEOFF, Phase.HOVER):
@@ -410,6 +428,8 @@ class TvcController:
         self._update_height(sample, vertical, dt)
         if self.status.phase in (Phase.DISARMED, Phase.ARMED):  # standing, no thrust yet
             self.drift.calibrate(sample.orientation, sample.linear_acceleration, dt)
+        if self._takeoff_due_ns is not None and sample.stamp_ns >= self._takeoff_due_ns:
+            self._start_takeoff(sample)
         self._check_attitude_limit(roll, pitch, sample.stamp_ns)
         self._check_range(sample.stamp_ns)
         self._update_thrust(sample, vertical, dt)
@@ -557,6 +577,7 @@ class TvcController:
     def _set_phase(self, phase: Phase, reason: str) -> None:
         self.status.phase = phase
         self.status.reason = reason
+        self._takeoff_due_ns = None  # a countdown ends with the armed phase
         if phase in (Phase.DISARMED, Phase.ARMED, Phase.EMERGENCY_STOP):
             self.status.airborne = False
             self.status.roll_differential_n = 0.0

@@ -39,7 +39,7 @@ from jethr2_trials.analysis import compute_metrics
 
 HOVER_HEIGHT_M = 1.0
 HOVER_TIME_S = 3.0
-DURATION_S = {'paper': 4.0, 'hover': 12.0}  # after the takeoff command
+DURATION_S = {'paper': 4.0, 'hover': 13.0}  # after the takeoff command (and its countdown)
 ENGINES = ('local', 'ray')
 TRANSPORTS = ('offline', 'ros')
 WALL_TIME_COLUMN = 'wall_time_s'

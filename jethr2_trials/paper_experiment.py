@@ -52,7 +52,8 @@ COLUMNS = ('condition', 'repetition', 'seed', 'liftoff_time_s', 'height_at_lifto
 
 # The paper's controller: open-loop thrust, PD on pitch and yaw, nothing on roll.
 PAPER_CONTROLLER = {'enable_roll_control': False, 'pitch_ki': 0.0, 'yaw_ki': 0.0,
-                    'pitch_dt_kp': 0.0, 'pitch_dt_kd': 0.0, 'pitch_feedforward': False}
+                    'pitch_dt_kp': 0.0, 'pitch_dt_kd': 0.0, 'pitch_feedforward': False,
+                    'takeoff_delay_s': 0.0}
 
 
 def trial_dir(out, condition, repetition):

@@ -365,7 +365,8 @@ class PointMass:
 
 
 def hover_controller(postures, robot_model, **config):
-    controller = TvcController({'joint_states_timeout_s': 0.0, 'hover_time_s': 1.0, **config},
+    controller = TvcController({'joint_states_timeout_s': 0.0, 'hover_time_s': 1.0,
+                                'takeoff_delay_s': 0.0, **config},
                                postures, robot_model)
     controller.range_received(0, -controller.rangefinder.position[2])
     controller.update(imu(0), 0)
@@ -552,7 +553,8 @@ def test_the_measured_com_moves_the_waist_fans_trim_from_the_takeoff_command_on(
     ahead = GRAVITY * robot_model.total_mass * 0.010  # what 10 mm ahead adds to the efforts
     flown = {}
     for measure in (True, False):
-        c = TvcController({'joint_states_timeout_s': 0.0, 'com_from_ankle_efforts': measure},
+        c = TvcController({'joint_states_timeout_s': 0.0, 'com_from_ankle_efforts': measure,
+                           'takeoff_delay_s': 0.0},
                           postures, robot_model)
         c.range_received(0, -c.rangefinder.position[2])
         c.update(imu(0), 0)

@@ -637,3 +637,26 @@ def test_the_paper_mission_hands_the_pitch_trim_from_the_waist_to_the_feet(make)
     off = armed(make(pitch_feedforward=False, pitch_dt_kp=0.0, pitch_dt_kd=0.0))
     airborne(off)
     assert off.status.pitch_trim_n == 0.0 and off.status.foot.common == 0.0
+
+
+def test_takeoff_stands_still_for_its_delay_first(make):
+    """The standing calibrations (height reference, IMU bias, CoM) average over the delay,
+    counted in IMU stamps; disarming cancels it."""
+    controller = armed(make(takeoff_delay_s=0.2))
+    assert controller.takeoff() == (True, 'takeoff in 0.2 s: standing still meanwhile')
+    assert controller.takeoff() == (True, 'takeoff already counting down')
+    for k in range(1, 50):  # 0.196 s
+        commands = controller.update(sample(k), k * PERIOD_NS)
+        assert controller.status.phase == Phase.ARMED
+        assert not any(commands.fan_thrusts_n.values())
+    controller.update(sample(50), 50 * PERIOD_NS)
+    assert controller.status.phase == Phase.TAKEOFF
+    assert controller._takeoff_stamp_ns == 50 * PERIOD_NS  # the thrust ramp starts here
+    cancelled = armed(make(takeoff_delay_s=0.2))
+    cancelled.takeoff()
+    cancelled.arm(False, PERIOD_NS)
+    cancelled.update(sample(1), PERIOD_NS)
+    assert cancelled.arm(True, PERIOD_NS)[0]
+    for k in range(2, 100):
+        cancelled.update(sample(k), k * PERIOD_NS)
+    assert cancelled.status.phase == Phase.ARMED
