@@ -57,8 +57,15 @@ def in_common(rows: list[dict], spread: float) -> list[tuple[str, float, float, 
 
 
 def worst_rows(rows: list[dict], count: int) -> list[dict]:
-    """The failures first, then the rest, each by its worst attitude."""
-    return sorted(rows, key=lambda r: (bool(r['success']), -r['worst_attitude_deg']))[:count]
+    """The worst trial of each way of failing (the most common way first), then the other
+    failures and the successes, each by its worst attitude."""
+    ranked = sorted(rows, key=lambda r: (bool(r['success']), -r['worst_attitude_deg']))
+    ways: dict[str, list[dict]] = {}
+    for row in ranked:
+        if not row['success']:
+            ways.setdefault(row['failure'], []).append(row)
+    firsts = [trials[0] for trials in sorted(ways.values(), key=len, reverse=True)]
+    return (firsts + [r for r in ranked if r not in firsts])[:count]
 
 
 def reflow(campaign, row: dict, out: Path) -> tuple[Path, dict]:

@@ -232,3 +232,13 @@ def test_an_offline_trial_stands_for_the_same_trial_through_ros(mission, tmp_pat
             assert ros[key] == pytest.approx(offline[key], abs=0.01), key
         elif key.endswith('_s'):
             assert ros[key] == pytest.approx(offline[key], abs=0.0041), key  # a sample
+
+
+def test_the_report_flies_the_worst_of_each_way_of_failing_first():
+    from jethr2_trials.campaign_report import worst_rows
+    rows = [{'index': i, 'success': failure == '', 'failure': failure, 'worst_attitude_deg': worst}
+            for i, (failure, worst) in enumerate([
+                ('failsafe', 180.0), ('failsafe', 170.0), ('|pitch| beyond 5 deg', 7.0),
+                ('', 3.0), ('|pitch| beyond 5 deg', 9.0), ('below 1.0 m', 2.0), ('', 4.0)])]
+    assert [r['index'] for r in worst_rows(rows, 4)] == [0, 4, 5, 1]
+    assert [r['index'] for r in worst_rows(rows, 10)] == [0, 4, 5, 1, 2, 6, 3]

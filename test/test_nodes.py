@@ -174,9 +174,10 @@ def test_controller_survives_hostile_inputs_and_keeps_its_safe_state(ros_context
     """Every subscription and service fed with what a broken publisher sends: each bad
     message refused and counted by kind, the node still answering, disarmed while disarmed
     and, flying, still flying on the good samples with nothing non-finite sent out."""
-    # samples come at the test's pace, not at 250 Hz: a 10 s watchdog (it has its own tests)
+    # samples come at the test's pace, not at 250 Hz: a 10 s watchdog (it has its own tests),
+    # and a takeoff at once (the standing delay has its own test)
     controller = spinner.add(TvcControllerNode(context=ros_context, parameter_overrides=parameters(
-        imu_period_s=0.1, imu_timeout_periods=100.0)))
+        imu_period_s=0.1, imu_timeout_periods=100.0, takeoff_delay_s=0.0)))
     imu = tester.create_publisher(Imu, contract.TOPIC_IMU, qos.PUBLISH)
     joints = tester.create_publisher(JointState, contract.TOPIC_JOINT_STATES, qos.PUBLISH)
     estop = tester.create_publisher(Bool, contract.TOPIC_EMERGENCY_STOP, qos.LATCHED)
