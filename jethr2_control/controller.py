@@ -56,6 +56,7 @@ CONDITIONS = {
 # paper: the paper's open-loop thrust profile until land
 MISSIONS = ('hover', 'paper')
 TRIM_LIFT_MARGIN = 1.05  # the pitch trim may cost lift only down to 105 % of the weight
+COM_SAMPLES_END_NS = 50_000_000  # the standing CoM samples end this long before takeoff
 TOUCHDOWN_LEAD_M = 0.02  # the setpoint this far below the estimate: the ground holds us up
 APPROACH_RATE_PER_S = 2.0  # climb rate per metre still to climb near the hover height
 FLYING_PHASES = (Phase.TAKEOFF, Phase.HOVER, Phase.LANDING)  # the mission's own phases
@@ -292,6 +293,7 @@ class TvcController:
         self._touchdown_since_ns: Optional[int] = None
         self._ranges: list[tuple[int, float]] = []  # (stamp, distance) not yet fused
         self._newest_range_ns = -1
+        self._com_sample_ns: Optional[int] = None  # stamp of the newest standing CoM sample
         self._yaw_setpoint = 0.0
         self._beyond_limit_since: Optional[int] = None
         self._feet = (0.0, 0.0)  # last foot pitch commands, base_link [rad]
@@ -347,8 +349,9 @@ class TvcController:
         self.pitch_dt_rate.reset()
         self.height_loop.reset()
         self._trim_learned_n = 0.0
-        self.status.com_offset_m = (self.standing_com.offset_m
-                                    if self.config['com_from_ankle_efforts'] else None)
+        self.status.com_offset_m = (
+            self.standing_com.offset_m(euler_from_quaternion(sample.orientation)[1])
+            if self.config['com_from_ankle_efforts'] else None)
         self._flight_trim_per_newton = self._trim_per_newton + self._trim_per_newton_per_m * (
             self.status.com_offset_m or 0.0)
         self.height.set_reference_here()
@@ -372,17 +375,24 @@ class TvcController:
             self._set_phase(Phase.EMERGENCY_STOP, 'emergency stop')
 
     def joint_states_received(self, now_ns: int,
-                              ankle_efforts: Optional[tuple[float, float]] = None) -> None:
-        """Fresh joint states; the (left, right) ankle pitch efforts [N m], when they
-        carry them, are a standing sample of the CoM while disarmed or armed."""
-        if (ankle_efforts is not None and self.status.phase in (Phase.DISARMED, Phase.ARMED)
-                and self.config['com_from_ankle_efforts']):
-            pitch = (euler_from_quaternion(self.last_sample.orientation)[1]
-                     if self.last_sample is not None else 0.0)
-            dt = ((now_ns - self.last_joint_states_ns) * 1e-9
-                  if self.last_joint_states_ns is not None else 0.0)
-            self.standing_com.update(sum(ankle_efforts), pitch, dt)
+                              ankle_efforts: Optional[tuple[float, float]] = None,
+                              stamp_ns: Optional[int] = None) -> None:
+        """Fresh joint states; the (left, right) ankle pitch efforts [N m] of the message
+        stamped stamp_ns, when it carries them, are a standing sample of the CoM while
+        disarmed or armed. Timed by the stamps, and a message not newer than the last
+        sample (a lockstep resend) is no new sample: the estimate is the same at any speed."""
         self.last_joint_states_ns = now_ns
+        last = self._com_sample_ns
+        if (ankle_efforts is None or stamp_ns is None or not self.config['com_from_ankle_efforts']
+                or self.status.phase not in (Phase.DISARMED, Phase.ARMED)
+                or (last is not None and stamp_ns <= last)
+                # the countdown's last samples may come in after the IMU sample that ends it
+                or (self._takeoff_due_ns is not None
+                    and stamp_ns > self._takeoff_due_ns - COM_SAMPLES_END_NS)):
+            return
+        self._com_sample_ns = stamp_ns
+        self.standing_com.update(sum(ankle_efforts),
+                                 (stamp_ns - last) * 1e-9 if last is not None else 0.0)
 
     def range_received(self, stamp_ns: int, distance_m: float) -> None:
         """A rangefinder reading (REP-117: +-inf or NaN = no reading). It is fused at the

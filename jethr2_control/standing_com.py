@@ -45,28 +45,29 @@ class StandingCom:
         self._moment = moment
         self.total_mass = model.total_mass
         self.samples = 0
-        self._offset_above = 0.0  # running mean of the error of the mass above the ankles
+        self._mean_effort = 0.0  # running mean of the ankle effort sum [N m]
 
     def expected_effort(self, body_pitch: float) -> float:
         """Sum of the ankle pitch efforts [N m] the URDF predicts, standing at body_pitch."""
         x, _, z = self._moment
         return GRAVITY * (x * math.cos(body_pitch) + z * math.sin(body_pitch))
 
-    def update(self, ankle_effort_sum: float, body_pitch: float, dt: float) -> None:
-        """A standing sample: the sum of the two ankle pitch efforts [N m]."""
-        if not (math.isfinite(ankle_effort_sum) and math.isfinite(body_pitch)):
+    def update(self, ankle_effort_sum: float, dt: float) -> None:
+        """A standing sample: the sum of the two ankle pitch efforts [N m], dt after the
+        last one. Only the efforts are averaged (by their stamps), so that the estimate
+        does not depend on which IMU sample came in beside each."""
+        if not math.isfinite(ankle_effort_sum):
             return
-        error = (ankle_effort_sum - self.expected_effort(body_pitch)) / (
-            GRAVITY * self.mass_above * math.cos(body_pitch))
         self.samples += 1
         weight = max(1.0 / self.samples, 1.0 - math.exp(-dt / TIME_CONSTANT_S))
-        self._offset_above += weight * (error - self._offset_above)
+        self._mean_effort += weight * (ankle_effort_sum - self._mean_effort)
 
-    @property
-    def offset_m(self) -> Optional[float]:
-        """The whole robot's CoM error along base_link x [m], None before a sample or when
-        the efforts imply an error beyond MAX_OFFSET_M."""
-        if not self.samples:
+    def offset_m(self, body_pitch: float) -> Optional[float]:
+        """The whole robot's CoM error along base_link x [m], standing at body_pitch; None
+        before a sample or when the efforts imply an error beyond MAX_OFFSET_M."""
+        if not self.samples or not math.isfinite(body_pitch):
             return None
-        offset = self._offset_above * self.mass_above / self.total_mass
+        above = (self._mean_effort - self.expected_effort(body_pitch)) / (
+            GRAVITY * self.mass_above * math.cos(body_pitch))
+        offset = above * self.mass_above / self.total_mass
         return offset if abs(offset) <= MAX_OFFSET_M else None

@@ -26,6 +26,7 @@ from jethr2_msgs_py.convert import (
 )
 from jethr2_msgs_py.robot_model import RobotModel, load_postures
 from jethr2_msgs_py.ros_node import declare_parameters, diagnostic_array, run_node
+from jethr2_msgs_py.rotations import euler_from_quaternion
 from jethr2_msgs_py.samples import CommandError
 
 DIAGNOSTICS_PERIOD_S = 1.0
@@ -120,7 +121,8 @@ class TvcControllerNode(Node):
         efforts = dict(zip(msg.name, msg.effort)) if len(msg.effort) == len(msg.name) else {}
         ankles = tuple(efforts.get(f'{leg}_ankle_pitch', math.nan) for leg in contract.LEGS)
         self.controller.joint_states_received(
-            self._now_ns(), ankles if all(math.isfinite(e) for e in ankles) else None)
+            self._now_ns(), ankles if all(math.isfinite(e) for e in ankles) else None,
+            ns_from_time(msg.header.stamp))
 
     def on_emergency_stop(self, msg):
         self.controller.set_emergency_stop(msg.data)
@@ -195,7 +197,9 @@ class TvcControllerNode(Node):
                        'thrust_saturated': status.thrust_saturated, **height.counters})
         if status.height_setpoint_m is not None:
             values['height_setpoint_m'] = f'{status.height_setpoint_m:.3f}'
-        standing = self.controller.standing_com.offset_m  # what the ankles show standing
+        sample = self.controller.last_sample
+        standing = (self.controller.standing_com.offset_m(  # what the ankles show standing
+            euler_from_quaternion(sample.orientation)[1]) if sample is not None else None)
         if standing is not None:
             values['com_ahead_of_model_mm'] = f'{standing * 1e3:.1f}'
         if status.foot is not None:

@@ -23,6 +23,7 @@ import csv
 import json
 import math
 import os
+import signal
 import sys
 import tempfile
 import time
@@ -34,12 +35,14 @@ from pathlib import Path
 from typing import Any, Optional
 
 from jethr2_control.controller import CONDITIONS, MISSIONS
+from jethr2_control.controller import PARAMETERS as CONTROLLER_PARAMETERS
+from jethr2_msgs_py.params import defaults
 from jethr2_trials import uncertainty
 from jethr2_trials.analysis import compute_metrics
 
 HOVER_HEIGHT_M = 1.0
 HOVER_TIME_S = 3.0
-DURATION_S = {'paper': 4.0, 'hover': 13.0}  # after the takeoff command (and its countdown)
+DURATION_S = {'paper': 4.0, 'hover': 12.0}  # from the fans' start, as takeoff_trial's
 ENGINES = ('local', 'ray')
 TRANSPORTS = ('offline', 'ros')
 WALL_TIME_COLUMN = 'wall_time_s'
@@ -142,7 +145,8 @@ def run_one(campaign: Campaign, index: int, work_dir: Optional[str] = None) -> d
         metrics, failsafes = _fly_ros(campaign, index, seed, plant, duration_s, work_dir)
     else:
         from jethr2_trials.offline import fly
-        trial = fly(campaign.condition, duration_s, seed=seed, plant=plant,
+        standing_s = defaults(CONTROLLER_PARAMETERS)['takeoff_delay_s']
+        trial = fly(campaign.condition, standing_s + duration_s, seed=seed, plant=plant,
                     control=campaign.controller_parameters(), standing_s=0.0)
         metrics = compute_metrics(trial.recording(), duration_s,
                                   HOVER_HEIGHT_M if hover else None, HOVER_TIME_S)
@@ -332,6 +336,9 @@ def summary(campaign: Campaign, rows: list[dict], wall_time_s: float, finished: 
 
 
 def main(argv: Optional[list[str]] = None) -> int:
+    # Ctrl-C keeps what is done, also when started from a shell that ignores SIGINT for
+    # its background jobs
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     parser = argparse.ArgumentParser(prog='trial_campaign', description=__doc__.split('\n')[0])
     parser.add_argument('--trials', type=int, required=True)
     parser.add_argument('--seed', type=int, required=True)

@@ -68,7 +68,7 @@ def fly(condition='pitch_yaw', duration_s=3.0, seed=0, posture='P1', plant=None,
             controller.range_received(physics.time_ns, distance)
         states = physics.joint_states()
         controller.joint_states_received(physics.time_ns, tuple(
-            states[f'{leg}_ankle_pitch'][2] for leg in contract.LEGS))
+            states[f'{leg}_ankle_pitch'][2] for leg in contract.LEGS), physics.time_ns)
         return imu
     try:
         sample = None

@@ -28,6 +28,7 @@ from std_srvs.srv import SetBool, Trigger
 from jethr2_control.controller import CONDITIONS, MISSIONS, PARAMETERS
 from jethr2_msgs_py import contract, qos
 from jethr2_msgs_py.convert import ns_from_time
+from jethr2_msgs_py.params import defaults
 from jethr2_msgs_py.ros_node import StopRequest
 from jethr2_sim.pacing import MODES
 from jethr2_sim.physics import BUILDS
@@ -230,7 +231,10 @@ def run_trial(condition='pitch_yaw', duration_s=3.0, out_dir=None, seed=0, pacin
         answer = client.call(client.takeoff, Trigger.Request(), processes)
         if not answer.success:
             raise TrialError(f'takeoff refused: {answer.message}')
-        end_ns = client.sim_time_ns + int(duration_s * 1e9)
+        # the bag holds duration_s from the fans' start, where compute_metrics counts from
+        standing_s = controller_parameters.get('takeoff_delay_s',
+                                               defaults(PARAMETERS)['takeoff_delay_s'])
+        end_ns = client.sim_time_ns + int((standing_s + duration_s) * 1e9)
         client.call(client.pause, SetBool.Request(data=False), processes)
         flight_start = time.monotonic()
         client.wait_for(lambda: client.sim_time_ns >= end_ns, 30.0 + 20.0 * duration_s,
@@ -258,7 +262,8 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--condition', choices=tuple(CONDITIONS), default='pitch_yaw')
     parser.add_argument('--duration', type=float, default=3.0,
-                        help='seconds of sim time after the takeoff command (default 3)')
+                        help='seconds of sim time from the fans\' start (default 3); the '
+                        'controller first stands still for its takeoff_delay_s')
     parser.add_argument('--out', help='output directory (default trials/<date>-<condition>)')
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--pacing', choices=MODES, default='lockstep')

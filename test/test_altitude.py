@@ -531,21 +531,21 @@ def test_the_ankle_efforts_standing_show_how_far_the_com_sits_ahead(postures, ro
     from jethr2_control.standing_com import GRAVITY as G
     from jethr2_control.standing_com import StandingCom
     com = StandingCom(robot_model, postures['P1'].joint_positions)
-    assert com.offset_m is None
+    assert com.offset_m(0.0) is None
     level = com.expected_effort(0.0)
     assert 0.5 < level < 2.0  # the sim's 1.12 N m at the URDF's CoM
     ahead = G * robot_model.total_mass * 0.010  # 10 mm ahead, all of it above the ankles
-    for _ in range(10):
-        com.update(level + ahead, 0.0, 0.004)
-    assert com.offset_m == pytest.approx(0.010)
+    for noise in (-0.3, 0.3, -0.3, 0.3):  # averaged
+        com.update(level + ahead + noise, 0.004)
+    assert com.offset_m(0.0) == pytest.approx(0.010)
     tilted = StandingCom(robot_model, postures['P1'].joint_positions)
-    tilted.update(tilted.expected_effort(0.05), 0.05, 0.004)  # a sloped floor is no error
-    assert tilted.offset_m == pytest.approx(0.0, abs=1e-12)
-    tilted.update(math.nan, 0.0, 0.004)  # ignored
+    tilted.update(tilted.expected_effort(0.05), 0.004)  # a sloped floor is no error
+    assert tilted.offset_m(0.05) == pytest.approx(0.0, abs=1e-12)
+    tilted.update(math.nan, 0.004)  # ignored
     assert tilted.samples == 1
     wrong = StandingCom(robot_model, postures['P1'].joint_positions)
-    wrong.update(level + 100.0, 0.0, 0.004)  # 0.6 m: a bad reading, not a CoM
-    assert wrong.offset_m is None
+    wrong.update(level + 100.0, 0.004)  # 0.6 m: a bad reading, not a CoM
+    assert wrong.offset_m(0.0) is None
 
 
 def test_the_measured_com_moves_the_waist_fans_trim_from_the_takeoff_command_on(
@@ -557,12 +557,14 @@ def test_the_measured_com_moves_the_waist_fans_trim_from_the_takeoff_command_on(
                            'takeoff_delay_s': 0.0},
                           postures, robot_model)
         c.range_received(0, -c.rangefinder.position[2])
-        c.update(imu(0), 0)
         half = (c.standing_com.expected_effort(0.0) + ahead) / 2
-        for k in range(5):  # standing: armed or not
-            c.joint_states_received(k * PERIOD_NS, (half, half))
+        c.update(imu(0), 0)
+        for k in range(5):  # standing; a resend (the same stamp) is no new sample
+            c.joint_states_received(0, (half, half), k * PERIOD_NS)
+            c.joint_states_received(0, (half + 50.0, half), k * PERIOD_NS)
+        assert c.standing_com.samples == (5 if measure else 0)
         assert c.arm(True, 0)[0] and c.takeoff()[0]
-        c.joint_states_received(6 * PERIOD_NS, (half + 50.0, half))  # in flight: not a sample
+        c.joint_states_received(6 * PERIOD_NS, (half + 50.0, half), 6 * PERIOD_NS)  # flying
         PointMass(c).fly(0.1)  # the ramp, level
         flown[measure] = c
     assert flown[True].status.com_offset_m == pytest.approx(0.010)

@@ -78,6 +78,7 @@ def test_tools_resolve_and_run(install, tool):
 @pytest.mark.parametrize('node', NODES)
 def test_nodes_resolve_start_and_stop(install, node, ros_context, spinner, tmp_path):
     _, env = install
+    env = {**env, 'ROS_DOMAIN_ID': os.environ['ROS_DOMAIN_ID']}  # this test's own domain
     exe = ros2run_resolve('jethr2_control', node, env)
     assert os.access(exe, os.X_OK)
     args = [a.format(tmp=tmp_path) for a in NODES[node]]

@@ -660,3 +660,13 @@ def test_takeoff_stands_still_for_its_delay_first(make):
     for k in range(2, 100):
         cancelled.update(sample(k), k * PERIOD_NS)
     assert cancelled.status.phase == Phase.ARMED
+
+
+def test_the_standing_com_samples_end_before_the_countdown_does(make):
+    """In lockstep the last joint states of the countdown may come in after the IMU sample
+    that ends it: the estimate takes none of the last 50 ms, so it is the same at any speed."""
+    controller = armed(make(takeoff_delay_s=0.2, pitch_feedforward=True))
+    controller.takeoff()  # due at 0.2 s
+    for k in range(1, 60):
+        controller.joint_states_received(k * PERIOD_NS, (1.0, 1.0), k * PERIOD_NS)
+    assert controller.standing_com.samples == 37  # stamps 4..148 ms
