@@ -15,6 +15,11 @@ FIGURE = 'sensitivity.png'
 COMMON_SHOWN = 5  # parameters listed under "what the failures have in common"
 
 
+def _escaped(text: str) -> str:
+    """A table cell: the failures name angles as |pitch|."""
+    return text.replace('|', '\\|')
+
+
 def sensitivity_figure(rows: list[dict], path: Path) -> None:
     import matplotlib
     matplotlib.use('Agg')
@@ -95,7 +100,7 @@ def write_report(campaign, rows: list[dict], result: dict, out: Path, worst: int
     ]
     if result['failures']:
         lines += ['| failure | trials |', '|---|---|']
-        lines += [f'| {reason} | {n} |' for reason, n in
+        lines += [f'| {_escaped(reason)} | {n} |' for reason, n in
                   sorted(result['failures'].items(), key=lambda item: -item[1])]
         lines.append('')
     lines += [f'![sensitivity]({FIGURE})', '',
@@ -122,11 +127,11 @@ def write_report(campaign, rows: list[dict], result: dict, out: Path, worst: int
             except Exception as error:  # a report without this one bag, not no report
                 print(f're-flying trial {row["index"]} through ROS failed: {error}',
                       file=sys.stderr)
-                lines.append(f'| {row["index"]} | {row["failure"] or "-"} | '
+                lines.append(f'| {row["index"]} | {_escaped(row["failure"] or "-")} | '
                              f'{row["worst_attitude_deg"]:.2f} | failed: {error} | - |')
                 continue
             ros = [abs(metrics[key]) for key in rule.attitude if metrics.get(key) is not None]
-            lines.append(f'| {row["index"]} | {row["failure"] or "-"} | '
+            lines.append(f'| {row["index"]} | {_escaped(row["failure"] or "-")} | '
                          f'{row["worst_attitude_deg"]:.2f} | '
                          f'{max(ros) if ros else float("nan"):.2f} | '
                          f'`{bag.relative_to(out)}` |')
