@@ -66,6 +66,7 @@ class SimPlantNode(Node):
             plant_config(values), seed=values['seed'])
         self.model = self.physics.model
         self.paused = values['start_paused']
+        self._ever_run = not self.paused  # unpaused once: the plant has left its start
         self.emergency_stop = False
         self.counters = {'steps': 0, 'rejected_joint_commands': 0, 'rejected_fan_commands': 0}
         self.pacer = Pacer(values['pacing'], self.physics.imu_period_ns,
@@ -151,6 +152,7 @@ class SimPlantNode(Node):
 
     def on_pause(self, request, response):
         self.paused = bool(request.data)
+        self._ever_run = self._ever_run or not self.paused
         response.success = True
         response.message = 'paused' if self.paused else 'running'
         self.get_logger().info(f'simulation {response.message} at '
@@ -216,9 +218,10 @@ class SimPlantNode(Node):
             self.range_pub.publish(self._last_range)
 
     def _repeat_range_while_paused(self):
-        """Only before the first step: paused later (a trial's end), the streams must go
-        quiet, so that a recorder can be seen to have caught up."""
-        if self.paused and self._last_range is not None and self.counters['steps'] <= 1:
+        """Only until the plant is first unpaused: paused later (a trial's end), the streams
+        must go quiet, so that a recorder can be seen to have caught up. Not "until the second
+        step": with an IMU latency beyond one period the start takes two."""
+        if self.paused and self._last_range is not None and not self._ever_run:
             self.range_pub.publish(self._last_range)
 
     def publish_diagnostics(self):
