@@ -425,6 +425,9 @@ class TvcController:
         if self.last_sample is not None:
             if sample.stamp_ns == self.last_sample.stamp_ns:
                 assert self._commands is not None  # set together with last_sample
+                # a reading that came in after the sample's first arrival is fused now, as
+                # it would have been then: else a paused plant, resending, never lets it in
+                self._fuse_ranges(sample)
                 return self._commands
             if sample.stamp_ns < self.last_sample.stamp_ns:
                 return self._refuse(Refusal.OUT_OF_ORDER, 'IMU sample older than the last one')
@@ -617,6 +620,9 @@ class TvcController:
     def _update_height(self, sample: ImuSample, vertical: float, dt: float) -> None:
         """Predicts with this sample, then fuses the range readings it has reached."""
         self.height.predict(vertical, dt)
+        self._fuse_ranges(sample)
+
+    def _fuse_ranges(self, sample: ImuSample) -> None:
         due = [r for r in self._ranges if r[0] <= sample.stamp_ns]
         self._ranges = [r for r in self._ranges if r[0] > sample.stamp_ns]
         for stamp_ns, distance in sorted(due):

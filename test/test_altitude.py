@@ -573,3 +573,15 @@ def test_the_measured_com_moves_the_waist_fans_trim_from_the_takeoff_command_on(
                - robot_model.position(contract.WAIST_REAR_FAN, {}))[0]
     assert flown[True].status.pitch_trim_n - flown[False].status.pitch_trim_n == pytest.approx(
         4 * 0.010 / spacing * flown[True].thrust_n)
+
+
+def test_a_range_reading_that_comes_after_its_sample_is_fused_on_the_resend(postures, robot_model):
+    """A paused plant resends its one sample; the reading that came in after the first
+    arrival must still let the hover mission arm."""
+    controller = TvcController({'joint_states_timeout_s': 0.0}, postures, robot_model)
+    controller.update(imu(1), PERIOD_NS)
+    controller.range_received(0, -controller.rangefinder.position[2])
+    assert not controller.height.initialised
+    controller.update(imu(1), PERIOD_NS)  # the resend
+    assert controller.height.initialised
+    assert controller.arm(True, PERIOD_NS) == (True, 'armed')
