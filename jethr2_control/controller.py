@@ -450,6 +450,7 @@ class TvcController:
         self.status.roll_differential_n = 0.0
         roll_rate, pitch_rate, yaw_rate = euler_rates(roll, pitch, sample.angular_velocity)
         roll_setpoint, pitch_setpoint = 0.0, math.radians(self.config['pitch_setpoint_deg'])
+        waist_share = self._waist_share(sample.stamp_ns)
         if self.status.touchdown_stamp_ns is not None and self.status.phase == Phase.LANDING:
             # On the ground the law would push the toes into it: the feet flatten as the
             # weight comes onto them, in step with the thrust's ramp-down.
@@ -465,7 +466,7 @@ class TvcController:
                 pitch - pitch_setpoint, pitch_rate,
                 yaw - self._yaw_setpoint, yaw_rate, dt,
                 self.config['enable_pitch_control'], self.config['enable_yaw_control'],
-                self._foot_feedforward(sample.stamp_ns))
+                self._foot_feedforward(waist_share))
             if self._hovering_mission():
                 # what the feet's common pitch still holds, the waist fans slowly learn
                 limit = self.config['max_pitch_trim_n']
@@ -482,18 +483,20 @@ class TvcController:
             self.status.roll_differential_n = self.roll_law.update(
                 roll - roll_setpoint, roll_rate, dt)
         if self.status.phase in FLYING_PHASES:
-            self.status.pitch_trim_n = self._pitch_trim(pitch - pitch_setpoint, pitch_rate, dt)
+            self.status.pitch_trim_n = self._pitch_trim(pitch - pitch_setpoint, pitch_rate, dt,
+                                                        waist_share)
         self._commands = self._make_commands(sample.stamp_ns, feet)
         return self._commands
 
-    def _pitch_trim(self, pitch_error: float, pitch_rate: float, dt: float) -> float:
+    def _pitch_trim(self, pitch_error: float, pitch_rate: float, dt: float,
+                    waist_share: float) -> float:
         """Waist-fan thrust difference (front - rear) / 2 [N]. It carries the pitch torque
         of four equal fans on flat feet (the model's CoM, moved by what the ankles measured
         standing, ahead of the thrust centre; pitch_feedforward), in the hover mission plus
         what was learned in the air, so that the feet hang nearly flat: pitched feet push the
         robot forward, and strike the ground toe first. With pitch control on, a PD on the
         pitch error (pitch_dt_kp, _kd) adds to it: the feet cannot act before they clear the
-        ground."""
+        ground. waist_share: the share of it the waist fans carry now (_waist_share)."""
         trim = 0.0
         if self.config['pitch_feedforward']:
             trim = self._flight_trim_per_newton * self.thrust_n
@@ -503,7 +506,7 @@ class TvcController:
         if self._hovering_mission():
             trim += self._trim_learned_n
         else:
-            trim *= self._waist_share(self.last_sample.stamp_ns if self.last_sample else 0)
+            trim *= waist_share
         # Free up to what the front fan and the foot fans have left (what the waist pair
         # cannot carry goes to the feet, _fan_thrusts); beyond, each newton of trim costs two
         # of lift, allowed only while the fans still make 5 % more than the weight (weak
@@ -525,11 +528,12 @@ class TvcController:
         fade_ns = self.config['pitch_dt_fade_s'] * 1e9
         return clamp(1.0 - (stamp_ns - liftoff) / fade_ns, 0.0, 1.0) if fade_ns else 0.0
 
-    def _foot_feedforward(self, stamp_ns: int) -> float:
-        """Common foot pitch [rad] for the feed-forward trim the waist fans no longer carry."""
+    def _foot_feedforward(self, waist_share: float) -> float:
+        """Common foot pitch [rad] for the feed-forward trim the waist fans no longer carry
+        (1 - waist_share of it)."""
         if not self.config['pitch_feedforward'] or self._hovering_mission():
             return 0.0
-        return ((1.0 - self._waist_share(stamp_ns)) * self._foot_pitch_per_trim
+        return ((1.0 - waist_share) * self._foot_pitch_per_trim
                 * self._flight_trim_per_newton)
 
     def check_watchdog(self, now_ns: int) -> Optional[Commands]:

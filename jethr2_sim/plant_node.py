@@ -193,10 +193,14 @@ class SimPlantNode(Node):
         # before the IMU sample, so that it is in when the sample that fuses it comes; a
         # resend repeats the last reading too (a controller that joined late needs one)
         self._publish_range(resend)
-        if sample is not None:
-            self.imu_pub.publish(imu_to_msg(sample))
-            self._last_sample = sample
-            self.pacer.published(sample.stamp_ns, self._wall_ns())
+        if sample is None:
+            # The IMU latency queue is still filling. States published now would reach only
+            # the subscribers that matched early: a controller's standing CoM, averaging
+            # them, would differ with who did, and so would a lockstep trial.
+            return
+        self.imu_pub.publish(imu_to_msg(sample))
+        self._last_sample = sample
+        self.pacer.published(sample.stamp_ns, self._wall_ns())
         states = physics.joint_states()
         self.joint_pub.publish(joint_state_msg(
             physics.time_ns, states.keys(), *zip(*states.values())))

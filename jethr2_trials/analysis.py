@@ -95,6 +95,13 @@ def load_trial(bag_path):
     )
 
 
+def standing_time_s(controller_parameters=None):
+    """How long tvc_controller stands between the takeoff command and the fans' start
+    [s]: its takeoff_delay_s, from controller_parameters or its default."""
+    return (controller_parameters or {}).get(
+        'takeoff_delay_s', defaults(CONTROLLER_PARAMETERS)['takeoff_delay_s'])
+
+
 def takeoff_time(trial):
     """Stamp of the first fan command above zero thrust, or None."""
     fans = trial.fan_thrust

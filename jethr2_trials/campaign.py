@@ -35,10 +35,8 @@ from pathlib import Path
 from typing import Any, Optional
 
 from jethr2_control.controller import CONDITIONS, MISSIONS
-from jethr2_control.controller import PARAMETERS as CONTROLLER_PARAMETERS
-from jethr2_msgs_py.params import defaults
 from jethr2_trials import uncertainty
-from jethr2_trials.analysis import compute_metrics
+from jethr2_trials.analysis import compute_metrics, standing_time_s
 
 HOVER_HEIGHT_M = 1.0
 HOVER_TIME_S = 3.0
@@ -142,12 +140,12 @@ def run_one(campaign: Campaign, index: int, work_dir: Optional[str] = None) -> d
     duration_s = DURATION_S[campaign.mission]
     hover = campaign.mission == 'hover'
     if campaign.transport == 'ros':
-        metrics, failsafes = _fly_ros(campaign, index, seed, plant, duration_s, work_dir)
+        metrics, failsafes = _fly_ros(campaign, index, seed, plant, work_dir)
     else:
         from jethr2_trials.offline import fly
-        standing_s = defaults(CONTROLLER_PARAMETERS)['takeoff_delay_s']
-        trial = fly(campaign.condition, standing_s + duration_s, seed=seed, plant=plant,
-                    control=campaign.controller_parameters(), standing_s=0.0)
+        control = campaign.controller_parameters()
+        trial = fly(campaign.condition, standing_time_s(control) + duration_s, seed=seed,
+                    plant=plant, control=control, standing_s=0.0)
         metrics = compute_metrics(trial.recording(), duration_s,
                                   HOVER_HEIGHT_M if hover else None, HOVER_TIME_S)
         failsafes = trial.controller.status.counters['failsafes']
@@ -161,21 +159,27 @@ def run_one(campaign: Campaign, index: int, work_dir: Optional[str] = None) -> d
             WALL_TIME_COLUMN: round(time.monotonic() - started, 3)}
 
 
-def _fly_ros(campaign: Campaign, index: int, seed: int, plant: dict, duration_s: float,
+def _fly_ros(campaign: Campaign, index: int, seed: int, plant: dict,
              work_dir: Optional[str]) -> tuple[dict, int]:
     """The trial through sim_plant, tvc_controller and the recorder, on a domain of its
     own counted from ours (workers run side by side); the failsafes from the controller's
     log."""
-    from jethr2_trials.takeoff_trial import run_trial
     with tempfile.TemporaryDirectory(dir=work_dir) as scratch:
         domain = 1 + (int(os.environ.get('ROS_DOMAIN_ID', '0')) + index) % 100
-        env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
         out = Path(scratch) / f'trial_{index:05d}'
-        metrics, _ = run_trial(campaign.condition, duration_s, out, seed=seed,
-                               plant_parameters=plant, env=env, mission=campaign.mission,
-                               hover_height_m=HOVER_HEIGHT_M, hover_time_s=HOVER_TIME_S)
+        metrics, _ = fly_ros(campaign, seed, plant, out,
+                             env=dict(os.environ, ROS_DOMAIN_ID=str(domain)))
         log = (out / 'tvc_controller.log').read_text(errors='replace')
     return metrics, log.count('phase failsafe')
+
+
+def fly_ros(campaign: Campaign, seed: int, plant: dict, out: Path,
+            env: Optional[dict] = None) -> tuple[dict, Path]:
+    """(metrics, bag) of a campaign's trial through the ROS processes in lockstep, into out."""
+    from jethr2_trials.takeoff_trial import run_trial
+    return run_trial(campaign.condition, DURATION_S[campaign.mission], out, seed=seed,
+                     plant_parameters=plant, env=env, mission=campaign.mission,
+                     hover_height_m=HOVER_HEIGHT_M, hover_time_s=HOVER_TIME_S)
 
 
 def wilson_interval(successes: int, trials: int, z: float = 1.959964) -> tuple[float, float]:

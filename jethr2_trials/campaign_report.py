@@ -75,13 +75,9 @@ def worst_rows(rows: list[dict], count: int) -> list[dict]:
 
 def reflow(campaign, row: dict, out: Path) -> tuple[Path, dict]:
     """Trial `row` once more, through the ROS processes in lockstep, into a bag."""
-    from jethr2_trials.campaign import DURATION_S, HOVER_HEIGHT_M, HOVER_TIME_S
-    from jethr2_trials.takeoff_trial import run_trial
+    from jethr2_trials.campaign import fly_ros
     errors = {name: row[name] for name in uncertainty.NAMES}
-    metrics, bag = run_trial(
-        campaign.condition, DURATION_S[campaign.mission], out, seed=row['trial_seed'],
-        plant_parameters=uncertainty.plant_parameters(errors), mission=campaign.mission,
-        hover_height_m=HOVER_HEIGHT_M, hover_time_s=HOVER_TIME_S)
+    metrics, bag = fly_ros(campaign, row['trial_seed'], uncertainty.plant_parameters(errors), out)
     return bag, metrics
 
 

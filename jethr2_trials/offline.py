@@ -66,9 +66,10 @@ def fly(condition='pitch_yaw', duration_s=3.0, seed=0, posture='P1', plant=None,
         distance = physics.range_due()
         if distance is not None:
             controller.range_received(physics.time_ns, distance)
-        states = physics.joint_states()
-        controller.joint_states_received(physics.time_ns, tuple(
-            states[f'{leg}_ankle_pitch'][2] for leg in contract.LEGS), physics.time_ns)
+        if imu is not None:  # none before the first IMU sample, as from sim_plant
+            states = physics.joint_states()
+            controller.joint_states_received(physics.time_ns, tuple(
+                states[f'{leg}_ankle_pitch'][2] for leg in contract.LEGS), physics.time_ns)
         return imu
     try:
         sample = None

@@ -28,11 +28,10 @@ from std_srvs.srv import SetBool, Trigger
 from jethr2_control.controller import CONDITIONS, MISSIONS, PARAMETERS
 from jethr2_msgs_py import contract, qos
 from jethr2_msgs_py.convert import ns_from_time
-from jethr2_msgs_py.params import defaults
 from jethr2_msgs_py.ros_node import StopRequest
 from jethr2_sim.pacing import MODES
 from jethr2_sim.physics import BUILDS
-from jethr2_trials.analysis import compute_metrics, load_trial
+from jethr2_trials.analysis import compute_metrics, load_trial, standing_time_s
 
 STARTUP_TIMEOUT_S = 60.0
 STOP_TIMEOUT_S = 10.0
@@ -232,9 +231,8 @@ def run_trial(condition='pitch_yaw', duration_s=3.0, out_dir=None, seed=0, pacin
         if not answer.success:
             raise TrialError(f'takeoff refused: {answer.message}')
         # the bag holds duration_s from the fans' start, where compute_metrics counts from
-        standing_s = controller_parameters.get('takeoff_delay_s',
-                                               defaults(PARAMETERS)['takeoff_delay_s'])
-        end_ns = client.sim_time_ns + int((standing_s + duration_s) * 1e9)
+        end_ns = client.sim_time_ns + int(
+            (standing_time_s(controller_parameters) + duration_s) * 1e9)
         client.call(client.pause, SetBool.Request(data=False), processes)
         flight_start = time.monotonic()
         client.wait_for(lambda: client.sim_time_ns >= end_ns, 30.0 + 20.0 * duration_s,

@@ -443,7 +443,7 @@ def test_the_pitch_trim_starts_from_the_model_and_never_costs_lift(postures, rob
     controller.thrust_n, controller.status.roll_differential_n = 49.0, 1.0
     controller._trim_learned_n = 5.0  # asks for more than the lift margin allows
     weight = robot_model.total_mass * GRAVITY
-    level = (0.0, 0.0, 0.004)  # pitch error, pitch rate, dt: the PD part adds nothing
+    level = (0.0, 0.0, 0.004, 1.0)  # pitch error, rate, dt, waist share: no PD part
     assert controller._pitch_trim(*level) == 2 * 1.0 - 1.0  # standing: the fans' room only
     controller.status.airborne = True
     assert controller._pitch_trim(*level) == pytest.approx(

@@ -50,6 +50,34 @@ def test_plant_publishes_the_rangefinder_at_its_rate_of_sim_time(plant, tester, 
     assert msg.range == pytest.approx(standing, abs=0.1)  # 2 cm noise, whole cm
 
 
+def test_plant_publishes_no_state_before_its_first_imu_sample(ros_context, tester, spinner):
+    """While the IMU latency fills, states would reach only the subscribers that matched
+    early (a controller's standing CoM averaged them): a lockstep trial must not depend on
+    who did. The subscriptions here match before the plant's first step."""
+    latency_s = 0.012  # three IMU periods
+    plant = SimPlantNode(context=ros_context, parameter_overrides=parameters(
+        start_paused=True, imu_latency_s=latency_s))
+    spinner.nodes.append(plant)  # destroyed at the end, spun only once matched
+    streams = {contract.TOPIC_IMU: (Imu, plant.imu_pub),
+               contract.TOPIC_JOINT_STATES: (JointState, plant.joint_pub),
+               contract.TOPIC_FAN_STATES: (JointState, plant.fan_pub),
+               contract.TOPIC_GROUND_TRUTH: (Odometry, plant.odom_pub)}
+    first = {}
+    for topic, (kind, _) in streams.items():
+        tester.create_subscription(
+            kind, topic, lambda m, t=topic: first.setdefault(t, ns_from_time(m.header.stamp)),
+            qos.RECORD)
+    spinner.until(lambda: all(tester.count_publishers(topic) and publisher.get_subscription_count()
+                              for topic, (_, publisher) in streams.items()), what='the matches')
+    spinner.add(plant)
+    spinner.until(lambda: len(first) == 4, what='a message on every stream')
+    published_at = first[contract.TOPIC_IMU] + round(latency_s * 1e9)
+    assert {topic: stamp - published_at for topic, stamp in first.items()
+            if topic != contract.TOPIC_IMU} == {
+        contract.TOPIC_JOINT_STATES: 0, contract.TOPIC_FAN_STATES: 0,
+        contract.TOPIC_GROUND_TRUTH: 0}
+
+
 def test_plant_rejects_bad_commands_and_applies_good_ones(plant, tester, spinner, postures):
     joints = tester.create_publisher(JointState, contract.TOPIC_JOINT_COMMANDS,
                                      qos.COMMANDS)
