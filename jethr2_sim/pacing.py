@@ -5,8 +5,8 @@ The node tells a Pacer what it published and what was answered, asks it on every
 - lockstep: after an IMU sample is published, step only once joint_commands and
   fan_commands stamped with that sample's stamp have arrived (as PX4 SITL does). An
   unanswered sample is resent every resend_ns; after timeout_ns the plant steps anyway,
-  counted. Until the first answer ever arrives it runs in real time, so that a plant
-  started alone still moves.
+  counted. Until both topics have answered a sample it runs in real time, so that a
+  plant started alone still moves.
 - realtime: one IMU period per IMU period of wall time, catching up at most
   REALTIME_CATCH_UP periods after a stall.
 - fast: as fast as the physics goes (the node bounds the wall time per poll).
@@ -65,7 +65,10 @@ class Pacer:
             self.counters['commands_stamped_ahead'] += 1
             return False
         self._answered[topic] = max(self._answered[topic], stamp_ns)
-        if self.mode == 'lockstep' and self.answered():
+        # Both topics have answered some sample: a controller is there. Not "the latest
+        # sample": running in real time until then, the plant has stepped on before an
+        # answer comes in, and would never wait for one.
+        if self.mode == 'lockstep' and min(self._answered.values()) >= 0:
             self._ever_answered = True
         return True
 

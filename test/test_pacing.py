@@ -83,6 +83,25 @@ def test_before_the_first_answer_lockstep_runs_in_real_time():
     assert plant.resends == 0
 
 
+def test_a_controller_that_answers_behind_the_real_time_plant_engages_lockstep():
+    plant = Plant('lockstep')
+    for wall in range(0, 10 * PERIOD, PERIOD):
+        plant.poll(wall)
+    assert plant.answer_both(plant.stamp_ns - 3 * PERIOD) == [True, True]  # a late answer
+    wall = 10 * PERIOD
+    assert [plant.poll(wall + k * PERIOD) for k in range(5)] == [Action.WAIT] * 5
+    plant.answer_both()
+    assert plant.poll(wall + 5 * PERIOD) is Action.STEP
+    assert plant.poll(wall + 6 * PERIOD) is Action.WAIT
+
+
+def test_one_topic_answering_alone_does_not_engage_lockstep():
+    plant = Plant('lockstep')
+    plant.poll(0)
+    assert plant.pacer.answer(JOINTS, plant.stamp_ns)  # say, a test publishing joints only
+    assert plant.poll(PERIOD) is Action.STEP
+
+
 @pytest.mark.parametrize('boot_ns', [0, 5 * 10**12])  # a steady clock counts from boot
 def test_a_lost_answer_is_resent_then_stepped_over_never_deadlocked(boot_ns):
     plant = started('lockstep')
