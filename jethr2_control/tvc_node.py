@@ -9,6 +9,7 @@ import math
 
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import Imu, JointState, Range
 from std_msgs.msg import Bool
@@ -28,6 +29,7 @@ from jethr2_msgs_py.robot_model import RobotModel, load_postures
 from jethr2_msgs_py.ros_node import declare_parameters, diagnostic_array, run_node
 from jethr2_msgs_py.rotations import euler_from_quaternion
 from jethr2_msgs_py.samples import CommandError
+from jethr2_msgs_py.timing import ArrivalGaps
 
 DIAGNOSTICS_PERIOD_S = 1.0
 
@@ -47,6 +49,8 @@ class TvcControllerNode(Node):
         # a logger per kind of refused sample, so that one kind's throttle hides no other
         self._refusal_loggers = {kind: self.get_logger().get_child(kind.value)
                                  for kind in Refusal}
+        self._wall = Clock(clock_type=ClockType.STEADY_TIME)  # gaps in wall time, on sim time too
+        self.imu_gaps = ArrivalGaps()
 
         self.joint_pub = self.create_publisher(
             JointState, contract.TOPIC_JOINT_COMMANDS, qos.COMMANDS)
@@ -91,6 +95,7 @@ class TvcControllerNode(Node):
 
     # -- inputs --------------------------------------------------------------------
     def on_imu(self, msg):
+        self.imu_gaps.arrived(self._wall.now().nanoseconds)
         frame = self.controller.config['imu_frame_id']  # rebuilt on every parameter change
         if frame and msg.header.frame_id != frame:
             self.rejected['imu_wrong_frame'] += 1
@@ -194,7 +199,8 @@ class TvcControllerNode(Node):
                        'climb_rate_estimate_m_s': f'{height.climb_rate:.3f}',
                        'roll_differential_n': f'{status.roll_differential_n:.2f}',
                        'pitch_trim_n': f'{status.pitch_trim_n:.2f}',
-                       'thrust_saturated': status.thrust_saturated, **height.counters})
+                       'thrust_saturated': status.thrust_saturated, **height.counters,
+                       **self.imu_gaps.report(self._wall.now().nanoseconds, 'imu')})
         if status.height_setpoint_m is not None:
             values['height_setpoint_m'] = f'{status.height_setpoint_m:.3f}'
         sample = self.controller.last_sample
