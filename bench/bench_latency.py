@@ -21,6 +21,7 @@ import argparse
 import bisect
 import math
 import os
+import subprocess
 import sys
 import tempfile
 import time
@@ -47,26 +48,46 @@ FLIP_PERIOD_S = 0.1  # the INS's roll flips sign this often (hardware part)
 FLIP_ROLL_DEG = 3.0
 SETTLE_S = 3.0  # after the takeoff command, before measuring
 LOCKSTEP_TRIAL_S = 3.0
+# The roll law answers only in flight, and the default IMU watchdog (3 periods) ends a
+# flight at the first long gap: with it, a loaded minute measures no flip at all. The gaps
+# are reported; the watchdog is the test's 100 periods (test/test_hardware_path.py).
+HARDWARE_CONTROLLER = {'mission': 'paper', 'imu_timeout_periods': 100.0}
 FAN_BRIDGE_ARM = '/fan_bridge/arm'  # contract.SERVICE_FAN_BRIDGE_ARM, resolved from outside
 
 
-PROFILE_DIR = None  # --profile: every node process runs under cProfile, its stats land here
+PROFILE_DIR = None  # --profile: py-spy samples every node process over the window, here
+PROFILE_RATE_HZ = 250
 
 
-def start(processes, name, module, args):
+def profile_processes(processes, seconds, part):
+    """py-spy record of every child over the window (sampling: the processes run at speed),
+    as collapsed stacks in PROFILE_DIR/<part>-<name>.txt."""
     if PROFILE_DIR is None:
-        processes.start(name, module, args)
-    else:
-        processes.start(name, 'cProfile', ['-o', str(PROFILE_DIR / f'{name}.prof'), '-m', module,
-                                           *args])
+        return []
+    spy = Path(sys.executable).with_name('py-spy')
+    return [subprocess.Popen(
+        [str(spy), 'record', '--pid', str(child.pid), '--duration', str(round(seconds)),
+         '--rate', str(PROFILE_RATE_HZ), '--format', 'raw', '--nonblocking',
+         '--output', str(PROFILE_DIR / f'{part}-{name}.txt')],
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        for name, child in processes.children.items()]
 
 
 def print_profiles():
-    """The ten functions of each profiled process that took the most time of their own."""
-    import pstats
-    for path in sorted(PROFILE_DIR.glob('*.prof')):
-        print(f'--- {path.stem}: the ten largest own times')
-        pstats.Stats(str(path)).sort_stats('tottime').print_stats(10)
+    """Each profiled process's ten frames with the most samples of their own (leaf frames),
+    """
+    for path in sorted(PROFILE_DIR.glob('*.txt')):
+        own, total = {}, 0
+        for line in path.read_text().splitlines():
+            stack, _, count = line.rpartition(" ")
+            if not count.isdigit():
+                continue
+            leaf = stack.rsplit(';', 1)[-1]
+            own[leaf] = own.get(leaf, 0) + int(count)
+            total += int(count)
+        print(f'--- {path.stem}: {total} samples; the ten largest own shares')
+        for leaf, count in sorted(own.items(), key=lambda item: -item[1])[:10]:
+            print(f'  {100 * count / total:5.1f} %  {leaf}')
 
 
 def cpu_seconds(pid):
@@ -136,20 +157,24 @@ class Probe:
         self.context.try_shutdown()
 
 
-def measured(processes, probe, seconds, reset):
-    """Spins seconds; returns ({process: CPU share of a core}, the controller's IMU gaps).
-    reset() is called at the start of the window."""
+def measured(processes, probe, seconds, part, reset):
+    """Spins seconds; returns ({process: CPU share of a core}, the controller's IMU gaps,
+    its phase and reason at the end). reset() is called at the start of the window."""
     pids = {name: child.pid for name, child in processes.children.items()}
     before = {name: cpu_seconds(pid) for name, pid in pids.items()}
     own_before = time.process_time()
     gaps_from = len(probe.controller_gaps_ms) + 1  # the report that spans the start is out
+    spies = profile_processes(processes, seconds, part)
     reset()
     start = time.monotonic()
     probe.spin_for(seconds, processes)
     wall = time.monotonic() - start
     shares = {name: (cpu_seconds(pid) - before[name]) / wall for name, pid in pids.items()}
     shares['this process (probe, emulators)'] = (time.process_time() - own_before) / wall
-    return shares, probe.controller_gaps_ms[gaps_from:]
+    for spy in spies:
+        spy.wait(60)
+    reason, values = probe.reports.get('tvc_controller: takeoff', ('?', {}))
+    return shares, probe.controller_gaps_ms[gaps_from:], f'{values.get("phase")}, "{reason}"'
 
 
 def print_shares(shares):
@@ -163,21 +188,20 @@ def sim_realtime(seconds):
         processes = Processes(Path(folder), env)
         probe = None
         try:
-            start(processes, 'sim_plant', 'jethr2_sim.plant_node', ros_args(pacing='realtime'))
-            start(processes, 'tvc_controller', 'jethr2_control.tvc_node', ros_args(
+            processes.start('sim_plant', 'jethr2_sim.plant_node', ros_args(pacing='realtime'))
+            processes.start('tvc_controller', 'jethr2_control.tvc_node', ros_args(
                 use_sim_time=True, mission='hover', hover_time_s=0.0))
-            start(processes, 'trial_recorder', 'jethr2_trials.recorder', ros_args(
+            processes.start('trial_recorder', 'jethr2_trials.recorder', ros_args(
                 use_sim_time=True, output=str(Path(folder) / 'bag')))
             probe = Probe(env['ROS_DOMAIN_ID'])
+            # arrival = when DDS received the message here, not when this process took it
             imu_at, command_at = {}, {}
             probe.node.create_subscription(
-                Imu, contract.TOPIC_IMU,
-                lambda m: imu_at.setdefault(ns_from_time(m.header.stamp), time.monotonic_ns()),
-                qos.RECORD)
+                Imu, contract.TOPIC_IMU, lambda m, info: imu_at.setdefault(
+                    ns_from_time(m.header.stamp), info['received_timestamp']), qos.RECORD)
             probe.node.create_subscription(
-                JointState, contract.TOPIC_FAN_COMMANDS,
-                lambda m: command_at.setdefault(ns_from_time(m.header.stamp),
-                                                time.monotonic_ns()), qos.RECORD)
+                JointState, contract.TOPIC_FAN_COMMANDS, lambda m, info: command_at.setdefault(
+                    ns_from_time(m.header.stamp), info['received_timestamp']), qos.RECORD)
             answer = probe.call(SetBool, contract.SERVICE_ARM, SetBool.Request(data=True),
                                 processes, retry_s=30.0)
             if not answer.success:
@@ -188,14 +212,13 @@ def sim_realtime(seconds):
             def reset():
                 imu_at.clear()
                 command_at.clear()
-            shares, gaps = measured(processes, probe, seconds, reset)
-            phase = probe.reports.get('tvc_controller: takeoff', ('?', {}))[1].get('phase')
+            shares, gaps, phase = measured(processes, probe, seconds, 'sim', reset)
         finally:
             if probe is not None:
                 probe.close()
             processes.stop_all()
     latency = [(command_at[s] - imu_at[s]) * 1e-6 for s in imu_at if s in command_at]
-    print(f'sim realtime path, {seconds:.0f} s hovering (controller phase at the end: {phase}):')
+    print(f'sim realtime path, {seconds:.0f} s hovering (the controller at the end: {phase}):')
     print('  ' + summary('IMU->command at the probe', latency))
     print(f'  largest IMU gap at the controller: {max(gaps, default=math.nan):.1f} ms; '
           f'IMU samples answered {len(latency)} of {len(imu_at)}')
@@ -259,18 +282,18 @@ def hardware_path(seconds):
             ins.start()
             maestro.start()
             slcan = folder / 'can0'
-            start(processes, 'odrive_emulator', 'jethr2_sim.emulators.odrive',
+            processes.start('odrive_emulator', 'jethr2_sim.emulators.odrive',
                             ['--slcan', str(slcan)])
             probe = Probe(env['ROS_DOMAIN_ID'])
             probe.until(slcan.exists, 30.0, 'the ODrive emulator', processes)
-            start(processes, 'imu_driver', 'jethr2_hw.ins550.node',
+            processes.start('imu_driver', 'jethr2_hw.ins550.node',
                             ros_args(port=str(ins_device.link)))
-            start(processes, 'odrive_bridge', 'jethr2_hw.odrive.node', ros_args(
+            processes.start('odrive_bridge', 'jethr2_hw.odrive.node', ros_args(
                 can_interface='slcan', can_channel=str(slcan)))
-            start(processes, 'fan_bridge', 'jethr2_hw.fans.node',
+            processes.start('fan_bridge', 'jethr2_hw.fans.node',
                             ros_args(port=str(maestro_device.link)))
-            start(processes, 'tvc_controller', 'jethr2_control.tvc_node',
-                            ros_args(mission='paper'))
+            processes.start('tvc_controller', 'jethr2_control.tvc_node',
+                            ros_args(**HARDWARE_CONTROLLER))
             for service, request in ((contract.SERVICE_ODRIVE_ENABLE, SetBool.Request(data=True)),
                                      (contract.SERVICE_ARM, SetBool.Request(data=True)),
                                      (FAN_BRIDGE_ARM, SetBool.Request(data=True))):
@@ -280,8 +303,7 @@ def hardware_path(seconds):
             probe.call(Trigger, contract.SERVICE_TAKEOFF, Trigger.Request(), processes)
             probe.spin_for(SETTLE_S, processes)
             start_ns = time.monotonic_ns()
-            shares, gaps = measured(processes, probe, seconds, lambda: None)
-            phase = probe.reports.get('tvc_controller: takeoff', ('?', {}))[1].get('phase')
+            shares, gaps, phase = measured(processes, probe, seconds, 'hardware', lambda: None)
         finally:
             if probe is not None:
                 probe.close()
@@ -293,7 +315,8 @@ def hardware_path(seconds):
     channel = contract.FAN_NAMES.index(contract.LEFT_FOOT_FAN)  # fan_bridge's default channels
     latency = wire_to_wire(timed.times_ns, ins.rate_hz, maestro.history, channel, start_ns)
     flips = round(seconds / FLIP_PERIOD_S)
-    print(f'hardware path, {seconds:.0f} s (controller phase at the end: {phase}):')
+    print(f'hardware path, {seconds:.0f} s, tvc_controller with {HARDWARE_CONTROLLER} '
+          f'(the controller at the end: {phase}):')
     print('  ' + summary('wire to wire, INS550 frame -> Maestro command', latency)
           + f'; {len(latency)} of ~{flips} roll flips answered')
     print(f'  largest IMU gap at the controller: {max(gaps, default=math.nan):.1f} ms')
@@ -316,7 +339,8 @@ def main(argv=None):
                         help='one part (repeatable); all by default')
     parser.add_argument('--seconds', type=float, default=60.0, help='measuring window [s]')
     parser.add_argument('--profile', type=Path, metavar='DIR',
-                        help='run every node under cProfile, keep the stats in DIR, print them')
+                        help='sample every node process with py-spy over the window, keep the '
+                        'collapsed stacks in DIR, print the largest own shares')
     args = parser.parse_args(argv)
     global PROFILE_DIR
     if args.profile:

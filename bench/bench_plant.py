@@ -1,20 +1,14 @@
-"""Plant speed: JetHR2Physics free-running (no ROS), and the real-time factor of a
-lockstep takeoff_trial (plant, controller and recorder as processes over ROS 2).
+"""Plant speed: JetHR2Physics free-running (no ROS). The real-time factor of a lockstep
+takeoff_trial is bench_latency's (its part lockstep).
 
 Run: ./tasks bench plant (figures: bench/README.md)."""
-import os
-import tempfile
 import time
 
-os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-
-from jethr2_msgs_py import contract, resources  # noqa: E402
-from jethr2_msgs_py.robot_model import load_postures  # noqa: E402
-from jethr2_sim.physics import JetHR2Physics  # noqa: E402
-from jethr2_trials.takeoff_trial import run_trial  # noqa: E402
+from jethr2_msgs_py import contract, resources
+from jethr2_msgs_py.robot_model import load_postures
+from jethr2_sim.physics import JetHR2Physics
 
 FREE_RUN_S = 10.0
-TRIAL_S = 3.0
 
 
 def free_running():
@@ -33,13 +27,5 @@ def free_running():
           f'real-time factor {FREE_RUN_S / wall:.2f}')
 
 
-def lockstep_trial():
-    with tempfile.TemporaryDirectory() as out:
-        metrics, _ = run_trial('pitch_yaw', TRIAL_S, os.path.join(out, 'trial'))
-    print(f'lockstep takeoff_trial ({TRIAL_S} s sim, 3 processes over ROS 2): '
-          f'real-time factor {metrics["real_time_factor"]:.2f}')
-
-
 if __name__ == '__main__':
     free_running()
-    lockstep_trial()

@@ -17,5 +17,6 @@ fan_bridge:
     failsafe_ramp_n_per_s: 40.0
     slew_limit_n_per_s: 200.0
     output_rate_hz: 100.0
+    output_on_command: true
     voltage_compensation: false
     reconnect_period: 0.5

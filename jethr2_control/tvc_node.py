@@ -18,13 +18,7 @@ from std_srvs.srv import SetBool, Trigger
 from jethr2_control.controller import PARAMETERS, Refusal, Refused, TvcController
 from jethr2_control.takeoff import Phase
 from jethr2_msgs_py import contract, qos, resources
-from jethr2_msgs_py.convert import (
-    fan_thrusts_msg,
-    imu_from_msg,
-    joint_state_msg,
-    named_values,
-    ns_from_time,
-)
+from jethr2_msgs_py.convert import JointStateWriter, imu_from_msg, named_values, ns_from_time
 from jethr2_msgs_py.robot_model import RobotModel, load_postures
 from jethr2_msgs_py.ros_node import declare_parameters, diagnostic_array, run_node
 from jethr2_msgs_py.rotations import euler_from_quaternion
@@ -56,6 +50,8 @@ class TvcControllerNode(Node):
             JointState, contract.TOPIC_JOINT_COMMANDS, qos.COMMANDS)
         self.fan_pub = self.create_publisher(
             JointState, contract.TOPIC_FAN_COMMANDS, qos.COMMANDS)
+        self._joint_commands = JointStateWriter(contract.JOINT_NAMES)
+        self._fan_commands = JointStateWriter(contract.FAN_NAMES)
         self.diagnostics_pub = self.create_publisher(
             DiagnosticArray, contract.TOPIC_DIAGNOSTICS, 10)
         # before the IMU's: a range reading and the IMU sample that fuses it may come in one
@@ -158,15 +154,15 @@ class TvcControllerNode(Node):
 
     # -- outputs -------------------------------------------------------------------
     def publish(self, commands):
-        self.joint_pub.publish(joint_state_msg(
-            commands.stamp_ns, commands.joint_positions.keys(),
-            position=commands.joint_positions.values()))
-        self.fan_pub.publish(fan_thrusts_msg(commands.stamp_ns, commands.fan_thrusts_n))
+        self.joint_pub.publish(self._joint_commands.named(
+            commands.stamp_ns, 'position', commands.joint_positions))
+        self.fan_pub.publish(self._fan_commands.named(
+            commands.stamp_ns, 'effort', commands.fan_thrusts_n))
 
     def publish_zero_thrust(self):
         stamp = (self.controller.last_sample.stamp_ns if self.controller.last_sample
                  else self._now_ns())
-        self.fan_pub.publish(fan_thrusts_msg(stamp, {n: 0.0 for n in contract.FAN_NAMES}))
+        self.fan_pub.publish(self._fan_commands.msg(stamp, effort=[0.0] * len(contract.FAN_NAMES)))
 
     def _answer(self, request, response):
         if response.success:

@@ -4,6 +4,7 @@ Domain values are plain Python/numpy data (nanosecond stamps, dicts of name -> v
 so that the control and physics code never handles messages.
 """
 import math
+from array import array
 
 import numpy as np
 from builtin_interfaces.msg import Time
@@ -67,6 +68,35 @@ def joint_state_msg(stamp_ns, names, position=(), velocity=(), effort=()):
     msg.velocity = [float(v) for v in velocity]
     msg.effort = [float(v) for v in effort]
     return msg
+
+
+class JointStateWriter:
+    """The JointState of one publisher whose names never change, refilled for each
+    publication (rclpy serialises at publish, so the same message can go out again). rclpy
+    checks every name on assignment: most of a fresh message's cost, 30 us against 5 us
+    refilled, twice a control period in tvc_controller (bench/README.md)."""
+
+    def __init__(self, names):
+        self.names = tuple(names)
+        self._msg = JointState()
+        self._msg.name = list(self.names)
+
+    def msg(self, stamp_ns, position=(), velocity=(), effort=()):
+        """The message stamped stamp_ns; each value sequence is empty or in names' order."""
+        for values in (position, velocity, effort):
+            if len(values) not in (0, len(self.names)):
+                raise ValueError(f'{len(values)} values for {len(self.names)} names')
+        msg = self._msg
+        msg.header.stamp.sec = int(stamp_ns // 1_000_000_000)
+        msg.header.stamp.nanosec = int(stamp_ns % 1_000_000_000)
+        msg.position = array('d', position)
+        msg.velocity = array('d', velocity)
+        msg.effort = array('d', effort)
+        return msg
+
+    def named(self, stamp_ns, field_name, values_by_name):
+        """The message with one field from {name: value} (every name), the others empty."""
+        return self.msg(stamp_ns, **{field_name: [values_by_name[n] for n in self.names]})
 
 
 def fan_thrusts_msg(stamp_ns, thrusts_n):

@@ -1,5 +1,6 @@
 """Node-layer helpers shared by every Jet-HR2 node: parameters declared from ParamSpecs
 with descriptors and ranges, diagnostics messages, and the main() of the ROS 2 examples."""
+import gc
 import signal
 import sys
 import time
@@ -116,6 +117,10 @@ def run_node(node_factory, args=None, drain_progress=None):
         node = node_factory()
         executor = SingleThreadedExecutor()
         executor.add_node(node)
+        # What start-up built (robot model, tables, PyBullet's world) lives as long as the
+        # process: out of the collector's generations, a full collection no longer walks it
+        # in the middle of the control loop.
+        gc.freeze()
         # A bounded wait: with rclpy's handler off nothing else wakes the executor for a
         # signal (a node on sim time without /clock has no timer firing).
         while rclpy.ok() and not stop.requested:

@@ -17,9 +17,8 @@ from std_srvs.srv import SetBool
 
 from jethr2_msgs_py import contract, qos, resources
 from jethr2_msgs_py.convert import (
-    fan_thrusts_msg,
+    JointStateWriter,
     imu_to_msg,
-    joint_state_msg,
     named_values,
     ns_from_time,
     odometry_msg,
@@ -84,6 +83,8 @@ class SimPlantNode(Node):
         self.fan_pub = self.create_publisher(JointState, contract.TOPIC_FAN_STATES, pub)
         self.odom_pub = self.create_publisher(Odometry, contract.TOPIC_GROUND_TRUTH, pub)
         self.range_pub = self.create_publisher(Range, contract.TOPIC_RANGE, pub)
+        self._joint_states = JointStateWriter(self.physics.joint_states())
+        self._fan_states = JointStateWriter(self.physics.fan_thrusts())
         self.diagnostics_pub = self.create_publisher(
             DiagnosticArray, contract.TOPIC_DIAGNOSTICS, 10)
         self.create_subscription(JointState, contract.TOPIC_JOINT_COMMANDS,
@@ -201,11 +202,11 @@ class SimPlantNode(Node):
         self.imu_pub.publish(imu_to_msg(sample))
         self._last_sample = sample
         self.pacer.published(sample.stamp_ns, self._wall_ns())
-        states = physics.joint_states()
-        self.joint_pub.publish(joint_state_msg(
-            physics.time_ns, states.keys(), *zip(*states.values())))
+        self.joint_pub.publish(self._joint_states.msg(
+            physics.time_ns, *zip(*physics.joint_states().values())))
         if not resend:
-            self.fan_pub.publish(fan_thrusts_msg(physics.time_ns, physics.fan_thrusts()))
+            self.fan_pub.publish(self._fan_states.named(
+                physics.time_ns, 'effort', physics.fan_thrusts()))
             self.odom_pub.publish(odometry_msg(physics.body_state()))
 
     def _publish_range(self, resend):

@@ -98,6 +98,25 @@ def test_thrust_maps_to_pulses_within_a_microsecond(rig):
         spinner.until(close, 5.0, f'{thrust} N')
 
 
+def test_a_command_is_written_as_it_arrives_not_one_output_period_later(rig):
+    bridge, commands, _, arm = start_bridge(rig, slew_limit_n_per_s=5000.0)
+    arm_and_fly(rig, commands, arm, 10.0)
+    _, emulator, spinner, _ = rig
+    for timer in bridge.timers:  # only the command callback can write now
+        timer.cancel()
+    bridge.values['output_on_command'] = False
+    before = dict(bridge.output)
+    bridge.on_fan_commands(fan_thrusts_msg(0, {fan: 20.0 for fan in FANS}))
+    assert bridge.output == before  # left to the output timer
+    bridge.values['output_on_command'] = True  # the default
+
+    def at_30_n():  # the slew limit may take more than one command to get there
+        send(commands, 30.0)
+        return all(emulator.pulse_us(4 + i) == pytest.approx(CURVES[fan].pulse_for(30.0), abs=1.0)
+                   for i, fan in enumerate(FANS))
+    spinner.until(at_30_n, 5.0, 'the pulses of 30 N, written by the command callback')
+
+
 def test_arming_interlock_through_the_service(rig):
     _, commands, _, arm = start_bridge(rig)
     _, emulator, spinner, _ = rig
@@ -135,10 +154,10 @@ def test_emergency_stop_cuts_at_once_and_latches(rig):
     # cut comes within that callback, not one output period later, at any machine speed.
     for timer in bridge.timers:
         timer.cancel()
-    pressed = time.monotonic()
     estop.publish(Bool(data=True))
     spinner.until(lambda: all(emulator.pulse_us(c) == 1000.0 for c in (4, 5, 6, 7)), 10.0,
                   'the minimum pulse')
+    cut = time.monotonic()  # commands queued before the e-stop were written before it
     for timer in bridge.timers:
         timer.reset()
     for _ in range(20):  # commands keep coming: nothing rises
@@ -146,7 +165,7 @@ def test_emergency_stop_cuts_at_once_and_latches(rig):
         spinner.executor.spin_once(timeout_sec=0.01)
     estop.publish(Bool(data=False))
     spinner.until(lambda: not bridge.safety.emergency_stop_active, 2.0, 'the release')
-    assert max(p for _, p in emulator.pulses_since(pressed, 4)) == 1000.0
+    assert max(p for _, p in emulator.pulses_since(cut, 4)) == 1000.0
     send(commands, 0.0)
     assert 'disarm first' in spinner.call(arm, SetBool.Request(data=True)).message
     assert spinner.call(arm, SetBool.Request(data=False)).success

@@ -5,6 +5,7 @@ emergency_stop in, the arm service, an output timer that writes the pulses (and
 fan_states: thrust actually commanded after every limit), diagnostics. An e-stop is
 written out at once, not at the next period; on exit every channel gets the minimum pulse.
 """
+import math
 import threading
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -19,7 +20,7 @@ from jethr2_hw.fans.safety import FanPhase, FanSafety
 from jethr2_hw.fans.thrust_curve import load_curves
 from jethr2_hw.links import SerialLink
 from jethr2_msgs_py import contract, qos, resources
-from jethr2_msgs_py.convert import fan_thrusts_msg, named_values, time_from_ns
+from jethr2_msgs_py.convert import JointStateWriter, named_values, time_from_ns
 from jethr2_msgs_py.params import ParamSpec
 from jethr2_msgs_py.ros_node import declare_parameters, diagnostic_array, run_node
 from jethr2_msgs_py.samples import CommandError
@@ -45,7 +46,11 @@ PARAMETERS = (
               1.0, 1000.0),
     ParamSpec('slew_limit_n_per_s', 200.0, 'fastest change of a fan thrust when armed [N/s]',
               1.0, 10000.0),
-    ParamSpec('output_rate_hz', 100.0, 'pulse updates per second', 10.0, 500.0),
+    ParamSpec('output_rate_hz', 100.0, 'pulse updates per second while no command comes in '
+              '(the timeout ramp, disarmed); with output_on_command the commands pace them',
+              10.0, 500.0),
+    ParamSpec('output_on_command', True, 'write the pulses as each fan_commands arrives, not at '
+              'the next output period (which adds up to one period of latency)'),
     ParamSpec('voltage_compensation', False, 'compensate thrust for the fan battery voltage '
               '(sensor_msgs/BatteryState on fan_battery)'),
     ParamSpec('reconnect_period', 0.5, 'seconds between attempts to reopen a lost port',
@@ -77,6 +82,7 @@ class FanBridgeNode(Node):
         self.lock = threading.RLock()
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._last_phase = None
+        self._last_write_s = -math.inf
         self._faults_seen = {}
         self.link = SerialLink(self.values['port'], self.values['baud'],
                                lambda data: self.backend.feed(data), self.on_link_state,
@@ -85,6 +91,7 @@ class FanBridgeNode(Node):
                                       self.values['maestro_protocol'],
                                       self.values['maestro_device'])
         self.state_pub = self.create_publisher(JointState, contract.TOPIC_FAN_STATES, qos.PUBLISH)
+        self._fan_states = JointStateWriter(contract.FAN_NAMES)
         self.diagnostics_pub = self.create_publisher(
             DiagnosticArray, contract.TOPIC_DIAGNOSTICS, 10)
         self.create_subscription(JointState, contract.TOPIC_FAN_COMMANDS, self.on_fan_commands,
@@ -96,7 +103,8 @@ class FanBridgeNode(Node):
                                      qos.SENSOR_SUBSCRIBE)
         # ~/arm (/fan_bridge/arm): the controller's arm is /arm, in the same namespace
         self.create_service(SetBool, contract.SERVICE_FAN_BRIDGE_ARM, self.on_arm)
-        self.create_timer(1.0 / self.values['output_rate_hz'], self.write_output, clock=self._wall)
+        self.create_timer(1.0 / self.values['output_rate_hz'], self.on_output_timer,
+                          clock=self._wall)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics, clock=self._wall)
         self.link.start()
 
@@ -128,6 +136,9 @@ class FanBridgeNode(Node):
         except CommandError as error:
             self.rejected += 1
             self.get_logger().error(f'fan_commands rejected: {error}', throttle_duration_sec=1.0)
+            return
+        if self.values['output_on_command']:
+            self.write_output()
 
     def on_emergency_stop(self, msg):
         with self.lock:
@@ -160,13 +171,20 @@ class FanBridgeNode(Node):
         return response
 
     # -- output ------------------------------------------------------------------------------
+    def on_output_timer(self):
+        """Writes unless a command did within the last half period: the ramp after a timeout
+        and the idle pulses need the timer, a stream of commands does not."""
+        if self._now() - self._last_write_s >= 0.5 / self.values['output_rate_hz']:
+            self.write_output()
+
     def write_output(self):
         with self.lock:
+            self._last_write_s = self._now()
             self.output = self.safety.step(self._now())
             self.backend.write({fan: pulse for fan, (_, pulse) in self.output.items()})
         stamp = self.get_clock().now().nanoseconds
-        self.state_pub.publish(fan_thrusts_msg(
-            stamp, {fan: thrust for fan, (thrust, _) in self.output.items()}))
+        self.state_pub.publish(self._fan_states.named(
+            stamp, 'effort', {fan: thrust for fan, (thrust, _) in self.output.items()}))
         phase = (self.safety.phase, self.safety.reason)
         if phase != self._last_phase:
             self._last_phase = phase
