@@ -8,6 +8,7 @@ PACKAGE = 'jethr2_control'
 EXECUTABLES = {
     'tvc_controller': 'jethr2_control.tvc_node:main',
     'sim_plant': 'jethr2_sim.plant_node:main',
+    'hil_plant': 'jethr2_sim.hil_node:main',
     'imu_driver': 'jethr2_hw.ins550.node:main',
     'range_driver': 'jethr2_hw.tfmini.node:main',
     'odrive_bridge': 'jethr2_hw.odrive.node:main',

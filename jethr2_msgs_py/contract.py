@@ -56,5 +56,8 @@ RECORDED_TOPICS = {
     TOPIC_GROUND_TRUTH: 'nav_msgs/msg/Odometry',
     TOPIC_RANGE: 'sensor_msgs/msg/Range',
     TOPIC_EMERGENCY_STOP: 'std_msgs/msg/Bool',
+    # which node produced the data, and how it fared (a HIL or robot bag's drivers)
+    TOPIC_DIAGNOSTICS: 'diagnostic_msgs/msg/DiagnosticArray',
 }
 LATCHED_TOPICS = frozenset({TOPIC_EMERGENCY_STOP})
+REPORT_TOPICS = frozenset({TOPIC_DIAGNOSTICS})  # about 1 Hz a node, on the wall clock

@@ -3,7 +3,11 @@
 Starts sim_plant (paused, lockstep unless told otherwise), tvc_controller and
 trial_recorder as separate processes, arms, takes off, runs --duration seconds of sim
 time, stops everything (also on Ctrl-C or when a node fails) and writes metrics.json
-next to the bag. Exit status: 0 done, 1 the trial failed, 130 interrupted.
+next to the bag. With --backend hil, hil_plant serves the simulation through the devices'
+wire protocols and the hardware stack flies it in real time: imu_driver, range_driver,
+odrive_bridge (slcan), fan_bridge and tvc_controller, armed as on the robot (ODrive
+enable, controller arm, fan_bridge arm). Exit status: 0 done, 1 the trial failed, 130
+interrupted.
 """
 import argparse
 import contextlib
@@ -18,6 +22,7 @@ from datetime import datetime
 from pathlib import Path
 
 import rclpy
+import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
@@ -34,6 +39,9 @@ from jethr2_sim.physics import BUILDS
 from jethr2_trials.analysis import compute_metrics, load_trial, standing_time_s
 
 STARTUP_TIMEOUT_S = 60.0
+BACKENDS = ('sim', 'hil')
+FAN_BRIDGE_ARM = '/fan_bridge/arm'  # contract.SERVICE_FAN_BRIDGE_ARM, from outside the node
+HIL_DEVICES = ('ins550', 'maestro', 'tfmini', 'slcan')
 STOP_TIMEOUT_S = 10.0
 
 
@@ -132,6 +140,8 @@ class TrialClient:
         self.node.create_subscription(DiagnosticArray, contract.TOPIC_DIAGNOSTICS,
                                       self._on_diagnostics, 50)
         self.arm = self.node.create_client(SetBool, contract.SERVICE_ARM)
+        self.odrive_enable = self.node.create_client(SetBool, contract.SERVICE_ODRIVE_ENABLE)
+        self.fan_bridge_arm = self.node.create_client(SetBool, FAN_BRIDGE_ARM)
         self.takeoff = self.node.create_client(Trigger, contract.SERVICE_TAKEOFF)
         self.pause = self.node.create_client(SetBool, contract.SERVICE_PAUSE)
 
@@ -148,10 +158,16 @@ class TrialClient:
         """A condition: with the plant paused, the recorder has everything once two of its
         reports after now show the same counts."""
         start = len(self.recorder_reports)
+        # but for the diagnostics themselves: reports on the wall clock (the recorder's own
+        # among them) never stop, paused or not
+        reports_topic = self.node.resolve_topic_name(contract.TOPIC_DIAGNOSTICS)
+
+        def streams(report):
+            return [status for status in report if not status[0].endswith(reports_topic)]
 
         def condition():
             reports = self.recorder_reports[start:]
-            return len(reports) >= 2 and reports[-1] == reports[-2]
+            return len(reports) >= 2 and streams(reports[-1]) == streams(reports[-2])
         return condition
 
     def wait_for(self, condition, timeout_s, what, processes):
@@ -187,10 +203,38 @@ class TrialClient:
         self.context.try_shutdown()
 
 
+def start_hil_stack(processes, client, out, plant_args, controller_args):
+    """hil_plant with its devices' ptys in out/devices, then the hardware stack on them,
+    each with its defaults but the port: imu_driver, range_driver, odrive_bridge (slcan),
+    fan_bridge, and tvc_controller on the wall clock."""
+    links = {name: out / 'devices' / name for name in HIL_DEVICES}
+    processes.start('hil_plant', 'jethr2_sim.hil_node', ros_args(
+        **{f'{name}_link': str(link) for name, link in links.items()}, **plant_args))
+    client.wait_for(lambda: all(link.exists() for link in links.values()), STARTUP_TIMEOUT_S,
+                    "hil_plant's devices", processes)
+    processes.start('imu_driver', 'jethr2_hw.ins550.node', ros_args(port=str(links['ins550'])))
+    processes.start('range_driver', 'jethr2_hw.tfmini.node', ros_args(port=str(links['tfmini'])))
+    processes.start('odrive_bridge', 'jethr2_hw.odrive.node', ros_args(
+        can_interface='slcan', can_channel=str(links['slcan'])))
+    processes.start('fan_bridge', 'jethr2_hw.fans.node', ros_args(port=str(links['maestro'])))
+    processes.start('tvc_controller', 'jethr2_control.tvc_node', ros_args(**controller_args))
+
+
+def call_until_success(client, service, request, processes, what):
+    """A device that is still opening (the slcan adapter: about 2 s) refuses at first."""
+    deadline = time.monotonic() + STARTUP_TIMEOUT_S
+    while not (answer := client.call(service, request, processes)).success:
+        if time.monotonic() > deadline:
+            raise TrialError(f'{what} refused: {answer.message}')
+        client.executor.spin_once(timeout_sec=0.2)
+
+
 def run_trial(condition='pitch_yaw', duration_s=3.0, out_dir=None, seed=0, pacing='lockstep',
               posture='P1', plant_parameters=None, controller_parameters=None, env=None,
-              mission='paper', hover_height_m=1.0, hover_time_s=3.0, build='nominal'):
-    """Run one trial; returns (metrics dict, bag path). Raises TrialError on failure."""
+              mission='paper', hover_height_m=1.0, hover_time_s=3.0, build='nominal',
+              backend='sim'):
+    """Run one trial; returns (metrics dict, bag path). Raises TrialError on failure.
+    backend hil: the hardware stack behind hil_plant, in real time (pacing is ignored)."""
     pitch, yaw = CONDITIONS[condition]
     controller_parameters = {'mission': mission, 'hover_height_m': hover_height_m,
                              'hover_time_s': hover_time_s, **(controller_parameters or {})}
@@ -204,43 +248,57 @@ def run_trial(condition='pitch_yaw', duration_s=3.0, out_dir=None, seed=0, pacin
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = env['ROS_AUTOMATIC_DISCOVERY_RANGE']
     processes = Processes(out, env)
     client = None
+    hil = backend == 'hil'
+    plant_args = dict(seed=seed, posture=posture, build=build, **(plant_parameters or {}))
+    controller_args = dict(use_sim_time=not hil, enable_pitch_control=pitch,
+                           enable_yaw_control=yaw, posture=posture, **controller_parameters)
+    # the bag holds duration_s from the fans' start, where compute_metrics counts from
+    flight_s = standing_time_s(controller_parameters) + duration_s
     try:
-        processes.start('sim_plant', 'jethr2_sim.plant_node', ros_args(
-            seed=seed, pacing=pacing, start_paused=True, posture=posture, build=build,
-            **(plant_parameters or {})))
-        processes.start('tvc_controller', 'jethr2_control.tvc_node', ros_args(
-            use_sim_time=True, enable_pitch_control=pitch, enable_yaw_control=yaw,
-            posture=posture, **controller_parameters))
-        processes.start('trial_recorder', 'jethr2_trials.recorder', ros_args(
-            use_sim_time=True, output=str(bag)))
         client = TrialClient(env['ROS_DOMAIN_ID'])
-        for service in (client.arm, client.takeoff, client.pause):
+        if hil:
+            start_hil_stack(processes, client, out, plant_args, controller_args)
+        else:
+            processes.start('sim_plant', 'jethr2_sim.plant_node', ros_args(
+                pacing=pacing, start_paused=True, **plant_args))
+            processes.start('tvc_controller', 'jethr2_control.tvc_node',
+                            ros_args(**controller_args))
+        processes.start('trial_recorder', 'jethr2_trials.recorder', ros_args(
+            use_sim_time=not hil, output=str(bag)))
+        services = ((client.odrive_enable, client.fan_bridge_arm) if hil else (client.pause,))
+        for service in (client.arm, client.takeoff, *services):
             client.wait_for(service.service_is_ready, STARTUP_TIMEOUT_S,
                             f'service {service.srv_name}', processes)
         published = [t for t in contract.RECORDED_TOPICS if t not in contract.LATCHED_TOPICS]
         client.wait_for(lambda: client.recorder_matched(published), STARTUP_TIMEOUT_S,
                         'the recorder to match every publisher', processes)
-        client.wait_for(lambda: client.sim_time_ns is not None, STARTUP_TIMEOUT_S, '/clock',
-                        processes)
-        deadline = time.monotonic() + STARTUP_TIMEOUT_S
-        while not (answer := client.call(client.arm, SetBool.Request(data=True), processes)).success:
-            if time.monotonic() > deadline:
-                raise TrialError(f'arm refused: {answer.message}')
-            client.executor.spin_once(timeout_sec=0.2)
+        on = SetBool.Request(data=True)
+        if hil:  # the joints hold the posture in closed loop before the controller arms
+            call_until_success(client, client.odrive_enable, on, processes, 'ODrive enable')
+        else:
+            client.wait_for(lambda: client.sim_time_ns is not None, STARTUP_TIMEOUT_S,
+                            '/clock', processes)
+        call_until_success(client, client.arm, on, processes, 'arm')
+        if hil:  # the controller commands zero thrust once armed: what the bridge arms on
+            call_until_success(client, client.fan_bridge_arm, on, processes, 'fan_bridge arm')
         answer = client.call(client.takeoff, Trigger.Request(), processes)
         if not answer.success:
             raise TrialError(f'takeoff refused: {answer.message}')
-        # the bag holds duration_s from the fans' start, where compute_metrics counts from
-        end_ns = client.sim_time_ns + int(
-            (standing_time_s(controller_parameters) + duration_s) * 1e9)
-        client.call(client.pause, SetBool.Request(data=False), processes)
-        flight_start = time.monotonic()
-        client.wait_for(lambda: client.sim_time_ns >= end_ns, 30.0 + 20.0 * duration_s,
-                        f'{duration_s} s of sim time', processes)
-        real_time_factor = duration_s / (time.monotonic() - flight_start)
-        client.call(client.pause, SetBool.Request(data=True), processes)
-        client.wait_for(client.recorder_caught_up(), 10.0, 'the recorder to catch up',
-                        processes)
+        if hil:
+            end = time.monotonic() + flight_s
+            client.wait_for(lambda: time.monotonic() >= end, flight_s + 10.0,
+                            f'{duration_s} s of flight', processes)
+            real_time_factor = 1.0  # the devices run on the wall clock
+        else:
+            end_ns = client.sim_time_ns + int(flight_s * 1e9)
+            client.call(client.pause, SetBool.Request(data=False), processes)
+            flight_start = time.monotonic()
+            client.wait_for(lambda: client.sim_time_ns >= end_ns, 30.0 + 20.0 * duration_s,
+                            f'{duration_s} s of sim time', processes)
+            real_time_factor = duration_s / (time.monotonic() - flight_start)
+            client.call(client.pause, SetBool.Request(data=True), processes)
+            client.wait_for(client.recorder_caught_up(), 10.0, 'the recorder to catch up',
+                            processes)
     finally:
         processes.stop('trial_recorder')
         processes.stop_all()
@@ -249,8 +307,8 @@ def run_trial(condition='pitch_yaw', duration_s=3.0, out_dir=None, seed=0, pacin
     hovering = controller_parameters['mission'] == 'hover'
     metrics = compute_metrics(load_trial(bag), duration_s,
                               hover_height_m if hovering else None, hover_time_s)
-    metrics.update(condition=condition, mission=mission, build=build, seed=seed, pacing=pacing,
-                   posture=posture,
+    metrics.update(condition=condition, mission=mission, build=build, seed=seed,
+                   backend=backend, pacing='realtime' if hil else pacing, posture=posture,
                    duration_s=duration_s, real_time_factor=round(real_time_factor, 3))
     (out / 'metrics.json').write_text(json.dumps(metrics, indent=2) + '\n')
     return metrics, bag
@@ -264,7 +322,12 @@ def main(argv=None):
                         'controller first stands still for its takeoff_delay_s')
     parser.add_argument('--out', help='output directory (default trials/<date>-<condition>)')
     parser.add_argument('--seed', type=int, default=0)
-    parser.add_argument('--pacing', choices=MODES, default='lockstep')
+    parser.add_argument('--pacing', choices=MODES, default='lockstep',
+                        help='sim backend: how sim time advances (default lockstep)')
+    parser.add_argument('--backend', choices=BACKENDS, default='sim',
+                        help='sim: sim_plant and the controller over ROS topics (default); hil: '
+                        'hil_plant behind the devices\' wire protocols, flown by imu_driver, '
+                        'range_driver, odrive_bridge, fan_bridge and the controller, in real time')
     parser.add_argument('--posture', choices=('P1', 'P2', 'P3'), default='P1')
     parser.add_argument('--mission', choices=MISSIONS, default='paper',
                         help="paper: the paper's open-loop thrust (default); hover: climb to "
@@ -274,6 +337,9 @@ def main(argv=None):
                         "calibrated to the paper's flights)")
     parser.add_argument('--hover-height', type=float, default=1.0, metavar='M')
     parser.add_argument('--hover-time', type=float, default=3.0, metavar='S')
+    parser.add_argument('--controller-param', action='append', default=[], metavar='NAME=VALUE',
+                        help="a tvc_controller parameter other than its default (repeatable), "
+                        "e.g. imu_timeout_periods=25")
     args = parser.parse_args(argv)
     if args.duration <= 0:
         parser.error('--duration must be positive')
@@ -283,12 +349,27 @@ def main(argv=None):
         problem = specs[name].check(value)
         if problem:
             parser.error(f'{flag}: {problem}')
+    controller_parameters = {}
+    for item in args.controller_param:
+        name, _, text = item.partition('=')
+        if name not in specs:
+            parser.error(f'--controller-param: tvc_controller has no parameter {name!r}')
+        try:
+            value = type(specs[name].default)(yaml.safe_load(text))
+        except (TypeError, ValueError, yaml.YAMLError):
+            parser.error(f'--controller-param {item}: not a {type(specs[name].default).__name__}')
+        problem = specs[name].check(value)
+        if problem:
+            parser.error(f'--controller-param {item}: {problem}')
+        controller_parameters[name] = value
     try:
         with stop_on_signals():  # explicit: also when started in the background
             metrics, bag = run_trial(args.condition, args.duration, args.out, args.seed,
                                      args.pacing, args.posture, mission=args.mission,
                                      hover_height_m=args.hover_height,
-                                     hover_time_s=args.hover_time, build=args.build)
+                                     hover_time_s=args.hover_time, build=args.build,
+                                     backend=args.backend,
+                                     controller_parameters=controller_parameters)
     except KeyboardInterrupt:
         print('interrupted: every process stopped', file=sys.stderr)
         return 130

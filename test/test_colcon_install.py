@@ -18,7 +18,9 @@ NODES = {'tvc_controller': [], 'sim_plant': [], 'trial_recorder': ['-p', 'output
          'imu_driver': ['-p', 'port:={tmp}/no-such-port'],
          'range_driver': ['-p', 'port:={tmp}/no-such-port'],
          'odrive_bridge': ['-p', 'can_interface:=virtual', '-p', 'can_channel:=colcon-test'],
-         'fan_bridge': ['-p', 'port:={tmp}/no-such-port']}
+         'fan_bridge': ['-p', 'port:={tmp}/no-such-port'],
+         'hil_plant': ['-p', 'ins550_link:={tmp}/ins550', '-p', 'maestro_link:={tmp}/maestro',
+                       '-p', 'tfmini_link:={tmp}/tfmini', '-p', 'slcan_link:={tmp}/can0']}
 TOOLS = {name: ['--help'] for name in (
     'takeoff_trial', 'torque_bounds', 'bag_recover', 'analyze_trial', 'paper_experiment',
     'trial_campaign')}
@@ -55,7 +57,7 @@ def test_install_layout(install):
     assert (prefix / 'share/jethr2_control/urdf/jethr2.urdf').is_file()
     for config in ('postures.yaml', 'joints.yaml', 'fans.yaml', 'tvc_controller.yaml',
                    'sim_plant.yaml', 'imu_driver.yaml', 'odrive_bridge.yaml', 'fan_bridge.yaml',
-                   'trial_recorder.yaml'):
+                   'trial_recorder.yaml', 'hil_plant.yaml'):
         assert (prefix / 'share/jethr2_control/config' / config).is_file(), config
     installed = {p.name for p in (prefix / 'lib/jethr2_control').iterdir()}
     assert installed == set(NODES) | set(TOOLS)

@@ -70,7 +70,7 @@ def test_pitch_yaw_trial_flies_records_and_reproduces(tmp_path):
         counts = {c.topic: c.msgcount for c in reader.connections}
     range_rate_hz = defaults(PLANT_PARAMETERS)['range_rate_hz']
     for topic in contract.RECORDED_TOPICS:
-        if topic not in contract.LATCHED_TOPICS:  # every sample of 3 s, at 250 Hz or 100 Hz
+        if topic not in contract.LATCHED_TOPICS | contract.REPORT_TOPICS:  # 3 s of samples
             rate_hz = range_rate_hz if topic == contract.TOPIC_RANGE else 250
             assert counts[f'/{topic}'] >= 3.0 * rate_hz, topic
     again, _ = run_trial('pitch_yaw', 3.0, tmp_path / 'b', seed=0, env=env)

@@ -64,6 +64,9 @@ class Ins550Emulator(StreamEmulator):
         self.sent_valid = []  # frame indices written intact
         self.sent_corrupt = []  # frame indices written with a flipped bit or a lost byte
         self.garbage_bytes = 0
+        # seconds since start for the frames' GPS time; None: frame k's schedule, k / rate_hz
+        # (hardware in the loop sends frames as the physics makes them, on the wall clock)
+        self.clock_s = None
 
     def frame(self, k):
         state = self.trajectory(k / self.rate_hz)
@@ -73,7 +76,8 @@ class Ins550Emulator(StreamEmulator):
             gyro_deg_s=state.gyro_deg_s, accel_g=state.accel_g, latitude_deg=23.0463,
             longitude_deg=113.3923, altitude_m=12.0, velocity_ned_m_s=state.velocity_ned_m_s,
             status=state.status, poll_data=polled_data(poll),
-            time_of_week_s=self.time_of_week_start_s + k / self.rate_hz, poll_type=poll,
+            time_of_week_s=self.time_of_week_start_s + (
+                k / self.rate_hz if self.clock_s is None else self.clock_s()), poll_type=poll,
             gps_week=2400, length=self.frame_length), self.byte_order)
 
     def emit(self):

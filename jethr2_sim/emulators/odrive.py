@@ -69,6 +69,9 @@ class OdriveEmulator:
         self.frames_received = 0
         self.frames_sent = 0
         self.observer = None  # called (node, cmd, data) for every frame an axis takes
+        # False: the axes stay where they are put (hardware in the loop moves them from the
+        # physics), and only report
+        self.simulate_motion = True
         self._stop = threading.Event()
         self._thread = None
 
@@ -179,7 +182,8 @@ class OdriveEmulator:
                 now = time.monotonic()
                 if now >= next_encoder:
                     for axis in self.axes.values():
-                        axis.step(now - last_step)
+                        if self.simulate_motion:
+                            axis.step(now - last_step)
                         self._watchdog(axis, now)
                     last_step = now
                     for axis in self.axes.values():

@@ -1,0 +1,129 @@
+"""Hardware in the loop: the plant's physics behind the devices' own wire protocols.
+
+HilDevices ties a JetHR2Physics to the emulators of the robot's devices, each step:
+- Maestro: the pulse on each fan's channel becomes that fan's thrust command through the
+  inverse of its calibration curve (config/fans.yaml); no pulse (power-up) or the idle
+  pulse is no thrust;
+- ODrive: an axis in closed loop moves its joint's target to its input position, through
+  the gear ratio, direction and zero offset of config/joints.yaml; the encoder estimates
+  and Iq the axes report are the simulated joints' (the emulator's own motion model off);
+- then one physics step, and the INS550 sends the IMU sample the step produced (the
+  plant's sensor model: noise, bias, latency), the TFmini-S each range reading when due.
+No ROS here: jethr2_sim.hil_node is its node. It lives with the emulators: like them it
+speaks the devices' side of jethr2_hw's codecs and calibrations.
+"""
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Mapping
+from typing import Any, Optional
+
+from jethr2_hw.fans.thrust_curve import load_curves
+from jethr2_hw.ins550.protocol import G
+from jethr2_hw.odrive.cansimple import AxisState
+from jethr2_hw.odrive.joints import load_joint_axes
+from jethr2_msgs_py import contract
+from jethr2_msgs_py.rotations import euler_from_quaternion
+from jethr2_msgs_py.samples import ImuSample
+from jethr2_sim.emulators.ins550 import InsState
+
+TFMINI_STRENGTH = 2000  # a good return: the driver takes the distance
+FARTHEST_CM = 2**15 - 1  # the distance field is an int16
+
+
+def ins_state(sample: ImuSample) -> InsState:
+    """What the INS550 reports for a REP-145 sample (FLU body in ENU): roll, pitch and
+    heading of FRD in NED, gyro and specific force in FRD; the inverse of the driver's
+    conversion (jethr2_hw.ins550.protocol.to_imu_sample)."""
+    roll, pitch, yaw = euler_from_quaternion(sample.orientation)
+    heading = math.degrees(math.pi / 2 - yaw) % 360.0
+    wx, wy, wz = (math.degrees(w) for w in sample.angular_velocity)
+    ax, ay, az = (a / G for a in sample.linear_acceleration)
+    return InsState(roll_deg=math.degrees(roll), pitch_deg=-math.degrees(pitch),
+                    heading_deg=heading, gyro_deg_s=(wx, -wy, -wz), accel_g=(ax, -ay, -az))
+
+
+def tfmini_distance_cm(distance_m: float) -> int:
+    """The TFmini-S's distance field [cm] for a REP-117 reading: -inf (too close) as 0 cm,
+    +inf (no ground within range) as the field's largest distance, NaN as the weak-signal
+    code -1."""
+    if distance_m == -math.inf:
+        return 0
+    if distance_m == math.inf:
+        return FARTHEST_CM
+    if math.isnan(distance_m):
+        return -1
+    return min(FARTHEST_CM, round(distance_m * 100))
+
+
+def load_calibrations(joints_path, fans_path) -> tuple[dict[str, Any], dict[str, Any]]:
+    """({joint: JointAxis}, {fan: ThrustCurve}) of the robot's config files: the same
+    gear ratios, directions and curves the bridges use, inverted here."""
+    return (load_joint_axes(joints_path, contract.JOINT_NAMES),
+            load_curves(fans_path, contract.FAN_NAMES))
+
+
+class HilDevices:
+    def __init__(self, physics: Any, ins: Any, odrives: Any, maestro: Any,
+                 joint_axes: Mapping[str, Any], fan_channels: Mapping[str, int],
+                 curves: Mapping[str, Any], tfmini: Optional[Any] = None):
+        self.physics = physics
+        self.ins, self.odrives, self.maestro, self.tfmini = ins, odrives, maestro, tfmini
+        self.joint_axes = dict(joint_axes)
+        self.fan_channels = dict(fan_channels)
+        self.curves = dict(curves)
+        self.state = InsState()  # level and at rest until the first sample
+        self.distance_cm = tfmini_distance_cm(physics.range_measurement())
+        self.ins.trajectory = lambda t: self.state  # the frame carries the newest sample
+        # a real INS keeps real time, however slowly the host makes the samples
+        started = time.monotonic()
+        self.ins.clock_s = lambda: time.monotonic() - started
+        if tfmini is not None:
+            tfmini.trajectory = lambda t: (self.distance_cm, TFMINI_STRENGTH)
+        self.odrives.simulate_motion = False
+        self._write_joints()
+
+    def fan_thrusts(self) -> dict[str, float]:
+        """{fan: thrust [N]} of the pulses on the Maestro now."""
+        thrusts = {}
+        for fan, channel in self.fan_channels.items():
+            pulse = self.maestro.pulse_us(channel)
+            curve = self.curves[fan]
+            thrusts[fan] = (curve.thrust_at(pulse)
+                            if pulse is not None and pulse > curve.idle_pulse_us else 0.0)
+        return thrusts
+
+    def step(self) -> Optional[ImuSample]:
+        """One IMU period: devices in, physics, devices out. The sample, if one is due."""
+        self.physics.set_fan_commands(self.fan_thrusts())
+        targets = {}
+        with self.odrives.lock:
+            for name, joint in self.joint_axes.items():
+                axis = self.odrives.axes[joint.node_id]
+                if axis.state == AxisState.CLOSED_LOOP_CONTROL:  # it drives its joint
+                    targets[name] = joint.to_joint_angle(axis.input_pos)
+        if targets:
+            self.physics.set_joint_targets(targets)
+        sample = self.physics.step()
+        self._write_joints()
+        if sample is not None:
+            self.state = ins_state(sample)
+            self.ins.emit()
+        distance = self.physics.range_due()
+        if distance is not None and self.tfmini is not None:
+            self.distance_cm = tfmini_distance_cm(distance)
+            self.tfmini.emit()
+        return sample
+
+    def _write_joints(self) -> None:
+        states = self.physics.joint_states()
+        with self.odrives.lock:
+            for name, joint in self.joint_axes.items():
+                position, velocity, effort = states[name]
+                axis = self.odrives.axes[joint.node_id]
+                axis.position = joint.to_motor_turns(position)
+                axis.velocity = joint.to_motor_turns(velocity) - joint.zero_offset_turns
+                constant = joint.torque_constant_nm_per_a
+                axis.iq_measured = axis.iq_setpoint = (
+                    effort / (joint.direction * constant * joint.gear_ratio) if constant else 0.0)
