@@ -397,13 +397,17 @@ class TvcController:
     def range_received(self, stamp_ns: int, distance_m: float) -> None:
         """A rangefinder reading (REP-117: +-inf or NaN = no reading). It is fused at the
         first IMU sample stamped at or after it, so that the order in which the two
-        streams arrive does not matter. A reading not newer than the last one (a lockstep
-        resend) is a repeat and ignored."""
+        streams arrive does not matter; one that comes in after that sample is fused at
+        once, as it would have been then (a paused plant sends no next sample, and the hover
+        mission could never arm). A reading not newer than the last one (a lockstep resend)
+        is a repeat and ignored."""
         if stamp_ns <= self._newest_range_ns:
             return
         self._newest_range_ns = stamp_ns
         self._ranges.append((stamp_ns, distance_m))
         del self._ranges[:-100]  # a stalled IMU must not grow the queue without end
+        if self.last_sample is not None and stamp_ns <= self.last_sample.stamp_ns:
+            self._fuse_ranges(self.last_sample)
 
     # -- the loop ------------------------------------------------------------------
     def update(self, sample: ImuSample, now_ns: int) -> Union[Commands, Refused]:
@@ -425,9 +429,6 @@ class TvcController:
         if self.last_sample is not None:
             if sample.stamp_ns == self.last_sample.stamp_ns:
                 assert self._commands is not None  # set together with last_sample
-                # a reading that came in after the sample's first arrival is fused now, as
-                # it would have been then: else a paused plant, resending, never lets it in
-                self._fuse_ranges(sample)
                 return self._commands
             if sample.stamp_ns < self.last_sample.stamp_ns:
                 return self._refuse(Refusal.OUT_OF_ORDER, 'IMU sample older than the last one')

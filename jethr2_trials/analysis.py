@@ -54,8 +54,11 @@ def _stamp(msg):
 
 
 def _series(rows):
+    """Rows (stamp, value) in stamp order, each stamp once: a lockstep resend repeats an IMU
+    sample and the commands that answer it, and how often depends on the machine's load."""
     if not rows:
         return Series(np.zeros(0), np.zeros((0, 0)))
+    rows = list({r[0]: r for r in reversed(rows)}.values())  # the first of each stamp
     rows.sort(key=lambda r: r[0])
     return Series(np.array([r[0] for r in rows]), np.array([r[1] for r in rows], dtype=float))
 

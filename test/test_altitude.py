@@ -575,13 +575,17 @@ def test_the_measured_com_moves_the_waist_fans_trim_from_the_takeoff_command_on(
         4 * 0.010 / spacing * flown[True].thrust_n)
 
 
-def test_a_range_reading_that_comes_after_its_sample_is_fused_on_the_resend(postures, robot_model):
-    """A paused plant resends its one sample; the reading that came in after the first
-    arrival must still let the hover mission arm."""
+def test_a_range_reading_that_comes_after_its_sample_is_fused_as_it_arrives(postures, robot_model):
+    """A paused plant sends no next sample (and, answered, no resend): a reading that came
+    in after the sample it is due at must still let the hover mission arm."""
     controller = TvcController({'joint_states_timeout_s': 0.0}, postures, robot_model)
     controller.update(imu(1), PERIOD_NS)
+    controller.range_received(2 * PERIOD_NS, -controller.rangefinder.position[2])
+    assert not controller.height.initialised  # due at a later sample: it waits for it
     controller.range_received(0, -controller.rangefinder.position[2])
-    assert not controller.height.initialised
-    controller.update(imu(1), PERIOD_NS)  # the resend
-    assert controller.height.initialised
-    assert controller.arm(True, PERIOD_NS) == (True, 'armed')
+    assert not controller.height.initialised  # older than the newest reading: a repeat
+    late = TvcController({'joint_states_timeout_s': 0.0}, postures, robot_model)
+    late.update(imu(1), PERIOD_NS)
+    late.range_received(0, -late.rangefinder.position[2])
+    assert late.height.initialised
+    assert late.arm(True, PERIOD_NS) == (True, 'armed')

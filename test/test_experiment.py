@@ -9,7 +9,7 @@ from rosbags.rosbag2 import Writer
 from rosbags.typesys import Stores, get_typestore
 
 from jethr2_msgs_py import contract
-from jethr2_trials import analyze_trial, paper_experiment
+from jethr2_trials import analysis, analyze_trial, paper_experiment
 
 pytestmark = pytest.mark.slow  # processes of many seconds: `pytest -m "not slow"` skips them
 
@@ -102,3 +102,27 @@ def test_analyze_trial_reports_an_unreadable_bag(tmp_path, capsys):
     (tmp_path / 'nothing').mkdir()
     assert analyze_trial.main([str(tmp_path / 'nothing')]) == 1
     assert 'cannot read' in capsys.readouterr().err
+
+
+def test_a_repeated_sample_or_command_counts_once(experiment, tmp_path):
+    """A lockstep resend repeats an IMU sample and the commands that answer it, as often
+    as the machine's load makes it: the metrics must not change with it."""
+    out, _ = experiment
+    source = out / 'pitch_yaw_1' / 'bag'
+    typestore = get_typestore(Stores.ROS2_JAZZY)
+    repeated = tmp_path / 'repeated'
+    writer = Writer(repeated, version=9)
+    writer.open()
+    try:
+        with AnyReader([source], default_typestore=typestore) as reader:
+            connections = {c.id: writer.add_connection(c.topic, c.msgtype, typestore=typestore)
+                           for c in reader.connections}
+            for k, (c, t, raw) in enumerate(reader.messages()):
+                resent = c.topic.endswith((contract.TOPIC_IMU, contract.TOPIC_JOINT_COMMANDS,
+                                           contract.TOPIC_FAN_COMMANDS)) and k % 7 == 0
+                for _ in range(3 if resent else 1):
+                    writer.write(connections[c.id], t, raw)
+    finally:
+        writer.close()
+    assert (analysis.compute_metrics(analysis.load_trial(repeated), 3.0)
+            == analysis.compute_metrics(analysis.load_trial(source), 3.0))
