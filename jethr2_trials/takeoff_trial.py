@@ -289,6 +289,11 @@ def run_trial(condition='pitch_yaw', duration_s=3.0, out_dir=None, seed=0, pacin
             client.wait_for(lambda: time.monotonic() >= end, flight_s + 10.0,
                             f'{duration_s} s of flight', processes)
             real_time_factor = 1.0  # the devices run on the wall clock
+            # the devices go quiet with their plant, and then a recorder that fell behind
+            # in real time can catch up before it stops (what pausing does in sim)
+            processes.stop('hil_plant')
+            client.wait_for(client.recorder_caught_up(), 60.0, 'the recorder to catch up',
+                            processes)
         else:
             end_ns = client.sim_time_ns + int(flight_s * 1e9)
             client.call(client.pause, SetBool.Request(data=False), processes)
