@@ -42,7 +42,13 @@ from jethr2_msgs_py.convert import ns_from_time  # noqa: E402
 from jethr2_sim.emulators.ins550 import Ins550Emulator, InsState  # noqa: E402
 from jethr2_sim.emulators.maestro import MaestroEmulator  # noqa: E402
 from jethr2_sim.emulators.pty_device import PtyDevice  # noqa: E402
-from jethr2_trials.takeoff_trial import Processes, ros_args, ros_environment, run_trial  # noqa: E402
+from jethr2_trials.takeoff_trial import (  # noqa: E402
+    FAN_BRIDGE_ARM,
+    Processes,
+    ros_args,
+    ros_environment,
+    run_trial,
+)
 
 FLIP_PERIOD_S = 0.1  # the INS's roll flips sign this often (hardware part)
 FLIP_ROLL_DEG = 3.0
@@ -52,7 +58,6 @@ LOCKSTEP_TRIAL_S = 3.0
 # flight at the first long gap: with it, a loaded minute measures no flip at all. The gaps
 # are reported; the watchdog is the test's 100 periods (test/test_hardware_path.py).
 HARDWARE_CONTROLLER = {'mission': 'paper', 'imu_timeout_periods': 100.0}
-FAN_BRIDGE_ARM = '/fan_bridge/arm'  # contract.SERVICE_FAN_BRIDGE_ARM, resolved from outside
 
 
 PROFILE_DIR = None  # --profile: py-spy samples every node process over the window, here

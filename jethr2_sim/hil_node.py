@@ -4,7 +4,7 @@ Where sim_plant publishes the sensors and takes the commands as ROS topics, hil_
 serves them through the emulated devices on pseudo-terminals, so that the hardware stack
 flies the simulation unchanged: imu_driver reads the INS550's frames, odrive_bridge
 speaks CAN Simple over slcan to the ten axes, fan_bridge writes Maestro pulses,
-range_driver reads the TFmini-S. jethr2_sim.hil.HilDevices does the exchange; this node
+range_driver reads the TFmini-S. jethr2_sim.emulators.hil.HilDevices does the exchange; this node
 steps it in real time (the devices run on the wall clock), and publishes ground_truth/odom
 and its diagnostics, stamped on the wall clock as the drivers stamp theirs.
 """

@@ -67,26 +67,29 @@ def test_analyze_trial_prints_metrics_and_draws(experiment, tmp_path, capsys):
     assert (tmp_path / 'bag_attitude.png').is_file() and (tmp_path / 'bag_feet.png').is_file()
 
 
-def test_hardware_bag_without_ground_truth(experiment, tmp_path, capsys):
-    """The same trial with ground_truth/odom left out, as a robot's bag would be."""
-    out, _ = experiment
-    source = out / 'pitch_yaw_1' / 'bag'
+def rewrite_bag(source, dest, keep=lambda topic: True, copies=lambda topic, k: 1):
+    """A copy of the bag at source in dest: only the topics keep() takes, message k of the
+    bag written copies(topic, k) times."""
     typestore = get_typestore(Stores.ROS2_JAZZY)
-    hardware = tmp_path / 'hardware'
-    writer = Writer(hardware, version=9)
+    writer = Writer(dest, version=9)
     writer.open()
     try:
         with AnyReader([source], default_typestore=typestore) as reader:
-            connections = {}
-            for c in reader.connections:
-                if not c.topic.endswith(contract.TOPIC_GROUND_TRUTH):
-                    connections[c.id] = writer.add_connection(c.topic, c.msgtype,
-                                                              typestore=typestore)
-            for c, t, raw in reader.messages():
-                if c.id in connections:
+            connections = {c.id: writer.add_connection(c.topic, c.msgtype, typestore=typestore)
+                           for c in reader.connections if keep(c.topic)}
+            for k, (c, t, raw) in enumerate(reader.messages()):
+                for _ in range(copies(c.topic, k) if c.id in connections else 0):
                     writer.write(connections[c.id], t, raw)
     finally:
         writer.close()
+
+
+def test_hardware_bag_without_ground_truth(experiment, tmp_path, capsys):
+    """The same trial with ground_truth/odom left out, as a robot's bag would be."""
+    out, _ = experiment
+    hardware = tmp_path / 'hardware'
+    rewrite_bag(out / 'pitch_yaw_1' / 'bag', hardware,
+                keep=lambda topic: not topic.endswith(contract.TOPIC_GROUND_TRUTH))
     assert analyze_trial.main([str(hardware), '--out', str(tmp_path)]) == 0
     metrics = json.loads(capsys.readouterr().out)
     assert metrics['attitude_source'] == 'imu'
@@ -109,20 +112,9 @@ def test_a_repeated_sample_or_command_counts_once(experiment, tmp_path):
     as the machine's load makes it: the metrics must not change with it."""
     out, _ = experiment
     source = out / 'pitch_yaw_1' / 'bag'
-    typestore = get_typestore(Stores.ROS2_JAZZY)
     repeated = tmp_path / 'repeated'
-    writer = Writer(repeated, version=9)
-    writer.open()
-    try:
-        with AnyReader([source], default_typestore=typestore) as reader:
-            connections = {c.id: writer.add_connection(c.topic, c.msgtype, typestore=typestore)
-                           for c in reader.connections}
-            for k, (c, t, raw) in enumerate(reader.messages()):
-                resent = c.topic.endswith((contract.TOPIC_IMU, contract.TOPIC_JOINT_COMMANDS,
-                                           contract.TOPIC_FAN_COMMANDS)) and k % 7 == 0
-                for _ in range(3 if resent else 1):
-                    writer.write(connections[c.id], t, raw)
-    finally:
-        writer.close()
+    resent = (contract.TOPIC_IMU, contract.TOPIC_JOINT_COMMANDS, contract.TOPIC_FAN_COMMANDS)
+    rewrite_bag(source, repeated,
+                copies=lambda topic, k: 3 if topic.endswith(resent) and k % 7 == 0 else 1)
     assert (analysis.compute_metrics(analysis.load_trial(repeated), 3.0)
             == analysis.compute_metrics(analysis.load_trial(source), 3.0))

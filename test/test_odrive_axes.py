@@ -367,3 +367,14 @@ def test_heartbeats_are_read_for_the_book_s_firmware_and_urgent_only_on_change()
     assert book.urgent is False
     heartbeat(KNEE, AxisState.CLOSED_LOOP_CONTROL, 0.2, book)
     assert book.urgent is True
+
+
+@given(st.floats(-50.0, 50.0), st.floats(-100.0, 100.0))
+def test_the_motor_side_of_a_joint_velocity_and_torque_inverts_the_joint_side(rad_s, torque):
+    for joint in (KNEE, ANKLE):  # both directions
+        assert joint.to_joint_velocity(joint.to_motor_velocity(rad_s)) == pytest.approx(
+            rad_s, abs=1e-9)
+        assert joint.joint_torque_from_iq(joint.iq_for_joint_torque(torque)) == pytest.approx(
+            torque, abs=1e-9)
+    unknown = JointAxis('left_knee', 3, 50.0, -1, 2.0, (-1.9, 1.9), 16384, None)
+    assert unknown.iq_for_joint_torque(torque) == 0.0

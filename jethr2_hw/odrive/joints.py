@@ -26,6 +26,10 @@ class JointAxis:
     def to_joint_velocity(self, motor_turns_s):
         return self.direction * motor_turns_s * 2 * math.pi / self.gear_ratio
 
+    def to_motor_velocity(self, joint_rad_s):
+        """Motor turns/s of a joint velocity: the inverse of to_joint_velocity."""
+        return self.direction * self.gear_ratio * joint_rad_s / (2 * math.pi)
+
     def to_joint_torque(self, motor_torque_nm):
         return self.direction * motor_torque_nm * self.gear_ratio
 
@@ -34,6 +38,13 @@ class JointAxis:
         if self.torque_constant_nm_per_a is None:
             return math.nan
         return self.to_joint_torque(self.torque_constant_nm_per_a * iq_a)
+
+    def iq_for_joint_torque(self, torque_nm):
+        """The Iq [A] that makes torque_nm at the joint (the inverse of joint_torque_from_iq);
+        0 without a torque constant."""
+        if not self.torque_constant_nm_per_a:
+            return 0.0
+        return torque_nm / (self.direction * self.torque_constant_nm_per_a * self.gear_ratio)
 
     def within_limits(self, angle_rad):
         return self.limits[0] <= angle_rad <= self.limits[1]

@@ -123,7 +123,5 @@ class HilDevices:
                 position, velocity, effort = states[name]
                 axis = self.odrives.axes[joint.node_id]
                 axis.position = joint.to_motor_turns(position)
-                axis.velocity = joint.to_motor_turns(velocity) - joint.zero_offset_turns
-                constant = joint.torque_constant_nm_per_a
-                axis.iq_measured = axis.iq_setpoint = (
-                    effort / (joint.direction * constant * joint.gear_ratio) if constant else 0.0)
+                axis.velocity = joint.to_motor_velocity(velocity)
+                axis.iq_measured = axis.iq_setpoint = joint.iq_for_joint_torque(effort)
