@@ -18,6 +18,7 @@ EXECUTABLES = {
     'torque_bounds': 'jethr2_control.torque_bounds:main',
     'bag_recover': 'jethr2_trials.segmented_bag:main',
     'analyze_trial': 'jethr2_trials.analyze_trial:main',
+    'review_trial': 'jethr2_trials.review_trial:main',
     'paper_experiment': 'jethr2_trials.paper_experiment:main',
     'trial_campaign': 'jethr2_trials.campaign:main',
 }

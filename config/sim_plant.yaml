@@ -13,6 +13,8 @@ sim_plant:
     lockstep_resend_s: 0.05
     lockstep_timeout_s: 2.0
     joint_limit_tolerance_rad: 0.001
+    imu_dropout_start_s: 0.0
+    imu_dropout_duration_s: 0.0
     build: nominal
     physics_rate_hz: 500.0
     imu_rate_hz: 250.0

@@ -6,6 +6,6 @@
 trial_recorder:
   ros__parameters:
     output: ''
-    topics: ['imu/data', joint_states, joint_commands, fan_commands, 'ground_truth/odom', 'altimeter/range', emergency_stop, diagnostics]
+    topics: ['imu/data', joint_states, joint_commands, fan_commands, fan_states, 'ground_truth/odom', 'altimeter/range', emergency_stop, diagnostics, 'controller/status', 'controller/parameters']
     storage: mcap
     segment_duration_s: 0.5

@@ -134,10 +134,12 @@ class HeightLoop:
         self.integral_limit = integral_limit_m_s2
         self.integral = 0.0  # in m/s^2, the I term's contribution
         self.saturated = 0  # +1: thrust at its maximum, -1: at zero, 0: neither
+        self.terms = (0.0, 0.0, 0.0)  # the last call's P, I and D contributions [m/s^2]
 
     def reset(self) -> None:
         self.integral = 0.0
         self.saturated = 0
+        self.terms = (0.0, 0.0, 0.0)
 
     def acceleration(self, height_error: float, climb_rate_error: float, dt: float,
                      integrate: bool = True) -> float:
@@ -147,7 +149,9 @@ class HeightLoop:
         if not (self.saturated > 0 and step > 0 or self.saturated < 0 and step < 0):
             self.integral = max(-self.integral_limit,
                                 min(self.integral_limit, self.integral + step))
-        accel = self.kp * height_error + self.kd * climb_rate_error + self.integral
+        p, d = self.kp * height_error, self.kd * climb_rate_error
+        self.terms = (p, self.integral, d)
+        accel = p + d + self.integral
         return max(-self.max_accel, min(self.max_accel, accel))
 
 

@@ -44,15 +44,18 @@ class Pid:
         self.kp, self.ki, self.kd = kp, ki, kd
         self.integral_limit = integral_limit
         self.integral = 0.0
+        self.terms = (0.0, 0.0, 0.0)  # the last update's P, I and D contributions
 
     def reset(self) -> None:
         self.integral = 0.0
+        self.terms = (0.0, 0.0, 0.0)
 
     def update(self, error: float, rate: float, dt: float) -> float:
         if self.ki > 0.0 and dt > 0.0:
             limit = self.integral_limit / self.ki
             self.integral = max(-limit, min(limit, self.integral + error * dt))
-        return self.kp * error + self.ki * self.integral + self.kd * rate
+        self.terms = (self.kp * error, self.ki * self.integral, self.kd * rate)
+        return sum(self.terms)
 
 
 @dataclass
@@ -83,10 +86,13 @@ class TvcAttitudeLaw:
         self.max_common = max_common
         self.max_differential = max_differential
         self.foot_range = foot_range
+        # the last update's common and differential pitch beyond their limits
+        self.saturated = (False, False)
 
     def reset(self) -> None:
         for part in (self.pitch, self.yaw, self.pitch_rate, self.yaw_rate):
             part.reset()
+        self.saturated = (False, False)
 
     def update(self, pitch_error: float, pitch_rate: float, yaw_error: float, yaw_rate: float,
                dt: float, pitch_enabled: bool = True, yaw_enabled: bool = True,
@@ -95,14 +101,16 @@ class TvcAttitudeLaw:
         to the pitch law's before its limit."""
         pitch_rate = self.pitch_rate.update(pitch_rate, dt)
         yaw_rate = self.yaw_rate.update(yaw_rate, dt)
-        common = 0.0
+        common = wanted_common = 0.0
         if pitch_enabled:
-            common = clamp(self.pitch.update(pitch_error, pitch_rate, dt) + common_feedforward,
-                           -self.max_common, self.max_common)
-        differential = 0.0
+            wanted_common = self.pitch.update(pitch_error, pitch_rate, dt) + common_feedforward
+            common = clamp(wanted_common, -self.max_common, self.max_common)
+        differential = wanted_differential = 0.0
         if yaw_enabled:
-            differential = clamp(self.yaw.update(wrap_angle(yaw_error), yaw_rate, dt),
-                                 -self.max_differential, self.max_differential)
+            wanted_differential = self.yaw.update(wrap_angle(yaw_error), yaw_rate, dt)
+            differential = clamp(wanted_differential, -self.max_differential,
+                                 self.max_differential)
+        self.saturated = (common != wanted_common, differential != wanted_differential)
         low, high = self.foot_range
         return FootPitch(
             left=clamp(common + differential, low, high),
@@ -122,15 +130,24 @@ class RollLaw:
         self.pid = Pid(*gains, integral_limit_n)
         self.rate = LowPass(rate_filter_hz)
         self.max_differential_n = max_differential_n
+        self.saturated = False  # the last update asked for more than max_differential_n
 
     def reset(self) -> None:
         self.pid.reset()
         self.rate.reset()
+        self.saturated = False
 
     def update(self, roll_error: float, roll_rate: float, dt: float) -> float:
         rate = self.rate.update(roll_rate, dt)
-        return -clamp(self.pid.update(roll_error, rate, dt),
-                      -self.max_differential_n, self.max_differential_n)
+        wanted = self.pid.update(roll_error, rate, dt)
+        self.saturated = abs(wanted) > self.max_differential_n
+        return -clamp(wanted, -self.max_differential_n, self.max_differential_n)
+
+    @property
+    def terms(self) -> tuple[float, float, float]:
+        """The last update's P, I and D contributions to the difference [N]."""
+        p, i, d = self.pid.terms
+        return -p, -i, -d
 
 
 def euler_rates(roll: float, pitch: float,

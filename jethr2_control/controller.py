@@ -43,7 +43,7 @@ from jethr2_control.takeoff import (
 from jethr2_msgs_py import contract
 from jethr2_msgs_py.params import ParamSpec, defaults
 from jethr2_msgs_py.robot_model import Posture, RobotModel, foot_pitch
-from jethr2_msgs_py.rotations import euler_from_quaternion, rotation_matrix
+from jethr2_msgs_py.rotations import euler_from_quaternion, rotation_matrix, wrap_angle
 from jethr2_msgs_py.samples import ImuSample
 
 CONDITIONS = {
@@ -223,6 +223,7 @@ class Status:
     phase: Phase = Phase.DISARMED
     airborne: bool = False
     reason: str = 'not armed yet'
+    failsafe_reason: str = ''  # the last failsafe's, until the next arming
     liftoff_stamp_ns: Optional[int] = None
     touchdown_stamp_ns: Optional[int] = None
     foot: Optional[FootPitch] = None
@@ -301,6 +302,13 @@ class TvcController:
         self._touchdown_thrust_n = 0.0
         self._accel_asked = 0.0  # vertical acceleration the height loop asked for last [m/s^2]
         self._commands: Optional[Commands] = None
+        # what the last step did, for telemetry(): the laws that ran, the attitude setpoint,
+        # the foot pitches the law asked for and whether limits cut them or the trim
+        self._laws_run: set[str] = set()
+        self._attitude_setpoint = (0.0, math.radians(cfg['pitch_setpoint_deg']))
+        self._feet_wanted: Optional[tuple[float, float]] = None
+        self._feet_limited: tuple[bool, ...] = (False, False)
+        self._trim_saturated = False
         self._failsafe_by_timer = False  # True once the watchdog drives the ramp-down
         self._watchdog_last_ns = 0
 
@@ -319,6 +327,7 @@ class TvcController:
         if problem:
             return False, problem
         self.thrust_n = 0.0
+        self.status.failsafe_reason = ''
         self._set_phase(Phase.ARMED, 'armed')
         return True, 'armed'
 
@@ -446,6 +455,9 @@ class TvcController:
             self._start_takeoff(sample)
         self._check_attitude_limit(roll, pitch, sample.stamp_ns)
         self._check_range(sample.stamp_ns)
+        self._laws_run = set()
+        self._feet_wanted = None
+        self._trim_saturated = False
         self._update_thrust(sample, vertical, dt)
         feet = (0.0, 0.0)
         self.status.roll_differential_n = 0.0
@@ -475,14 +487,18 @@ class TvcController:
                     self._trim_learned_n + self.config['pitch_trim_rate'] * foot.common * dt,
                     -limit, limit)
             self.status.foot = foot
+            self._laws_run.add('attitude')
+            self._feet_wanted = (foot.common + foot.differential, foot.common - foot.differential)
             reach = self._foot_reach()
             feet = (clamp(foot.left, -reach, reach), clamp(foot.right, -reach, reach))
         self._feet = feet
+        self._attitude_setpoint = (roll_setpoint, pitch_setpoint)
         if self.config['enable_roll_control'] and self.status.phase in FLYING_PHASES:
             # from the takeoff command on, as the pitch trim: a robot light on its feet
             # but not yet airborne can tip over sideways
             self.status.roll_differential_n = self.roll_law.update(
                 roll - roll_setpoint, roll_rate, dt)
+            self._laws_run.add('roll')
         if self.status.phase in FLYING_PHASES:
             self.status.pitch_trim_n = self._pitch_trim(pitch - pitch_setpoint, pitch_rate, dt,
                                                         waist_share)
@@ -518,6 +534,7 @@ class TvcController:
         if not self.status.airborne:
             spare = 0.0  # a robot heavier than its model must still leave the ground
         limit = min(self.config['max_pitch_trim_n'], max(0.0, free + max(0.0, spare) / 2))
+        self._trim_saturated = abs(trim) > limit
         return clamp(trim, -limit, limit)
 
     def _waist_share(self, stamp_ns: int) -> float:
@@ -551,6 +568,7 @@ class TvcController:
         self._failsafe_by_timer = True
         self._watchdog_last_ns = now_ns
         self._ramp_down_failsafe(dt)
+        self._laws_run = set()
         self.status.roll_differential_n = 0.0  # no attitude to act on
         held = self._commands.joint_positions if self._commands else self.posture.joint_positions
         return Commands(now_ns, dict(held), self._fan_thrusts())
@@ -604,6 +622,7 @@ class TvcController:
 
     def _enter_failsafe(self, reason: str) -> None:
         self.status.counters['failsafes'] += 1
+        self.status.failsafe_reason = reason
         self._set_phase(Phase.FAILSAFE, f'failsafe: {reason}')
 
     def _check_attitude_limit(self, roll: float, pitch: float, stamp_ns: int) -> None:
@@ -714,6 +733,7 @@ class TvcController:
                 self._touchdown_thrust_n = self.thrust_n
                 self._touchdown_feet = self._feet
         loop = self.height_loop
+        self._laws_run.add('height')
         accel = self._accel_asked = loop.acceleration(
             status.height_setpoint_m - self.height.height, climb - self.height.climb_rate, dt,
             integrate=status.phase != Phase.TAKEOFF)
@@ -777,4 +797,61 @@ class TvcController:
             # foot pitch = hip_pitch + knee + ankle_pitch (shared +y axis)
             ankle = pitch - (foot_pitch(joints, leg) - joints[name])
             joints[name] = clamp(ankle, *self.model.limits(name))
+        wanted = self._feet_wanted
+        self._feet_limited = tuple(
+            wanted is not None and abs(foot_pitch(joints, leg) - want) > 1e-9
+            for leg, want in zip(contract.LEGS, wanted or (0.0, 0.0)))
         return Commands(stamp_ns, joints, self._fan_thrusts())
+
+    def telemetry(self) -> dict[str, Union[float, bool, str]]:
+        """The controller's state after its last step, flat and in fixed key order, for
+        its status topic (tvc_node) and reviews: phase and failsafe reason; measured
+        attitude, setpoints and errors [deg]; height [m]; each law's P, I and D
+        contributions (0 where the law did not run that step): foot pitch [deg] for pitch
+        and yaw, foot-fan thrust difference [N] for roll, vertical acceleration [m/s^2] for
+        the height; and the saturation flags of each law and each actuator."""
+        status, sample, deg = self.status, self.last_sample, math.degrees
+        measured = (euler_from_quaternion(sample.orientation) if sample is not None
+                    else (math.nan,) * 3)
+        setpoints = (*self._attitude_setpoint, self._yaw_setpoint)
+        values: dict[str, Union[float, bool, str]] = {
+            'phase': status.phase.value, 'airborne': status.airborne,
+            'touched_down': status.touchdown_stamp_ns is not None,
+            'failsafe_reason': status.failsafe_reason}
+        for axis, angle, setpoint in zip(('roll', 'pitch', 'yaw'), measured, setpoints):
+            values[f'{axis}_deg'] = deg(angle)
+            values[f'{axis}_setpoint_deg'] = deg(setpoint)
+            values[f'{axis}_error_deg'] = deg(wrap_angle(angle - setpoint))
+        height_setpoint = status.height_setpoint_m
+        values.update({
+            'height_estimate_m': self.height.height,
+            'climb_rate_estimate_m_s': self.height.climb_rate,
+            'height_setpoint_m': math.nan if height_setpoint is None else height_setpoint,
+            'thrust_per_fan_n': self.thrust_n,
+            'roll_differential_n': status.roll_differential_n,
+            'pitch_trim_n': status.pitch_trim_n,
+            'foot_common_deg': deg(status.foot.common) if status.foot else 0.0,
+            'foot_differential_deg': deg(status.foot.differential) if status.foot else 0.0})
+        ran = self._laws_run
+        for name, terms, scale in (('pitch', self.law.pitch.terms, deg),
+                                   ('yaw', self.law.yaw.terms, deg),
+                                   ('roll', self.roll_law.terms, float),
+                                   ('height', self.height_loop.terms, float)):
+            law = 'attitude' if name in ('pitch', 'yaw') else name
+            unit = {'pitch': 'deg', 'yaw': 'deg', 'roll': 'n', 'height': 'm_s2'}[name]
+            for term, value in zip('pid', terms):
+                values[f'{name}_{term}_{unit}'] = scale(value) if law in ran else 0.0
+        common, differential = self.law.saturated if 'attitude' in ran else (False, False)
+        values.update({
+            'pitch_law_saturated': common, 'yaw_law_saturated': differential,
+            'roll_law_saturated': 'roll' in ran and self.roll_law.saturated,
+            'pitch_trim_saturated': self._trim_saturated,
+            'collective_thrust_saturated': status.thrust_saturated})
+        for leg, limited in zip(contract.LEGS, self._feet_limited):
+            values[f'{leg}_ankle_pitch_saturated'] = limited
+        top = self.config['max_fan_thrust_n']
+        thrusts = self._commands.fan_thrusts_n if self._commands else {}
+        for name in contract.FAN_NAMES:
+            thrust = thrusts.get(name, 0.0)
+            values[f'{name}_saturated'] = self.thrust_n > 0.0 and not 0.0 < thrust < top
+        return values

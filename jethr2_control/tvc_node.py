@@ -18,14 +18,22 @@ from std_srvs.srv import SetBool, Trigger
 from jethr2_control.controller import PARAMETERS, Refusal, Refused, TvcController
 from jethr2_control.takeoff import Phase
 from jethr2_msgs_py import contract, qos, resources
-from jethr2_msgs_py.convert import JointStateWriter, imu_from_msg, named_values, ns_from_time
+from jethr2_msgs_py.convert import (
+    JointStateWriter,
+    StatusWriter,
+    imu_from_msg,
+    named_values,
+    ns_from_time,
+)
 from jethr2_msgs_py.robot_model import RobotModel, load_postures
-from jethr2_msgs_py.ros_node import declare_parameters, diagnostic_array, run_node
+from jethr2_msgs_py.ros_node import LEVELS, declare_parameters, diagnostic_array, run_node
 from jethr2_msgs_py.rotations import euler_from_quaternion
 from jethr2_msgs_py.samples import CommandError
 from jethr2_msgs_py.timing import ArrivalGaps
 
 DIAGNOSTICS_PERIOD_S = 1.0
+# the status's level by phase, as in the diagnostics
+PHASE_LEVELS = {Phase.FAILSAFE: 'ERROR', Phase.EMERGENCY_STOP: 'ERROR'}
 
 
 class TvcControllerNode(Node):
@@ -54,6 +62,12 @@ class TvcControllerNode(Node):
         self._fan_commands = JointStateWriter(contract.FAN_NAMES)
         self.diagnostics_pub = self.create_publisher(
             DiagnosticArray, contract.TOPIC_DIAGNOSTICS, 10)
+        self.status_pub = self.create_publisher(
+            DiagnosticArray, contract.TOPIC_CONTROLLER_STATUS, qos.PUBLISH)
+        self._status = StatusWriter('tvc_controller: status', self.get_fully_qualified_name())
+        self.parameters_pub = self.create_publisher(
+            DiagnosticArray, contract.TOPIC_CONTROLLER_PARAMETERS, qos.LATCHED)
+        self.publish_parameters()
         # before the IMU's: a range reading and the IMU sample that fuses it may come in one
         # wait, and the subscription made first is taken first
         self.create_subscription(
@@ -86,6 +100,7 @@ class TvcControllerNode(Node):
         previous = self.controller
         self.controller = TvcController(config, self._postures, previous.model)
         self.controller.set_emergency_stop(previous.emergency_stop)
+        self.publish_parameters()
         self.get_logger().info(
             'parameters changed: ' + ', '.join(f'{p.name}={p.value}' for p in parameters))
 
@@ -158,11 +173,27 @@ class TvcControllerNode(Node):
             commands.stamp_ns, 'position', commands.joint_positions))
         self.fan_pub.publish(self._fan_commands.named(
             commands.stamp_ns, 'effort', commands.fan_thrusts_n))
+        self.publish_status(commands.stamp_ns)
 
     def publish_zero_thrust(self):
         stamp = (self.controller.last_sample.stamp_ns if self.controller.last_sample
                  else self._now_ns())
         self.fan_pub.publish(self._fan_commands.msg(stamp, effort=[0.0] * len(contract.FAN_NAMES)))
+        self.publish_status(stamp)
+
+    def publish_status(self, stamp_ns):
+        """The state after the step whose commands went out stamped stamp_ns."""
+        status = self.controller.status
+        self.status_pub.publish(self._status.msg(
+            stamp_ns, LEVELS[PHASE_LEVELS.get(status.phase, 'OK')], status.reason,
+            self.controller.telemetry()))
+
+    def publish_parameters(self):
+        values = {spec.name: self.controller.config[spec.name] for spec in PARAMETERS}
+        self.parameters_pub.publish(diagnostic_array(
+            self.get_clock().now().to_msg(),
+            [('tvc_controller: parameters', self.get_fully_qualified_name(), 'OK',
+              f'{len(values)} parameters', values)]))
 
     def _answer(self, request, response):
         if response.success:
@@ -186,7 +217,7 @@ class TvcControllerNode(Node):
 
     def publish_diagnostics(self):
         status = self.controller.status
-        level = {Phase.FAILSAFE: 'ERROR', Phase.EMERGENCY_STOP: 'ERROR'}.get(status.phase, 'OK')
+        level = PHASE_LEVELS.get(status.phase, 'OK')
         values = {'phase': status.phase.value, 'airborne': status.airborne,
                   'thrust_per_fan_n': f'{self.controller.thrust_n:.2f}',
                   **status.counters, **self.rejected}

@@ -38,6 +38,12 @@ TOPIC_INS_FIX = 'ins/fix'
 TOPIC_RANGE = 'altimeter/range'  # sensor_msgs/Range, REP-117
 TOPIC_EMERGENCY_STOP = 'emergency_stop'
 TOPIC_DIAGNOSTICS = 'diagnostics'
+# tvc_controller's state at its loop rate and its parameters (latched), as
+# diagnostic_msgs/DiagnosticArray: one status whose key/value pairs carry the fields, so
+# that any bag reader can review a flight without this package (TvcController.telemetry
+# names the keys and their units)
+TOPIC_CONTROLLER_STATUS = 'controller/status'
+TOPIC_CONTROLLER_PARAMETERS = 'controller/parameters'
 TOPIC_CLOCK = '/clock'
 
 SERVICE_ARM = 'arm'
@@ -53,11 +59,14 @@ RECORDED_TOPICS = {
     TOPIC_JOINT_STATES: 'sensor_msgs/msg/JointState',
     TOPIC_JOINT_COMMANDS: 'sensor_msgs/msg/JointState',
     TOPIC_FAN_COMMANDS: 'sensor_msgs/msg/JointState',
+    TOPIC_FAN_STATES: 'sensor_msgs/msg/JointState',
     TOPIC_GROUND_TRUTH: 'nav_msgs/msg/Odometry',
     TOPIC_RANGE: 'sensor_msgs/msg/Range',
     TOPIC_EMERGENCY_STOP: 'std_msgs/msg/Bool',
     # which node produced the data, and how it fared (a HIL or robot bag's drivers)
     TOPIC_DIAGNOSTICS: 'diagnostic_msgs/msg/DiagnosticArray',
+    TOPIC_CONTROLLER_STATUS: 'diagnostic_msgs/msg/DiagnosticArray',
+    TOPIC_CONTROLLER_PARAMETERS: 'diagnostic_msgs/msg/DiagnosticArray',
 }
-LATCHED_TOPICS = frozenset({TOPIC_EMERGENCY_STOP})
+LATCHED_TOPICS = frozenset({TOPIC_EMERGENCY_STOP, TOPIC_CONTROLLER_PARAMETERS})
 REPORT_TOPICS = frozenset({TOPIC_DIAGNOSTICS})  # about 1 Hz a node, on the wall clock

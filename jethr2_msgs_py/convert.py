@@ -8,6 +8,7 @@ from array import array
 
 import numpy as np
 from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Quaternion, Vector3
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import Imu, JointState, Range
@@ -97,6 +98,38 @@ class JointStateWriter:
     def named(self, stamp_ns, field_name, values_by_name):
         """The message with one field from {name: value} (every name), the others empty."""
         return self.msg(stamp_ns, **{field_name: [values_by_name[n] for n in self.names]})
+
+
+def status_value(value):
+    """One KeyValue value: numbers to 6 significant digits (nan where there is none),
+    booleans as True/False, text as it is."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return str(value)
+    return f'{value:.6g}'
+
+
+class StatusWriter:
+    """A DiagnosticArray of one status with fixed keys, refilled for each publication
+    (as JointStateWriter: at the loop rate, fresh KeyValues would cost more than the step)."""
+
+    def __init__(self, name, hardware_id):
+        self._msg = DiagnosticArray()
+        self._status = DiagnosticStatus(name=name, hardware_id=hardware_id)
+        self._msg.status = [self._status]
+        self._keys = ()
+
+    def msg(self, stamp_ns, level, message, values):
+        """level: a DiagnosticStatus level byte; values: {key: value} (status_value)."""
+        status = self._status
+        if tuple(values) != self._keys:
+            self._keys = tuple(values)
+            status.values = [KeyValue(key=key) for key in self._keys]
+        for pair, value in zip(status.values, values.values()):
+            pair.value = status_value(value)
+        status.level, status.message = level, message
+        self._msg.header.stamp.sec = int(stamp_ns // 1_000_000_000)
+        self._msg.header.stamp.nanosec = int(stamp_ns % 1_000_000_000)
+        return self._msg
 
 
 def fan_thrusts_msg(stamp_ns, thrusts_n):

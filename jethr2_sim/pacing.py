@@ -10,6 +10,9 @@ The node tells a Pacer what it published and what was answered, asks it on every
 - realtime: one IMU period per IMU period of wall time, catching up at most
   REALTIME_CATCH_UP periods after a stall.
 - fast: as fast as the physics goes (the node bounds the wall time per poll).
+A sample the node withholds (an injected IMU dropout) has no answer to wait for: lockstep
+then steps in real time until the next published sample, so that a controller's
+watchdog sees the silence at the pace it would on the robot.
 Paused, no mode steps; an unanswered sample is still resent, so a late joiner gets it.
 Times are nanoseconds: wall_ns on a steady clock, stamp_ns on the simulation clock.
 """
@@ -48,6 +51,7 @@ class Pacer:
         self._first_sent_wall_ns = 0  # the timeout runs from here, resends do not restart it
         self._sent_wall_ns = 0
         self._next_wall_ns: Optional[int] = None  # when realtime steps next
+        self._withholding = False
 
     def published(self, stamp_ns: int, wall_ns: int) -> None:
         """The node published (or resent) the sample stamped stamp_ns at wall_ns."""
@@ -57,6 +61,13 @@ class Pacer:
             self._next_wall_ns = wall_ns + self.imu_period_ns
         self.awaiting_stamp_ns = stamp_ns
         self._sent_wall_ns = wall_ns
+        self._withholding = False
+
+    def withheld(self, wall_ns: int) -> None:
+        """The node made a sample and did not publish it (a dropout)."""
+        if not self._withholding:
+            self._next_wall_ns = wall_ns + self.imu_period_ns
+        self._withholding = True
 
     def answer(self, topic: str, stamp_ns: int) -> bool:
         """Commands on topic answered the sample stamped stamp_ns. False (and counted) for
@@ -80,7 +91,7 @@ class Pacer:
     def poll(self, wall_ns: int, paused: bool) -> Action:
         if self.awaiting_stamp_ns is None:
             return Action.STEP  # the first sample, paused or not: it shows the robot
-        lockstep = self.mode == 'lockstep' and self._ever_answered
+        lockstep = self.mode == 'lockstep' and self._ever_answered and not self._withholding
         if lockstep and not paused and self.answered():
             return Action.STEP
         if paused or lockstep:

@@ -45,6 +45,11 @@ NODE_PARAMETERS = (
               0.01, 60.0),
     ParamSpec('joint_limit_tolerance_rad', 0.001, 'how far beyond a URDF limit a joint command '
               'may be before it is rejected [rad]', 0.0, 0.1),
+    # fault injection, for failsafe trials: the IMU falls silent, the other streams go on
+    ParamSpec('imu_dropout_start_s', 0.0, 'sim time from which no IMU sample is published '
+              '(a vanished IMU) [s]', 0.0, 3600.0),
+    ParamSpec('imu_dropout_duration_s', 0.0, 'how long the IMU dropout lasts [s]; 0 = none',
+              0.0, 3600.0),
 )
 POLL_PERIOD_S = 0.001
 FAST_BUDGET_NS = 20_000_000  # wall time per poll spent stepping (fast pacing)
@@ -67,11 +72,14 @@ class SimPlantNode(Node):
         self.paused = values['start_paused']
         self._ever_run = not self.paused  # unpaused once: the plant has left its start
         self.emergency_stop = False
-        self.counters = {'steps': 0, 'rejected_joint_commands': 0, 'rejected_fan_commands': 0}
+        self.counters = {'steps': 0, 'rejected_joint_commands': 0, 'rejected_fan_commands': 0,
+                         'imu_samples_withheld': 0}
         self.pacer = Pacer(values['pacing'], self.physics.imu_period_ns,
                            round(values['lockstep_resend_s'] * 1e9),
                            round(values['lockstep_timeout_s'] * 1e9))
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
+        start_ns = round(values['imu_dropout_start_s'] * 1e9)
+        self._imu_dropout_ns = (start_ns, start_ns + round(values['imu_dropout_duration_s'] * 1e9))
         self._last_sample = None
         self._last_range = None
 
@@ -199,9 +207,14 @@ class SimPlantNode(Node):
             # the subscribers that matched early: a controller's standing CoM, averaging
             # them, would differ with who did, and so would a lockstep trial.
             return
-        self.imu_pub.publish(imu_to_msg(sample))
-        self._last_sample = sample
-        self.pacer.published(sample.stamp_ns, self._wall_ns())
+        start_ns, end_ns = self._imu_dropout_ns  # a resend is of a published sample
+        if start_ns <= sample.stamp_ns < end_ns:
+            self.counters['imu_samples_withheld'] += 1
+            self.pacer.withheld(self._wall_ns())
+        else:
+            self.imu_pub.publish(imu_to_msg(sample))
+            self._last_sample = sample
+            self.pacer.published(sample.stamp_ns, self._wall_ns())
         self.joint_pub.publish(self._joint_states.msg(
             physics.time_ns, *zip(*physics.joint_states().values())))
         if not resend:

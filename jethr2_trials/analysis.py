@@ -66,8 +66,11 @@ def _series(rows):
 def load_trial(bag_path):
     typestore = get_typestore(Stores.ROS2_JAZZY)
     rows = {key: [] for key in ('odom', 'odom_z', 'imu', 'imu_z', 'fans', 'feet')}
+    read = (contract.TOPIC_GROUND_TRUTH, contract.TOPIC_IMU, contract.TOPIC_FAN_COMMANDS,
+            contract.TOPIC_JOINT_COMMANDS)
     with AnyReader([Path(bag_path)], default_typestore=typestore) as reader:
-        for connection, _, raw in reader.messages():
+        wanted = [c for c in reader.connections if c.topic.endswith(read)]
+        for connection, _, raw in reader.messages(connections=wanted):
             topic = connection.topic
             msg = reader.deserialize(raw, connection.msgtype)
             t = _stamp(msg)

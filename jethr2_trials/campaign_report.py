@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from jethr2_trials import uncertainty
+from jethr2_trials.review_trial import PAGE, render
 
 FIGURE = 'sensitivity.png'
 COMMON_SHOWN = 5  # parameters listed under "what the failures have in common"
@@ -114,22 +115,24 @@ def write_report(campaign, rows: list[dict], result: dict, out: Path, worst: int
     chosen = worst_rows(rows, worst)
     if chosen:
         lines += ['## The worst trials, flown again through ROS', '',
-                  '| trial | failure | worst attitude offline [deg] | same through ROS | bag |',
-                  '|---|---|---|---|---|']
+                  '| trial | failure | worst attitude offline [deg] | same through ROS | bag | '
+                  'review |', '|---|---|---|---|---|---|']
         for row in chosen:
             directory = out / 'worst' / f'trial_{row["index"]:05d}'
             try:
                 bag, metrics = reflow(campaign, row, directory)
+                review = render(bag, directory).relative_to(out)
             except Exception as error:  # a report without this one bag, not no report
                 print(f're-flying trial {row["index"]} through ROS failed: {error}',
                       file=sys.stderr)
                 lines.append(f'| {row["index"]} | {_escaped(row["failure"] or "-")} | '
-                             f'{row["worst_attitude_deg"]:.2f} | failed: {error} | - |')
+                             f'{row["worst_attitude_deg"]:.2f} | failed: {error} | - | - |')
                 continue
             ros = [abs(metrics[key]) for key in rule.attitude if metrics.get(key) is not None]
             lines.append(f'| {row["index"]} | {_escaped(row["failure"] or "-")} | '
                          f'{row["worst_attitude_deg"]:.2f} | '
                          f'{max(ros) if ros else float("nan"):.2f} | '
-                         f'`{bag.relative_to(out)}` |')
-        lines += ['', 'Open one with `analyze_trial DIR/worst/trial_NNNNN/bag`.', '']
+                         f'`{bag.relative_to(out)}` | [{PAGE}]({review}) |')
+        lines += ['', 'Each review page says what happened in that flight; the metrics again: '
+                  '`analyze_trial DIR/worst/trial_NNNNN/bag`.', '']
     (out / 'report.md').write_text('\n'.join(lines))

@@ -16,6 +16,7 @@ from jethr2_control.controller import CONDITIONS
 from jethr2_sim.physics import BUILDS
 from jethr2_trials.analysis import compute_metrics, load_trial
 from jethr2_trials.figures import attitude_figure, feet_figure
+from jethr2_trials.review_trial import PAGE, render
 from jethr2_trials.takeoff_trial import TrialError, run_trial, stop_on_signals
 
 # What the paper reports (Sec. IV), and what a trial must show to count as reproducing it.
@@ -110,15 +111,19 @@ def write_outputs(out, trials, rows):
         lines.append(f'| `{condition}` | {PAPER[condition]} | {CHECKS[condition][0]} | '
                      f'{ok} of {len(mine)} |')
     lines += ['', '| condition | # | liftoff [s] | height at +2 s [m] | pitch [deg] | '
-              'yaw [deg] | pitch max in 1.5 s | abs yaw max in 1.5 s |', '|---|---|---|---|---|---|---|---|']
+              'yaw [deg] | pitch max in 1.5 s | abs yaw max in 1.5 s | review |',
+              '|---|---|---|---|---|---|---|---|---|']
     for r in rows:
         height = r['height_at_liftoff_plus_2s_m']
+        directory = trial_dir(out, r['condition'], r['repetition'] - 1)
+        review = render(directory / 'bag', directory).relative_to(out)
         lines.append(
             f'| {r["condition"]} | {r["repetition"]} | {r["liftoff_time_s"]:.3f} | '
             f'{"-" if height is None else f"{height:.2f}"} | '
             f'{r["pitch_min_deg"]:.1f} .. {r["pitch_max_deg"]:.1f} | '
             f'{r["yaw_min_deg"]:.1f} .. {r["yaw_max_deg"]:.1f} | '
-            f'{r["pitch_max_within_1_5s_deg"]:.1f} | {r["yaw_abs_max_within_1_5s_deg"]:.1f} |')
+            f'{r["pitch_max_within_1_5s_deg"]:.1f} | {r["yaw_abs_max_within_1_5s_deg"]:.1f} | '
+            f'[{PAGE}]({review}) |')
     flights = [r for r in rows if r['condition'] == 'pitch_yaw']
     lines += ['', f'The paper\'s numbers with both loops on, and the mean of our {len(flights)} '
               '`pitch_yaw` flights (the plant\'s build is in each metrics.json):', '',

@@ -34,8 +34,9 @@ from jethr2_control.controller import CONDITIONS, MISSIONS, PARAMETERS
 from jethr2_msgs_py import contract, qos
 from jethr2_msgs_py.convert import ns_from_time
 from jethr2_msgs_py.ros_node import StopRequest
+from jethr2_sim import hil_node, plant_node
 from jethr2_sim.pacing import MODES
-from jethr2_sim.physics import BUILDS
+from jethr2_sim.physics import BUILDS, PLANT_PARAMETERS
 from jethr2_trials.analysis import compute_metrics, load_trial, standing_time_s
 
 STARTUP_TIMEOUT_S = 60.0
@@ -319,6 +320,28 @@ def run_trial(condition='pitch_yaw', duration_s=3.0, out_dir=None, seed=0, pacin
     return metrics, bag
 
 
+def _overrides(parser, flag, items, specs, node):
+    """{name: value} of NAME=VALUE items, each checked against its node's ParamSpec."""
+    specs = {spec.name: spec for spec in specs}
+    values = {}
+    for item in items:
+        name, _, text = item.partition('=')
+        if name not in specs:
+            parser.error(f'{flag}: {node} has no parameter {name!r}')
+        default = specs[name].default
+        try:
+            value = yaml.safe_load(text)
+            value = ([type(default[0])(v) for v in value] if isinstance(default, (list, tuple))
+                     else type(default)(value))
+        except (TypeError, ValueError, yaml.YAMLError):
+            parser.error(f'{flag} {item}: not a {type(default).__name__}')
+        problem = specs[name].check(value)
+        if problem:
+            parser.error(f'{flag} {item}: {problem}')
+        values[name] = value
+    return values
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--condition', choices=tuple(CONDITIONS), default='pitch_yaw')
@@ -345,6 +368,10 @@ def main(argv=None):
     parser.add_argument('--controller-param', action='append', default=[], metavar='NAME=VALUE',
                         help="a tvc_controller parameter other than its default (repeatable), "
                         "e.g. imu_timeout_periods=25")
+    parser.add_argument('--plant-param', action='append', default=[], metavar='NAME=VALUE',
+                        help='a sim_plant (or, with --backend hil, hil_plant) parameter other '
+                        'than its default (repeatable), e.g. an injected IMU dropout: '
+                        'imu_dropout_start_s=1.5 imu_dropout_duration_s=1')
     args = parser.parse_args(argv)
     if args.duration <= 0:
         parser.error('--duration must be positive')
@@ -354,19 +381,12 @@ def main(argv=None):
         problem = specs[name].check(value)
         if problem:
             parser.error(f'{flag}: {problem}')
-    controller_parameters = {}
-    for item in args.controller_param:
-        name, _, text = item.partition('=')
-        if name not in specs:
-            parser.error(f'--controller-param: tvc_controller has no parameter {name!r}')
-        try:
-            value = type(specs[name].default)(yaml.safe_load(text))
-        except (TypeError, ValueError, yaml.YAMLError):
-            parser.error(f'--controller-param {item}: not a {type(specs[name].default).__name__}')
-        problem = specs[name].check(value)
-        if problem:
-            parser.error(f'--controller-param {item}: {problem}')
-        controller_parameters[name] = value
+    controller_parameters = _overrides(parser, '--controller-param', args.controller_param,
+                                       PARAMETERS, 'tvc_controller')
+    plant = hil_node if args.backend == 'hil' else plant_node
+    plant_parameters = _overrides(parser, '--plant-param', args.plant_param,
+                                  plant.NODE_PARAMETERS + PLANT_PARAMETERS,
+                                  f'{args.backend}_plant')
     try:
         with stop_on_signals():  # explicit: also when started in the background
             metrics, bag = run_trial(args.condition, args.duration, args.out, args.seed,
@@ -374,7 +394,8 @@ def main(argv=None):
                                      hover_height_m=args.hover_height,
                                      hover_time_s=args.hover_time, build=args.build,
                                      backend=args.backend,
-                                     controller_parameters=controller_parameters)
+                                     controller_parameters=controller_parameters,
+                                     plant_parameters=plant_parameters)
     except KeyboardInterrupt:
         print('interrupted: every process stopped', file=sys.stderr)
         return 130

@@ -8,6 +8,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,6 +17,7 @@ from jethr2_msgs_py.params import defaults
 from jethr2_sim.physics import BUILDS, PLANT_PARAMETERS, plant_config
 from jethr2_trials import campaign, uncertainty
 from jethr2_trials.campaign import RULES, Campaign, run, run_one, wilson_interval
+from jethr2_trials.campaign_report import worst_rows, write_report
 
 FAST = Campaign(trials=4, seed=3)
 
@@ -235,10 +237,22 @@ def test_an_offline_trial_stands_for_the_same_trial_through_ros(mission, tmp_pat
 
 
 def test_the_report_flies_the_worst_of_each_way_of_failing_first():
-    from jethr2_trials.campaign_report import worst_rows
     rows = [{'index': i, 'success': failure == '', 'failure': failure, 'worst_attitude_deg': worst}
             for i, (failure, worst) in enumerate([
                 ('failsafe', 180.0), ('failsafe', 170.0), ('|pitch| beyond 5 deg', 7.0),
                 ('', 3.0), ('|pitch| beyond 5 deg', 9.0), ('below 1.0 m', 2.0), ('', 4.0)])]
     assert [r['index'] for r in worst_rows(rows, 4)] == [0, 4, 5, 1]
     assert [r['index'] for r in worst_rows(rows, 10)] == [0, 4, 5, 1, 2, 6, 3]
+
+
+@pytest.mark.slow
+def test_the_report_links_the_review_of_each_worst_trial_it_flew_again(tmp_path):
+    spec = Campaign(trials=2, seed=3)
+    rows, finished = run(spec, tmp_path)
+    assert finished
+    write_report(spec, rows, campaign.summary(spec, rows, 1.0, True), tmp_path, worst=1)
+    report = (tmp_path / 'report.md').read_text()
+    worst = worst_rows(rows, 1)[0]
+    page = Path('worst') / f'trial_{worst["index"]:05d}' / 'review.html'
+    assert f'[review.html]({page}) |' in report
+    assert 'Flight review' in (tmp_path / page).read_text()

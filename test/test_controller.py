@@ -670,3 +670,54 @@ def test_the_standing_com_samples_end_before_the_countdown_does(make):
     for k in range(1, 60):
         controller.joint_states_received(k * PERIOD_NS, (1.0, 1.0), k * PERIOD_NS)
     assert controller.standing_com.samples == 37  # stamps 4..148 ms
+
+
+def test_telemetry_gives_the_laws_contributions_setpoints_and_saturation(make):
+    """What the status topic carries: the P, I and D terms add up to what each law asked
+    for, the errors are measured minus setpoint, and a limit shows as saturation."""
+    controller = armed(make(enable_roll_control=True, roll_ki=0.0))
+    standing = controller.telemetry()
+    assert standing['phase'] == 'armed' and standing['airborne'] is False
+    assert all(standing[f'{law}_{term}_deg'] == 0.0 for law in ('pitch', 'yaw') for term in 'pid')
+    assert not any(v for k, v in standing.items() if k.endswith('_saturated'))
+    k = airborne(controller, pitch=math.radians(2.0), roll=math.radians(1.0))
+    commands = controller.update(sample(k, pitch=math.radians(2.0), roll=math.radians(1.0),
+                                        accel_z=GRAVITY + 3.0), k * PERIOD_NS)
+    values = controller.telemetry()
+    assert values['phase'] == 'takeoff' and values['airborne'] is True
+    assert values['pitch_error_deg'] == pytest.approx(values['pitch_deg'] - values['pitch_setpoint_deg'])
+    assert values['pitch_deg'] == pytest.approx(2.0) and values['roll_deg'] == pytest.approx(1.0)
+    assert values['pitch_p_deg'] == pytest.approx(5.0 * 2.0)  # pitch_kp 5 rad/rad
+    pitch_sum = values['pitch_p_deg'] + values['pitch_i_deg'] + values['pitch_d_deg']
+    assert values['foot_common_deg'] == pytest.approx(pitch_sum)  # within its limit
+    roll_sum = values['roll_p_n'] + values['roll_i_n'] + values['roll_d_n']
+    assert values['roll_differential_n'] == pytest.approx(roll_sum)
+    assert values['roll_p_n'] == pytest.approx(-120.0 * math.radians(1.0))
+    assert values['roll_law_saturated'] is False
+    assert values['left_foot_fan_saturated'] is (
+        commands.fan_thrusts_n[contract.LEFT_FOOT_FAN] >= 50.0)
+    tilted = armed(make(enable_roll_control=True, max_roll_differential_n=1.0))
+    k = airborne(tilted, roll=math.radians(20.0))
+    tilted.update(sample(k, roll=math.radians(20.0), accel_z=GRAVITY + 3.0), k * PERIOD_NS)
+    assert tilted.telemetry()['roll_law_saturated'] is True
+    steep = armed(make(max_common_foot_pitch_deg=5.0))
+    k = airborne(steep, pitch=math.radians(10.0))
+    steep.update(sample(k, pitch=math.radians(10.0), accel_z=GRAVITY + 3.0), k * PERIOD_NS)
+    values = steep.telemetry()
+    assert values['pitch_law_saturated'] is True and values['foot_common_deg'] == pytest.approx(5.0)
+
+
+def test_telemetry_keeps_the_failsafe_s_reason_until_the_next_arming(make):
+    controller = armed(make(failsafe_ramp_n_per_s=500.0))
+    airborne(controller)
+    controller.check_watchdog(10_000 * PERIOD_NS)
+    values = controller.telemetry()
+    assert values['phase'] == 'failsafe'
+    assert values['failsafe_reason'].startswith('no IMU sample for')
+    assert all(values[f'pitch_{term}_deg'] == 0.0 for term in 'pid')  # no law ran
+    for k in range(10_001, 10_100):  # 0.4 s: the thrust ramps down to zero, disarmed
+        controller.check_watchdog(k * PERIOD_NS)
+    assert controller.telemetry()['phase'] == 'disarmed'
+    assert controller.telemetry()['failsafe_reason'].startswith('no IMU sample for')
+    armed(controller, 10_100)
+    assert controller.telemetry()['failsafe_reason'] == ''

@@ -4,10 +4,8 @@ import csv
 import json
 
 import pytest
-from rosbags.highlevel import AnyReader
-from rosbags.rosbag2 import Writer
-from rosbags.typesys import Stores, get_typestore
 
+from bags import rewrite_bag
 from jethr2_msgs_py import contract
 from jethr2_trials import analysis, analyze_trial, paper_experiment
 
@@ -43,6 +41,8 @@ def test_the_paper_s_phenomena_appear(experiment):
     assert '| mean foot pitch after 1.3 s [deg] | 25 |' in report
     for condition in ('pitch_yaw', 'pitch_only', 'off'):
         assert (out / f'{condition}_1' / 'bag' / 'metadata.yaml').is_file()
+        assert f'[review.html]({condition}_1/review.html) |' in report
+        assert (out / f'{condition}_1' / 'review.html').is_file()
     assert '3 trials' in (out / 'report.md').read_text()
 
 
@@ -65,23 +65,6 @@ def test_analyze_trial_prints_metrics_and_draws(experiment, tmp_path, capsys):
     assert metrics['attitude_source'] == 'ground_truth'
     assert metrics['height_at_liftoff_plus_2s_m'] >= 0.8
     assert (tmp_path / 'bag_attitude.png').is_file() and (tmp_path / 'bag_feet.png').is_file()
-
-
-def rewrite_bag(source, dest, keep=lambda topic: True, copies=lambda topic, k: 1):
-    """A copy of the bag at source in dest: only the topics keep() takes, message k of the
-    bag written copies(topic, k) times."""
-    typestore = get_typestore(Stores.ROS2_JAZZY)
-    writer = Writer(dest, version=9)
-    writer.open()
-    try:
-        with AnyReader([source], default_typestore=typestore) as reader:
-            connections = {c.id: writer.add_connection(c.topic, c.msgtype, typestore=typestore)
-                           for c in reader.connections if keep(c.topic)}
-            for k, (c, t, raw) in enumerate(reader.messages()):
-                for _ in range(copies(c.topic, k) if c.id in connections else 0):
-                    writer.write(connections[c.id], t, raw)
-    finally:
-        writer.close()
 
 
 def test_hardware_bag_without_ground_truth(experiment, tmp_path, capsys):

@@ -9,10 +9,12 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
 from std_srvs.srv import SetBool
 
+import browser
 from jethr2_hw.fans.node import FanBridgeNode
 from jethr2_msgs_py import contract, qos
 from jethr2_msgs_py.convert import fan_thrusts_msg
 from jethr2_sim.hil_node import HilPlantNode
+from jethr2_trials import review_trial
 from jethr2_trials.takeoff_trial import FAN_BRIDGE_ARM, run_trial
 
 IDLE_US = 1000.0  # fan_bridge's pwm_min_us
@@ -65,3 +67,8 @@ def test_a_hil_trial_records_the_drivers_that_made_its_data(tmp_path):
         for connection, _, raw in reader.messages(connections=connections):
             names |= {s.name.split(':')[0] for s in reader.deserialize(raw, connection.msgtype).status}
     assert {'imu_driver', 'odrive_bridge', 'fan_bridge', 'hil_plant', 'tvc_controller'} <= names
+    # its review page shows the CAN bus the joints ran on, whichever way the flight went
+    page = review_trial.render(bag, tmp_path / 'review')
+    text = page.read_text()
+    assert 'CAN bus load and recorder drops' in text and 'no ground_truth' not in text
+    browser.assert_loads_and_draws(page, tmp_path, figures=8)

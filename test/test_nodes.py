@@ -4,7 +4,7 @@ import math
 import signal
 
 import pytest
-from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -17,8 +17,15 @@ import hostile
 from jethr2_control.takeoff import Phase
 from jethr2_control.tvc_node import TvcControllerNode
 from jethr2_msgs_py import contract, qos
-from jethr2_msgs_py.convert import fan_thrusts_msg, joint_state_msg, ns_from_time, range_msg
+from jethr2_msgs_py.convert import (
+    fan_thrusts_msg,
+    imu_to_msg,
+    joint_state_msg,
+    ns_from_time,
+    range_msg,
+)
 from jethr2_msgs_py.ros_node import StopRequest
+from jethr2_msgs_py.samples import ImuSample
 from jethr2_sim.plant_node import SimPlantNode
 from jethr2_trials.recorder import TrialRecorderNode
 
@@ -178,6 +185,37 @@ def test_controller_publishes_diagnostics(ros_context, spinner, tester):
     spinner.until(lambda: reports, 5.0, 'diagnostics')
     values = {kv.key: kv.value for kv in reports[0].values}
     assert values['phase'] == 'disarmed' and reports[0].message == 'not armed yet'
+
+
+def test_controller_publishes_its_status_with_every_step_and_its_parameters_latched(
+        ros_context, spinner, tester):
+    spinner.add(TvcControllerNode(context=ros_context, parameter_overrides=parameters(
+        pitch_kp=4.0)))
+    statuses, parameter_reports, answers = [], [], []
+    tester.create_subscription(DiagnosticArray, contract.TOPIC_CONTROLLER_STATUS,
+                               statuses.append, qos.RECORD)
+    tester.create_subscription(JointState, contract.TOPIC_FAN_COMMANDS, answers.append,
+                               qos.RECORD)
+    imu = tester.create_publisher(Imu, contract.TOPIC_IMU, qos.PUBLISH)
+    spinner.until(lambda: imu.get_subscription_count(), what='the controller to subscribe')
+    # a late subscriber still gets the parameters
+    tester.create_subscription(DiagnosticArray, contract.TOPIC_CONTROLLER_PARAMETERS,
+                               parameter_reports.append, qos.LATCHED)
+    spinner.until(lambda: parameter_reports, what='the latched parameters')
+    values = {kv.key: kv.value for kv in parameter_reports[0].status[0].values}
+    assert values['pitch_kp'] == '4.0' and values['mission'] == 'hover'
+    stamp = tester.get_clock().now().nanoseconds
+    imu.publish(imu_to_msg(ImuSample(stamp, (0.0, 0.0, 0.0, 1.0), (0.0, 0.0, 0.0),
+                                     (0.0, 0.0, 9.81))))
+    spinner.until(lambda: statuses and answers, what='the status of the step')
+    assert ns_from_time(statuses[0].header.stamp) == ns_from_time(answers[0].header.stamp) == stamp
+    status = statuses[0].status[0]
+    values = {kv.key: kv.value for kv in status.values}
+    assert status.message == 'not armed yet' and status.level == DiagnosticStatus.OK
+    assert values['phase'] == 'disarmed' and values['airborne'] == 'False'
+    assert float(values['pitch_deg']) == 0.0 and values['height_setpoint_m'] == 'nan'
+    assert {'pitch_p_deg', 'roll_i_n', 'height_d_m_s2', 'left_foot_fan_saturated',
+            'right_ankle_pitch_saturated'} <= set(values)
 
 
 def test_recorder_never_overwrites(ros_context, tmp_path):

@@ -67,6 +67,27 @@ def test_lockstep_steps_only_once_both_commands_answered_the_sample():
                                     'commands_stamped_ahead': 0}
 
 
+def test_through_an_imu_dropout_lockstep_steps_in_real_time_then_waits_again():
+    """No sample published, none to answer: the plant neither races nor stalls."""
+    plant = started('lockstep')
+    assert plant.poll(1) is Action.STEP
+    plant.answer_both()
+    pacer = plant.pacer
+    assert pacer.poll(2, False) is Action.STEP  # this sample is withheld, not published
+    plant.stamp_ns += PERIOD
+    pacer.withheld(2)
+    assert pacer.poll(3, False) is Action.WAIT  # one period of wall time first
+    assert pacer.poll(2 + PERIOD, False) is Action.STEP
+    pacer.withheld(2 + PERIOD)
+    assert pacer.poll(3 + PERIOD, False) is Action.WAIT
+    assert pacer.poll(2 + 2 * PERIOD, False) is Action.STEP
+    plant.stamp_ns += 2 * PERIOD
+    pacer.published(plant.stamp_ns, 2 + 2 * PERIOD)  # the IMU is back
+    assert pacer.poll(10 * PERIOD, False) is Action.WAIT  # lockstep again
+    plant.answer_both()
+    assert pacer.poll(10 * PERIOD, False) is Action.STEP
+
+
 def test_an_answer_to_no_published_sample_is_counted_and_lets_nothing_run_ahead():
     plant = started('lockstep')
     plant.poll(1)
