@@ -235,7 +235,18 @@ def saturation(log):
 
 def problems(log):
     """Every WARN, ERROR or STALE diagnostic as (first t, name, level, message, repeats):
-    a status that stays the same is one row."""
+    a status that stays the same is one row, and the statuses of one node that report the
+    same at the same time (ten axes without a heartbeat) are one row naming them all."""
+    merged: dict = {}
+    for t, name, level, message, repeats in _problem_runs(log):
+        node, _, part = name.partition(': ')
+        key = (t, node, level, message, repeats)
+        merged.setdefault(key, []).append(part)
+    return [(t, f'{node}: {", ".join(parts)}' if all(parts) else node, level, message, repeats)
+            for (t, node, level, message, repeats), parts in merged.items()]
+
+
+def _problem_runs(log):
     rows, open_rows = [], {}
     for t, name, level, message, _ in log.diagnostics:
         if level == 'OK':

@@ -291,8 +291,10 @@ def run_trial(condition='pitch_yaw', duration_s=3.0, out_dir=None, seed=0, pacin
                             f'{duration_s} s of flight', processes)
             real_time_factor = 1.0  # the devices run on the wall clock
             # the devices go quiet with their plant, and then a recorder that fell behind
-            # in real time can catch up before it stops (what pausing does in sim)
+            # in real time can catch up before it stops (what pausing does in sim); but
+            # fan_bridge reports fan_states on its own output timer, plant or not
             processes.stop('hil_plant')
+            processes.stop('fan_bridge')
             client.wait_for(client.recorder_caught_up(), 60.0, 'the recorder to catch up',
                             processes)
         else:

@@ -22,7 +22,7 @@ NODES = {'tvc_controller': [], 'sim_plant': [], 'trial_recorder': ['-p', 'output
          'hil_plant': ['-p', 'ins550_link:={tmp}/ins550', '-p', 'maestro_link:={tmp}/maestro',
                        '-p', 'tfmini_link:={tmp}/tfmini', '-p', 'slcan_link:={tmp}/can0']}
 TOOLS = {name: ['--help'] for name in (
-    'takeoff_trial', 'torque_bounds', 'bag_recover', 'analyze_trial', 'paper_experiment',
+    'takeoff_trial', 'torque_bounds', 'bag_recover', 'analyze_trial', 'review_trial', 'paper_experiment',
     'trial_campaign')}
 
 

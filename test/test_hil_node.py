@@ -71,4 +71,4 @@ def test_a_hil_trial_records_the_drivers_that_made_its_data(tmp_path):
     page = review_trial.render(bag, tmp_path / 'review')
     text = page.read_text()
     assert 'CAN bus load and recorder drops' in text and 'no ground_truth' not in text
-    browser.assert_loads_and_draws(page, tmp_path, figures=8)
+    browser.assert_loads_and_draws(page, tmp_path, figures=7)

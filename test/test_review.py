@@ -91,10 +91,16 @@ def test_every_warning_is_listed_once_per_run_with_its_first_time():
         (3.0, 'imu_driver', 'WARN', 'CRC errors', {}),
         (4.0, 'odrive_bridge', 'ERROR', 'axis 3 silent', {}),
         (5.0, 'imu_driver', 'OK', 'streaming', {}),
-        (6.0, 'imu_driver', 'WARN', 'CRC errors', {})])
-    assert review.problems(log) == [(2.0, 'imu_driver', 'WARN', 'CRC errors', 2),
-                                    (4.0, 'odrive_bridge', 'ERROR', 'axis 3 silent', 1),
-                                    (6.0, 'imu_driver', 'WARN', 'CRC errors', 1)]
+        (6.0, 'imu_driver', 'WARN', 'CRC errors', {}),
+        (7.0, 'odrive_bridge: left_knee', 'ERROR', 'stale: no heartbeat', {}),
+        (7.0, 'odrive_bridge: right_knee', 'ERROR', 'stale: no heartbeat', {}),
+        (7.0, 'odrive_bridge: bus', 'WARN', 'bus load 80 %', {})])
+    assert review.problems(log) == [
+        (2.0, 'imu_driver', 'WARN', 'CRC errors', 2),
+        (4.0, 'odrive_bridge', 'ERROR', 'axis 3 silent', 1),
+        (6.0, 'imu_driver', 'WARN', 'CRC errors', 1),
+        (7.0, 'odrive_bridge: left_knee, right_knee', 'ERROR', 'stale: no heartbeat', 1),
+        (7.0, 'odrive_bridge: bus', 'WARN', 'bus load 80 %', 1)]
 
 
 # -- pages of real flights -------------------------------------------------------------
