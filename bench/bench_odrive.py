@@ -93,7 +93,7 @@ def bridge_at_250_hz():
         emulator.stop()
         device.shutdown()
     print(f'odrive_bridge, 10 axes at 250 Hz over slcan: {100 * cpu:.0f} % of a core '
-          f'(python-can slcan reads byte by byte; socketcan on the robot costs less)')
+          f'(slcan over a pty: each frame a text line; socketcan on the robot costs less)')
     print(f'bus load the bridge computes at 1 Mbit/s: {load.get("bus_load_typical_pct")} % typical, '
           f'{load.get("bus_load_worst_pct")} % worst case, {load.get("frames_per_s")} frames/s')
     traffic = {8: 10 * 2 * 250 + 10 * 10}

@@ -8,6 +8,8 @@ import threading
 import can
 import serial
 
+from jethr2_hw.slcan import BufferedSlcanBus
+
 
 class DeviceLink:
     """The reconnecting thread; subclasses say how to open, read, write and close."""
@@ -142,6 +144,8 @@ class CanLink(DeviceLink):
         self.malformed_frames = 0
 
     def _open(self):
+        if self.interface == 'slcan':
+            return BufferedSlcanBus(channel=self.channel, **self.bus_options)
         return can.Bus(interface=self.interface, channel=self.channel, **self.bus_options)
 
     def _read(self, bus):
