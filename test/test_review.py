@@ -1,7 +1,9 @@
-"""review_trial: the timeline, saturation and warnings on constructed logs; and pages of
+"""review_trial: the timeline, saturation and warnings of constructed bags; and pages of
 real flights (a sim hover flight, the same bag without ground truth as a robot's, and a
 flight with an injected IMU dropout) opened in headless Chromium."""
 import pytest
+from rosbags.rosbag2 import Writer
+from rosbags.typesys import Stores, get_typestore
 
 import browser
 from bags import rewrite_bag
@@ -22,18 +24,45 @@ def status(phase, message='', airborne=False, failsafe_reason='', touched_down=F
             **{f'{name}_saturated': str(value) for name, value in flags.items()}}
 
 
-def log_of(rows, estops=()):
-    log = FlightLog()
+def log_of(tmp_path, rows, estops=()):
+    """The review's reading of a bag written here: controller/status of the rows (t, status
+    values with its message), emergency_stop presses (t, pressed) logged at t."""
+    typestore = get_typestore(Stores.ROS2_JAZZY)
+    types = typestore.types
+    bag = tmp_path / 'constructed'
+    writer = Writer(bag, version=9)
+    writer.open()
+    status_topic = writer.add_connection(f'/{contract.TOPIC_CONTROLLER_STATUS}',
+                                         'diagnostic_msgs/msg/DiagnosticArray',
+                                         typestore=typestore)
+    estop_topic = writer.add_connection(f'/{contract.TOPIC_EMERGENCY_STOP}',
+                                        'std_msgs/msg/Bool', typestore=typestore)
+    messages = []
     for t, values in rows:
-        log.status.add(t, values)
+        ns = round(t * 1e9)
+        header = types['std_msgs/msg/Header'](
+            stamp=types['builtin_interfaces/msg/Time'](sec=ns // 10**9, nanosec=ns % 10**9),
+            frame_id='')
+        pairs = [types['diagnostic_msgs/msg/KeyValue'](key=k, value=v)
+                 for k, v in values.items() if k != 'message']
+        array = types['diagnostic_msgs/msg/DiagnosticArray'](header=header, status=[
+            types['diagnostic_msgs/msg/DiagnosticStatus'](
+                level=0, name='tvc_controller: status', message=values['message'],
+                hardware_id='/tvc_controller', values=pairs)])
+        messages.append((ns, status_topic, typestore.serialize_cdr(
+            array, 'diagnostic_msgs/msg/DiagnosticArray')))
     for t, pressed in estops:
-        log.emergency_stop.add(t, pressed, round(t * 1e9))
-    return log
+        messages.append((round(t * 1e9), estop_topic, typestore.serialize_cdr(
+            types['std_msgs/msg/Bool'](data=pressed), 'std_msgs/msg/Bool')))
+    for ns, connection, raw in sorted(messages, key=lambda m: m[0]):
+        writer.write(connection, ns, raw)
+    writer.close()
+    return review.load_flight(bag)
 
 
-def test_the_timeline_has_every_phase_change_the_liftoff_and_the_failsafe_s_reason():
+def test_the_timeline_has_every_phase_change_the_liftoff_and_the_failsafe_s_reason(tmp_path):
     reason = 'no IMU sample for 13.0 ms'
-    log = log_of([
+    log = log_of(tmp_path, [
         (0.0, status('disarmed', 'not armed yet')),
         (1.0, status('armed', 'armed: takeoff in 0.5 s')),
         (1.5, status('takeoff', 'takeoff')),
@@ -56,8 +85,8 @@ def test_the_timeline_has_every_phase_change_the_liftoff_and_the_failsafe_s_reas
     assert review.first_failsafe(review.timeline(log)) == Event(3.0, 'failsafe', reason)
 
 
-def test_a_hover_flight_s_timeline_ends_in_a_landing_touchdown_and_disarm():
-    log = log_of([
+def test_a_hover_flight_s_timeline_ends_in_a_landing_touchdown_and_disarm(tmp_path):
+    log = log_of(tmp_path, [
         (0.0, status('armed', 'armed')),
         (0.5, status('takeoff', 'takeoff')),
         (1.0, status('takeoff', 'takeoff', airborne=True)),
@@ -71,9 +100,9 @@ def test_a_hover_flight_s_timeline_ends_in_a_landing_touchdown_and_disarm():
         (6.0, 'landing'), (9.0, 'touchdown (controller)'), (9.2, 'disarm')]
 
 
-def test_saturation_is_the_share_of_flight_time_each_actuator_was_at_its_limit():
+def test_saturation_is_the_share_of_flight_time_each_actuator_was_at_its_limit(tmp_path):
     """Each status sample stands until the next; standing samples are no flight time."""
-    log = log_of([
+    log = log_of(tmp_path, [
         (0.0, status('takeoff', left_foot_fan=True, left_ankle_pitch=False)),  # on the ground
         (1.0, status('takeoff', airborne=True, left_foot_fan=True, left_ankle_pitch=False)),
         (1.5, status('takeoff', airborne=True, left_foot_fan=False, left_ankle_pitch=True)),
