@@ -288,9 +288,13 @@ def verdict(log, metrics, events, mission, hover_height_m):
                        ', '.join(f'|{a}| {v:.1f} <= {limits[a]:g} deg' for a, v in worst.items())
                        + f' {window} ({metrics["attitude_source"]})'))
     failsafe = review.first_failsafe(events)
-    checks.append(('no failsafe', 'fail' if failsafe else 'pass',
-                   f'failsafe at {failsafe.t - log.t0:.3f} s: {failsafe.detail}' if failsafe
-                   else 'none' if len(log.status) else 'unknown (no controller/status)'))
+    if failsafe:
+        checks.append(('no failsafe', 'fail',
+                       f'failsafe at {failsafe.t - log.t0:.3f} s: {failsafe.detail}'))
+    elif len(log.status):
+        checks.append(('no failsafe', 'pass', 'none'))
+    else:
+        checks.append(('no failsafe', 'open', 'unknown (no controller/status)'))
     stops = [e for e in events if e.what in ('e-stop', 'e-stop pressed')]
     checks.append(('no e-stop', 'fail' if stops else 'pass',
                    f'e-stop at {stops[0].t - log.t0:.3f} s' if stops else 'none'))

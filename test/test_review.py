@@ -205,3 +205,16 @@ def test_an_imu_dropout_shows_as_a_failsafe_with_its_reason_when_it_happened(
     text = page.read_text()
     assert f'The flight went wrong: failsafe ({failsafe.detail})' in text
     browser.assert_loads_and_draws(page, tmp_path, figures=7)
+
+
+@pytest.mark.slow
+def test_a_bag_recorded_before_the_status_topic_is_reviewed_with_what_it_has(
+        hover_flight, tmp_path):
+    _, bag = hover_flight
+    old = tmp_path / 'old_bag'
+    rewrite_bag(bag, old, keep=lambda topic: 'controller/' not in topic)
+    page = review_trial.render(old, tmp_path)
+    text = page.read_text()
+    assert 'no controller/status' in text and 'no controller/parameters' in text
+    assert 'A good flight' not in text  # the failsafe check is left open
+    assert 'Attitude and setpoint' in text and 'Thrust per fan' in text
