@@ -32,16 +32,13 @@ SATURATED_SUFFIX = '_saturated'
 
 @dataclass
 class Stream:
-    """Samples of one topic: t [s on the bag's clock], and the arrival at the recorder
-    (its log time, ns) where that is known."""
+    """Samples of one topic: t [s on the bag's clock] and their values."""
     t: list = field(default_factory=list)
     values: list = field(default_factory=list)
-    log_ns: list = field(default_factory=list)
 
-    def add(self, t, value, log_ns=None):
+    def add(self, t, value):
         self.t.append(t)
         self.values.append(value)
-        self.log_ns.append(log_ns)
 
     def __len__(self):
         return len(self.t)
@@ -50,7 +47,7 @@ class Stream:
         """(t, values) as arrays; column picks one entry of dict values (nan where absent)."""
         if column is None:
             return np.array(self.t), np.array(self.values, dtype=float)
-        return np.array(self.t), np.array([_number(v.get(column)) for v in self.values])
+        return np.array(self.t), np.array([number(v.get(column)) for v in self.values])
 
 
 @dataclass(frozen=True)
@@ -67,7 +64,7 @@ class FlightLog:
     parameters: dict = field(default_factory=dict)  # the controller's, as last published
     # (t, name, level, message, {key: text}) of every status in the diagnostics
     diagnostics: list = field(default_factory=list)
-    imu: Stream = field(default_factory=Stream)  # values: None; stamps and arrivals
+    imu: Stream = field(default_factory=Stream)  # values: None; the stamps only
     feet_commanded: Stream = field(default_factory=Stream)  # (left, right) foot pitch [rad]
     feet_measured: Stream = field(default_factory=Stream)
     thrust_commanded: Stream = field(default_factory=Stream)  # {fan: N}
@@ -104,7 +101,8 @@ class FlightLog:
         return gaps
 
 
-def _number(text):
+def number(text):
+    """A status or diagnostic value as a float (nan where it is none)."""
     try:
         return float(text)
     except (TypeError, ValueError):
@@ -133,9 +131,10 @@ def load_flight(bag_path):
     typestore = get_typestore(Stores.ROS2_JAZZY)
     log = FlightLog()
     with AnyReader([Path(bag_path)], default_typestore=typestore) as reader:
-        connections = [c for c in reader.connections if _topic(c.topic)]
+        topics = {c.id: _topic(c.topic) for c in reader.connections}
+        connections = [c for c in reader.connections if topics[c.id]]
         for connection, log_ns, raw in reader.messages(connections=connections):
-            _take(log, _topic(connection.topic), reader.deserialize(raw, connection.msgtype),
+            _take(log, topics[connection.id], reader.deserialize(raw, connection.msgtype),
                   log_ns)
     starts = [s.t[0] for s in (log.imu, log.status) if len(s)]
     log.t0 = min(starts) if starts else 0.0
@@ -148,7 +147,7 @@ def _take(log, topic, msg, log_ns):
             values = {kv.key: kv.value for kv in status.values}
             values.update(level=LEVELS.get(status.level, str(status.level)),
                           message=status.message)
-            log.status.add(_stamp(msg.header), values, log_ns)
+            log.status.add(_stamp(msg.header), values)
     elif topic == contract.TOPIC_CONTROLLER_PARAMETERS:
         for status in msg.status:
             log.parameters = {kv.key: kv.value for kv in status.values}
@@ -159,7 +158,7 @@ def _take(log, topic, msg, log_ns):
                                     {kv.key: kv.value for kv in status.values}))
     elif topic == contract.TOPIC_IMU:
         stamp_ns = _stamp_ns(msg.header)
-        log.imu.add(stamp_ns * 1e-9, None, log_ns)
+        log.imu.add(stamp_ns * 1e-9, None)
         log.imu_log_ns.setdefault(stamp_ns, log_ns)
     elif topic in (contract.TOPIC_JOINT_COMMANDS, contract.TOPIC_JOINT_STATES):
         position = dict(zip(msg.name, msg.position))
@@ -168,18 +167,18 @@ def _take(log, topic, msg, log_ns):
             stream = (log.feet_commanded if topic == contract.TOPIC_JOINT_COMMANDS
                       else log.feet_measured)
             stream.add(_stamp(msg.header), tuple(foot_pitch(position, leg)
-                                                 for leg in contract.LEGS), log_ns)
+                                                 for leg in contract.LEGS))
     elif topic in (contract.TOPIC_FAN_COMMANDS, contract.TOPIC_FAN_STATES):
         thrusts = dict(zip(msg.name, (float(e) for e in msg.effort)))
         if topic == contract.TOPIC_FAN_COMMANDS:
-            log.thrust_commanded.add(_stamp(msg.header), thrusts, log_ns)
+            log.thrust_commanded.add(_stamp(msg.header), thrusts)
             log.commands_log_ns.setdefault(_stamp_ns(msg.header), log_ns)
         else:
-            log.thrust_produced.add(_stamp(msg.header), thrusts, log_ns)
+            log.thrust_produced.add(_stamp(msg.header), thrusts)
     elif topic == contract.TOPIC_GROUND_TRUTH:
-        log.height_truth.add(_stamp(msg.header), msg.pose.pose.position.z, log_ns)
+        log.height_truth.add(_stamp(msg.header), msg.pose.pose.position.z)
     elif topic == contract.TOPIC_EMERGENCY_STOP:
-        log.emergency_stop.add(log_ns * 1e-9, bool(msg.data), log_ns)
+        log.emergency_stop.add(log_ns * 1e-9, bool(msg.data))
 
 
 def timeline(log, ground_truth_liftoff_t=None):
@@ -286,7 +285,7 @@ def diagnostic_series(log, name_prefix, key):
     by_t: dict = {}
     for t, name, _, _, values in log.diagnostics:
         if name.startswith(name_prefix) and key in values:
-            by_t[t] = by_t.get(t, 0.0) + _number(values[key])
+            by_t[t] = by_t.get(t, 0.0) + number(values[key])
     times = sorted(by_t)
     return np.array(times), np.array([by_t[t] for t in times])
 

@@ -326,8 +326,8 @@ def render(bag, out_dir):
     mission = parameters.get('mission', 'paper')
     if mission not in ATTITUDE_LIMITS:
         mission = 'paper'
-    hover_height = review._number(parameters.get('hover_height_m', 1.0))
-    hover_time = review._number(parameters.get('hover_time_s', 3.0))
+    hover_height = review.number(parameters.get('hover_height_m', 1.0))
+    hover_time = review.number(parameters.get('hover_time_s', 3.0))
     metrics = compute_metrics(trial, None, hover_height if mission == 'hover' else None,
                               hover_time)
     takeoff_t, truth_liftoff_t = liftoff_and_takeoff(trial)
