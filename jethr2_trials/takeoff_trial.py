@@ -322,14 +322,26 @@ def run_trial(condition='pitch_yaw', duration_s=3.0, out_dir=None, seed=0, pacin
     return metrics, bag
 
 
-def _overrides(parser, flag, items, specs, node):
-    """{name: value} of NAME=VALUE items, each checked against its node's ParamSpec."""
+# the node parameters that run_trial sets from a flag of their own
+OWN_FLAGS = {
+    'tvc_controller': {'mission': '--mission', 'hover_height_m': '--hover-height',
+                       'hover_time_s': '--hover-time', 'posture': '--posture',
+                       'enable_pitch_control': '--condition', 'enable_yaw_control': '--condition'},
+    'plant': {'seed': '--seed', 'posture': '--posture', 'build': '--build'},
+}
+
+
+def _overrides(parser, flag, items, specs, node, own_flags):
+    """{name: value} of NAME=VALUE items, each checked against its node's ParamSpec; a
+    parameter that has a flag of its own (own_flags: name -> flag) is refused."""
     specs = {spec.name: spec for spec in specs}
     values = {}
     for item in items:
         name, _, text = item.partition('=')
         if name not in specs:
             parser.error(f'{flag}: {node} has no parameter {name!r}')
+        if name in own_flags:
+            parser.error(f'{flag} {item}: {name} is set with {own_flags[name]}')
         default = specs[name].default
         try:
             value = yaml.safe_load(text)
@@ -384,11 +396,11 @@ def main(argv=None):
         if problem:
             parser.error(f'{flag}: {problem}')
     controller_parameters = _overrides(parser, '--controller-param', args.controller_param,
-                                       PARAMETERS, 'tvc_controller')
+                                       PARAMETERS, 'tvc_controller', OWN_FLAGS['tvc_controller'])
     plant = hil_node if args.backend == 'hil' else plant_node
     plant_parameters = _overrides(parser, '--plant-param', args.plant_param,
                                   plant.NODE_PARAMETERS + PLANT_PARAMETERS,
-                                  f'{args.backend}_plant')
+                                  f'{args.backend}_plant', OWN_FLAGS['plant'])
     try:
         with stop_on_signals():  # explicit: also when started in the background
             metrics, bag = run_trial(args.condition, args.duration, args.out, args.seed,

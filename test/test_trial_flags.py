@@ -1,0 +1,41 @@
+"""takeoff_trial's NAME=VALUE flags, without flying: each value checked against its node's
+parameter, and a parameter with a flag of its own refused, not passed twice."""
+import pytest
+
+from jethr2_trials import takeoff_trial
+
+
+@pytest.fixture
+def flown(monkeypatch):
+    """What main() would fly with, instead of flying."""
+    calls = []
+
+    def run_trial(*args, **kwargs):
+        calls.append(kwargs)
+        raise takeoff_trial.TrialError('not flown here')
+    monkeypatch.setattr(takeoff_trial, 'run_trial', run_trial)
+    return calls
+
+
+def test_parameters_reach_the_trial_checked_and_typed(flown):
+    assert takeoff_trial.main([
+        '--plant-param', 'imu_dropout_start_s=1.5', '--plant-param', 'com_offset_m=[0.01, 0, 0]',
+        '--controller-param', 'imu_timeout_periods=25']) == 1
+    assert flown[0]['plant_parameters'] == {'imu_dropout_start_s': 1.5,
+                                            'com_offset_m': [0.01, 0.0, 0.0]}
+    assert flown[0]['controller_parameters'] == {'imu_timeout_periods': 25.0}
+
+
+@pytest.mark.parametrize('flag, item, message', [
+    ('--plant-param', 'seed=3', 'seed is set with --seed'),
+    ('--plant-param', 'build=paper', 'build is set with --build'),
+    ('--controller-param', 'posture=P2', 'posture is set with --posture'),
+    ('--controller-param', 'enable_yaw_control=false', 'is set with --condition'),
+    ('--plant-param', 'no_such_thing=1', "sim_plant has no parameter 'no_such_thing'"),
+    ('--plant-param', 'imu_dropout_duration_s=-1', 'imu_dropout_duration_s'),
+])
+def test_a_bad_or_doubled_parameter_is_a_usage_error(flown, capsys, flag, item, message):
+    with pytest.raises(SystemExit) as stop:
+        takeoff_trial.main([flag, item])
+    assert stop.value.code == 2 and message in capsys.readouterr().err
+    assert flown == []
