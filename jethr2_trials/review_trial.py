@@ -109,9 +109,9 @@ def attitude_plot(log, trial, events):
             ax.plot(t - t0, measured, label=f'{axis} (IMU, as the controller saw it)')
             ax.plot(t - t0, log.status.array(f'{axis}_setpoint_deg')[1], 'k--', lw=1,
                     label='setpoint')
-        elif len(trial.attitude.t):
+        elif trial.attitude_source == 'imu' and len(trial.attitude.t):
             ax.plot(trial.attitude.t - t0, np.degrees(trial.attitude.values[:, row]),
-                    label=f'{axis} ({trial.attitude_source})')
+                    label=f'{axis} (IMU)')
         if trial.attitude_source == 'ground_truth' and len(trial.attitude.t):
             ax.plot(trial.attitude.t - t0, np.degrees(trial.attitude.values[:, row]),
                     color='0.5', lw=0.8, label=f'{axis} (ground truth)')
@@ -125,11 +125,11 @@ def feet_plot(log, events):
     figure, axes = plt.subplots(1, 2, figsize=(11, 3.3), sharey=True)
     for column, leg in enumerate(contract.LEGS):
         ax = axes[column]
-        for stream, label, style in ((log.feet_commanded, 'commanded', '-'),
-                                     (log.feet_measured, 'measured (joint_states)', '-')):
+        for stream, label in ((log.feet_commanded, 'commanded'),
+                              (log.feet_measured, 'measured (joint_states)')):
             if len(stream):
                 t = np.array(stream.t) - log.t0
-                ax.plot(t, np.degrees([v[column] for v in stream.values]), style, label=label)
+                ax.plot(t, np.degrees([v[column] for v in stream.values]), label=label)
         ax.set_title(f'{leg} foot pitch (base_link)', fontsize=10)
         ax.set_ylabel('[deg]')
     _mark(axes, events, log.t0)
