@@ -330,7 +330,7 @@ def render(bag, out_dir):
     hover_time = review.number(parameters.get('hover_time_s', 3.0))
     metrics = compute_metrics(trial, None, hover_height if mission == 'hover' else None,
                               hover_time)
-    takeoff_t, truth_liftoff_t = liftoff_and_takeoff(trial)
+    _, truth_liftoff_t = liftoff_and_takeoff(trial)
     events = review.timeline(
         log, truth_liftoff_t if trial.attitude_source == 'ground_truth' else None)
     metrics['failsafes'] = sum(e.what == 'failsafe' for e in events)
