@@ -198,8 +198,12 @@ def test_an_imu_dropout_shows_as_a_failsafe_with_its_reason_when_it_happened(
     assert failsafe.detail.startswith('no IMU sample for')
     silence_s = float(failsafe.detail.split()[4]) * 1e-3
     assert silence_s > IMU_TIMEOUT_S
-    # the watchdog runs on sim time: the plant stepped in real time through the dropout
-    assert DROPOUT_START_S + IMU_TIMEOUT_S < failsafe.t <= DROPOUT_START_S + 0.3
+    # while the IMU was silent, not before and not after it came back; how late within
+    # that the watchdog ran is the machine's load (a latency, bench/README.md)
+    assert DROPOUT_START_S + IMU_TIMEOUT_S < failsafe.t < DROPOUT_START_S + DROPOUT_S
+    # the silence it reports began with the last sample before the dropout, not earlier
+    last_sample_t = max(t for t in log.imu.t if t < DROPOUT_START_S)
+    assert failsafe.t - silence_s >= last_sample_t - 1e-4
     assert [e.what for e in events if e.t < failsafe.t and e.what == 'failsafe'] == []
     page = review_trial.render(dropout_flight, tmp_path)
     text = page.read_text()
