@@ -1,4 +1,5 @@
-"""Recorder throughput: the segmented bag writer alone, and trial_recorder end to end
+"""Recorder throughput: the segmented bag writer alone, one rotation of a bag of every
+recorded topic (the recorder closes a segment every 0.5 s), and trial_recorder end to end
 (raw subscription -> bag) with a publisher on the same executor.
 
 Run: ./tasks bench recorder (figures: bench/README.md)."""
@@ -22,7 +23,9 @@ from jethr2_trials.segmented_bag import SegmentedBagWriter  # noqa: E402
 
 MESSAGES = 20000
 SEGMENT_MESSAGES = 1250  # 0.5 s of the five 250 Hz topics of a trial
-IN_FLIGHT = 50  # well inside the publishers' history depth (qos.PUBLISH)
+# Well inside the publishers' history depth (qos.PUBLISH); the recorder takes what arrived
+# every 20 ms, so this many in flight caps the rate at 25 000/s
+IN_FLIGHT = 500
 
 
 def writer_alone(folder):
@@ -38,6 +41,24 @@ def writer_alone(folder):
     rate = MESSAGES / (time.perf_counter() - start)
     print(f'segmented bag writer: {rate:.0f} Imu messages/s (a segment every '
           f'{SEGMENT_MESSAGES} messages)')
+
+
+def rotation(folder):
+    writer = SegmentedBagWriter(Path(folder) / 'rotation')
+    for topic, msgtype in contract.RECORDED_TOPICS.items():
+        writer.add_topic(f'/{topic}', msgtype)
+    data = serialize_message(Imu())
+    took = []
+    for segment in range(20):
+        for k in range(SEGMENT_MESSAGES):
+            writer.write('/imu/data', (segment * SEGMENT_MESSAGES + k) * 4_000_000, data)
+        start = time.perf_counter()
+        writer.rotate()
+        took.append(time.perf_counter() - start)
+    writer.close()
+    took.sort()
+    print(f'rotation, {len(contract.RECORDED_TOPICS)} topics: median {took[10] * 1e3:.1f} ms, '
+          f'max {took[-1] * 1e3:.1f} ms (20 segments)')
 
 
 def recorder_node(folder):
@@ -77,4 +98,5 @@ def recorder_node(folder):
 if __name__ == '__main__':
     with tempfile.TemporaryDirectory() as folder:
         writer_alone(folder)
+        rotation(folder)
         recorder_node(folder)

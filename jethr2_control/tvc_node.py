@@ -10,7 +10,6 @@ import math
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
 from sensor_msgs.msg import Imu, JointState, Range
 from std_msgs.msg import Bool
 from std_srvs.srv import SetBool, Trigger
@@ -26,7 +25,7 @@ from jethr2_msgs_py.convert import (
     ns_from_time,
 )
 from jethr2_msgs_py.robot_model import RobotModel, load_postures
-from jethr2_msgs_py.ros_node import LEVELS, declare_parameters, diagnostic_array, run_node
+from jethr2_msgs_py.ros_node import LEVELS, LeanNode, declare_parameters, diagnostic_array, run_node
 from jethr2_msgs_py.rotations import euler_from_quaternion
 from jethr2_msgs_py.samples import CommandError
 from jethr2_msgs_py.timing import ArrivalGaps
@@ -36,7 +35,7 @@ DIAGNOSTICS_PERIOD_S = 1.0
 PHASE_LEVELS = {Phase.FAILSAFE: 'ERROR', Phase.EMERGENCY_STOP: 'ERROR'}
 
 
-class TvcControllerNode(Node):
+class TvcControllerNode(LeanNode):
     def __init__(self, **node_options):
         super().__init__('tvc_controller', **node_options)
         config = declare_parameters(self, PARAMETERS, read_only=False)
@@ -82,7 +81,7 @@ class TvcControllerNode(Node):
         self.create_service(SetBool, contract.SERVICE_ARM, self.on_arm)
         self.create_service(Trigger, contract.SERVICE_TAKEOFF, self.on_takeoff)
         self.create_service(Trigger, contract.SERVICE_LAND, self.on_land)
-        self.create_timer(config['imu_period_s'], self.on_watchdog)
+        self._watchdog = self.create_timer(config['imu_period_s'], self.on_watchdog)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics)
 
     def _now_ns(self):
@@ -119,6 +118,9 @@ class TvcControllerNode(Node):
                                                     throttle_duration_sec=1.0)
         else:
             self.publish(result)
+            # the watchdog fires only after a period without an accepted sample: ticking
+            # beside a flowing IMU it doubled the node's wake-ups
+            self._watchdog.reset()
         self._log_phase()
 
     def on_range(self, msg):

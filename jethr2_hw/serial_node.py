@@ -2,12 +2,12 @@
 and `reconnect_period` parameters in a thread of its own (links.SerialLink), the link's
 state in the log, the port closed on destroy, and the diagnostics' first question: is the
 port there, and is a frame arriving?"""
-from rclpy.node import Node
 
 from jethr2_hw.links import SerialLink
+from jethr2_msgs_py.ros_node import LeanNode
 
 
-class SerialSensorNode(Node):
+class SerialSensorNode(LeanNode):
     """Subclasses declare their parameters into self.values, parse in on_bytes (called from
     the link's thread), set self.last_frame_ns on each frame, then call start_link()."""
 

@@ -8,11 +8,19 @@ import time
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import QoSCompatibility, qos_check_compatible
 from rclpy.signals import SignalHandlerOptions
+from rclpy.subscription import Subscription
+from rclpy.timer import Timer
 
 SIGNAL_POLL_S = 0.1
+ENDPOINT_CHECK_PERIOD_S = 2.0
+UNKNOWN_NODE_NAME = '_NODE_NAME_UNKNOWN_'  # rmw's name for an endpoint's undiscovered node
 DRAIN_LIMIT_S = 1.0  # how long a stopping node may keep taking what has arrived
 DRAIN_QUIET_S = 0.1  # no new message for this long: everything that had arrived is taken
 LEVELS = {'OK': DiagnosticStatus.OK, 'WARN': DiagnosticStatus.WARN,
@@ -76,6 +84,92 @@ def diagnostic_array(stamp, statuses):
     return msg
 
 
+def type_name(msg_type):
+    """sensor_msgs.msg.Imu -> 'sensor_msgs/msg/Imu', as the graph names it."""
+    return f'{msg_type.__module__.split(".")[0]}/msg/{msg_type.__name__}'
+
+
+def endpoint_problems(node):
+    """{(topic, peer node, problem)} for every peer of node's publishers and subscriptions
+    that can never exchange a message with it: another type, or incompatible QoS (what
+    rclpy's default event handlers report)."""
+    problems = set()
+    for endpoints, peers_of, mine_publishes in (
+            (node.publishers, node.get_subscriptions_info_by_topic, True),
+            (node.subscriptions, node.get_publishers_info_by_topic, False)):
+        for endpoint in endpoints:
+            for peer in peers_of(endpoint.topic_name):
+                if peer.node_name == UNKNOWN_NODE_NAME:  # its node is not discovered yet
+                    continue
+                if peer.topic_type != type_name(endpoint.msg_type):
+                    problem = f'{peer.topic_type}, not {type_name(endpoint.msg_type)}'
+                else:
+                    compatibility, reason = qos_check_compatible(
+                        *((endpoint.qos_profile, peer.qos_profile) if mine_publishes
+                          else (peer.qos_profile, endpoint.qos_profile)))
+                    if compatibility != QoSCompatibility.ERROR:
+                        continue
+                    problem = f'incompatible QoS: {reason}'
+                role = 'subscription' if mine_publishes else 'publisher'
+                peer_name = f'{role} of {peer.node_namespace.rstrip("/")}/{peer.node_name}'
+                problems.add((endpoint.topic_name, peer_name, problem))
+    return problems
+
+
+class LeanNode(Node):
+    """A Node whose publishers and subscriptions carry no QoS event handlers. rclpy gives
+    each endpoint two by default (incompatible QoS, incompatible type), and its executor
+    walks every one in Python on every wait: for a node with ten endpoints that cost more
+    per message than the message itself (bench/README.md). What those handlers report, a
+    peer that can never match, a graph check logs instead, once per peer."""
+
+    def __init__(self, node_name, **kwargs):
+        super().__init__(node_name, **kwargs)
+        self._endpoint_problems = set()
+        self.create_timer(ENDPOINT_CHECK_PERIOD_S, self.check_endpoints,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def create_publisher(self, *args, event_callbacks=None, **kwargs):
+        return super().create_publisher(*args, event_callbacks=event_callbacks or (
+            PublisherEventCallbacks(use_default_callbacks=False)), **kwargs)
+
+    def create_subscription(self, *args, event_callbacks=None, **kwargs):
+        return super().create_subscription(*args, event_callbacks=event_callbacks or (
+            SubscriptionEventCallbacks(use_default_callbacks=False)), **kwargs)
+
+    def check_endpoints(self):
+        problems = endpoint_problems(self)
+        for topic, peer, problem in sorted(problems - self._endpoint_problems):
+            self.get_logger().warn(f'{topic}: {peer} can never match it: {problem}')
+        self._endpoint_problems = problems
+
+
+class _NoWake:
+    def trigger(self):
+        pass
+
+
+class LeanExecutor(SingleThreadedExecutor):
+    """A SingleThreadedExecutor whose subscription and timer callbacks do not wake it
+    again. rclpy's handler triggers the executor's guard condition twice per callback, for
+    other threads and for callback groups waiting their turn; one thread runs every
+    callback here and builds the next wait set after this one returned anyway, so each
+    trigger only bought one more wait that found nothing: a third of the cost of a message.
+    Services, clients and guard conditions keep the wake-up; a coroutine that such a
+    callback resumes (odrive_bridge's enable awaits a timer's future) runs at the next
+    wake-up, a message or run_node's SIGNAL_POLL_S, instead of at once. The guard is
+    rclpy's private attribute (rclpy 7.1, Jazzy): test_ros_node checks it is there."""
+
+    def _make_handler(self, entity, node, take_from_wait_list):
+        if not isinstance(entity, (Subscription, Timer)):
+            return super()._make_handler(entity, node, take_from_wait_list)
+        guard, self._guard = self._guard, _NoWake()
+        try:
+            return super()._make_handler(entity, node, take_from_wait_list)
+        finally:
+            self._guard = guard
+
+
 class StopRequest:
     """The SIGINT/SIGTERM handler of a node process. The first signal asks the spin loop to
     end between two callbacks, so that no callback is cut in half (a bag segment moved but
@@ -115,7 +209,7 @@ def run_node(node_factory, args=None, drain_progress=None):
     node = None
     try:
         node = node_factory()
-        executor = SingleThreadedExecutor()
+        executor = LeanExecutor()
         executor.add_node(node)
         # What start-up built (robot model, tables, PyBullet's world) lives as long as the
         # process: out of the collector's generations, a full collection no longer walks it

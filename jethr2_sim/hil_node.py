@@ -15,13 +15,12 @@ import tempfile
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
 
 from jethr2_msgs_py import contract, qos, resources
 from jethr2_msgs_py.convert import odometry_msg
 from jethr2_msgs_py.params import ParamSpec
 from jethr2_msgs_py.robot_model import load_postures
-from jethr2_msgs_py.ros_node import declare_parameters, diagnostic_array, run_node
+from jethr2_msgs_py.ros_node import LeanNode, declare_parameters, diagnostic_array, run_node
 from jethr2_sim.emulators.hil import HilDevices, load_calibrations
 from jethr2_sim.emulators.ins550 import Ins550Emulator
 from jethr2_sim.emulators.maestro import MaestroEmulator
@@ -50,11 +49,10 @@ NODE_PARAMETERS = (
     ParamSpec('postures_file', 'postures.yaml', 'posture table: a path or a name in config/'),
     ParamSpec('seed', 0, 'seed of every random draw (noise, biases)', 0, 2**31 - 1),
 )
-POLL_PERIOD_S = 0.001
 DIAGNOSTICS_PERIOD_S = 1.0
 
 
-class HilPlantNode(Node):
+class HilPlantNode(LeanNode):
     def __init__(self, **node_options):
         super().__init__('hil_plant', **node_options)
         values = declare_parameters(self, NODE_PARAMETERS + PLANT_PARAMETERS)
@@ -87,7 +85,9 @@ class HilPlantNode(Node):
         self.odom_pub = self.create_publisher(Odometry, contract.TOPIC_GROUND_TRUTH, qos.PUBLISH)
         self.diagnostics_pub = self.create_publisher(
             DiagnosticArray, contract.TOPIC_DIAGNOSTICS, 10)
-        self.create_timer(POLL_PERIOD_S, self.pace, clock=self._wall)
+        # once an IMU period: each wake-up of the executor costs, and the steps keep to
+        # the pacer's real-time grid, only a fixed phase behind it
+        self.create_timer(self.physics.imu_period_ns * 1e-9, self.pace, clock=self._wall)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics, clock=self._wall)
         self.maestro.start()
         self.odrives.start()

@@ -9,7 +9,6 @@ what it published and what was answered, and does what the Pacer says.
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import Imu, JointState, Range
 from std_msgs.msg import Bool
@@ -27,7 +26,7 @@ from jethr2_msgs_py.convert import (
 )
 from jethr2_msgs_py.params import ParamSpec
 from jethr2_msgs_py.robot_model import load_postures
-from jethr2_msgs_py.ros_node import declare_parameters, diagnostic_array, run_node
+from jethr2_msgs_py.ros_node import LeanNode, declare_parameters, diagnostic_array, run_node
 from jethr2_msgs_py.samples import CommandError
 from jethr2_sim.pacing import MODES, Action, Pacer
 from jethr2_sim.physics import PLANT_PARAMETERS, JetHR2Physics, plant_config
@@ -51,7 +50,6 @@ NODE_PARAMETERS = (
     ParamSpec('imu_dropout_duration_s', 0.0, 'how long the IMU dropout lasts [s]; 0 = none',
               0.0, 3600.0),
 )
-POLL_PERIOD_S = 0.001
 FAST_BUDGET_NS = 20_000_000  # wall time per poll spent stepping (fast pacing)
 DIAGNOSTICS_PERIOD_S = 1.0
 # Paused before the first step, the rangefinder still sees the ground: its reading is
@@ -59,7 +57,7 @@ DIAGNOSTICS_PERIOD_S = 1.0
 PAUSED_RANGE_PERIOD_S = 0.1
 
 
-class SimPlantNode(Node):
+class SimPlantNode(LeanNode):
     def __init__(self, **node_options):
         super().__init__('sim_plant', **node_options)
         values = declare_parameters(self, NODE_PARAMETERS + PLANT_PARAMETERS)
@@ -102,7 +100,9 @@ class SimPlantNode(Node):
         self.create_subscription(Bool, contract.TOPIC_EMERGENCY_STOP, self.on_emergency_stop,
                                  qos.LATCHED)
         self.create_service(SetBool, contract.SERVICE_PAUSE, self.on_pause)
-        self.create_timer(POLL_PERIOD_S, self.pace, clock=self._wall)
+        # once an IMU period, as hil_plant: lockstep steps on each answer, not on this
+        # timer, and real time keeps the pacer's grid, a fixed phase behind it
+        self.create_timer(self.physics.imu_period_ns * 1e-9, self.pace, clock=self._wall)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics, clock=self._wall)
         self.create_timer(PAUSED_RANGE_PERIOD_S, self._repeat_range_while_paused,
                           clock=self._wall)

@@ -1,21 +1,25 @@
 """trial_recorder: records topics to a rosbag2 bag (written with rosbags).
 
 Subscriptions are raw: the CDR bytes that arrive are the bytes written, with no
-deserialise/serialise on the way. Topic types come from the contract, or from the graph
-for topics outside it (recorded from when they first appear). The bag is written in
-segments of segment_duration_s (jethr2_trials.segmented_bag): killed, the
-recorder loses at most the open segment; SIGINT/SIGTERM close the bag completely.
+deserialise/serialise on the way. The executor does not wait on them: every TAKE_PERIOD_S
+the recorder takes what each holds and logs it at its DDS arrival time, since waking
+the executor once per message cost ten times the write (bench/README.md). Topic types
+come from the contract, or from the graph for topics outside it (recorded from when they
+first appear). The bag is written in segments of segment_duration_s
+(jethr2_trials.segmented_bag): killed, the recorder loses at most the open segment and
+what it has not taken yet; SIGINT/SIGTERM close the bag completely.
 """
 import importlib
+import time
 from pathlib import Path
 
 from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.callback_groups import CallbackGroup
 from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
 
 from jethr2_msgs_py import contract, qos
 from jethr2_msgs_py.params import ParamSpec
-from jethr2_msgs_py.ros_node import declare_parameters, diagnostic_array, run_node
+from jethr2_msgs_py.ros_node import LeanNode, declare_parameters, diagnostic_array, run_node
 from jethr2_trials.segmented_bag import STORAGE, SegmentedBagWriter
 
 PARAMETERS = (
@@ -27,6 +31,7 @@ PARAMETERS = (
               'closed and listed in metadata.yaml: what a kill can lose [s]', 0.1, 600.0),
 )
 DISCOVERY_PERIOD_S = 0.5
+TAKE_PERIOD_S = 0.02  # a few messages a topic each time, far inside qos.RECORD's depth
 DIAGNOSTICS_PERIOD_S = 0.5
 
 
@@ -36,7 +41,21 @@ def message_class(type_name):
     return getattr(importlib.import_module(f'{package}.{kind}'), name)
 
 
-class TrialRecorderNode(Node):
+class TakenOnTimer(CallbackGroup):
+    """A group whose entities the executor never waits on nor runs: their owner takes
+    their messages itself."""
+
+    def can_execute(self, entity):
+        return False
+
+    def beginning_execution(self, entity):
+        return False
+
+    def ending_execution(self, entity):
+        pass
+
+
+class TrialRecorderNode(LeanNode):
     def __init__(self, **node_options):
         super().__init__('trial_recorder', **node_options)
         values = declare_parameters(self, PARAMETERS)
@@ -54,12 +73,14 @@ class TrialRecorderNode(Node):
             self.wanted[resolved] = contract.RECORDED_TOPICS.get(relative)
         self.counts = {}
         self._recorded = {}
+        self._taken = TakenOnTimer()
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.diagnostics_pub = self.create_publisher(
             DiagnosticArray, contract.TOPIC_DIAGNOSTICS, 10)
         self.subscribe_known()
         self.create_timer(DISCOVERY_PERIOD_S, self.subscribe_known, clock=self._wall)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics, clock=self._wall)
+        self.create_timer(TAKE_PERIOD_S, self.take_arrived, clock=self._wall)
         self.create_timer(values['segment_duration_s'], self.writer.rotate, clock=self._wall)
         self.get_logger().info(f'recording {len(self.wanted)} topics to {self.path}')
 
@@ -76,14 +97,31 @@ class TrialRecorderNode(Node):
             self.counts[topic] = {'received': 0, 'written': 0, 'dropped': 0}
             latched = topic.lstrip('/') in contract.LATCHED_TOPICS
             self._recorded[topic] = self.create_subscription(
-                message_class(type_name), topic, lambda data, t=topic: self.on_message(t, data),
-                qos.LATCHED if latched else qos.RECORD, raw=True)
+                message_class(type_name), topic, lambda data: None,  # take_arrived takes them
+                qos.LATCHED if latched else qos.RECORD, raw=True, callback_group=self._taken)
 
-    def on_message(self, topic, data):
+    def take_arrived(self):
+        """Everything the subscriptions hold, written in arrival order, each message logged
+        at its DDS arrival: the node's clock now, less how long ago (on the system clock)
+        it arrived."""
+        now_ns, system_ns = self.get_clock().now().nanoseconds, time.time_ns()
+        arrived = []
+        for topic, subscription in self._recorded.items():
+            with subscription.handle:
+                while (taken := subscription.handle.take_message(subscription.msg_type, True)):
+                    data, info = taken
+                    received_ns = info['received_timestamp']  # 0 where the rmw has none
+                    age_ns = max(0, system_ns - received_ns) if received_ns > 0 else 0
+                    arrived.append((now_ns - age_ns, topic, data))
+        arrived.sort(key=lambda message: message[0])
+        for log_ns, topic, data in arrived:
+            self._write(topic, log_ns, data)
+
+    def _write(self, topic, log_ns, data):
         counts = self.counts[topic]
         counts['received'] += 1
         try:
-            self.writer.write(topic, self.get_clock().now().nanoseconds, data)
+            self.writer.write(topic, log_ns, data)
             counts['written'] += 1
         except Exception as error:  # a full disk must not end the recording of the rest
             counts['dropped'] += 1
@@ -105,6 +143,7 @@ class TrialRecorderNode(Node):
         self.diagnostics_pub.publish(diagnostic_array(self.get_clock().now().to_msg(), statuses))
 
     def destroy_node(self):
+        self.take_arrived()
         self.writer.close()
         summary = ', '.join(f'{t}: {c["received"]} received, {c["written"]} written, '
                             f'{c["dropped"]} dropped' for t, c in self.counts.items())

@@ -22,10 +22,12 @@ EXTENSION = {'mcap': '.mcap', 'sqlite3': '.db3'}
 STAGING = '.staging'
 METADATA = 'metadata.yaml'
 VERSION = 9
+# libyaml's emitter where PyYAML has it: metadata.yaml is rewritten at every rotation
+DUMPER = getattr(yaml, 'CSafeDumper', yaml.SafeDumper)
 
 
 def describe_storage_file(path):
-    """(file entry, {topic: (type, digest, count)}) of one complete storage file."""
+    """(file entry, {topic: (type, digest, count)}) of one complete storage file, read back."""
     typestore = get_typestore(Stores.ROS2_JAZZY)
     with AnyReader([Path(path)], default_typestore=typestore) as reader:
         topics = {}
@@ -33,11 +35,30 @@ def describe_storage_file(path):
             _, _, old = topics.get(connection.topic, (None, None, 0))
             topics[connection.topic] = (connection.msgtype, connection.digest,
                                         old + connection.msgcount)
-        entry = {'path': Path(path).name,
-                 'starting_time': {'nanoseconds_since_epoch': reader.start_time},
-                 'duration': {'nanoseconds': max(0, reader.end_time - reader.start_time)},
-                 'message_count': reader.message_count}
+        # the reader's end is exclusive; rosbag2's duration runs first to last message
+        entry = file_entry(Path(path).name, reader.start_time, reader.end_time - 1,
+                           reader.message_count)
     return entry, topics
+
+
+def describe_written(writer, name):
+    """describe_storage_file's answer for the file a closed rosbags Writer wrote, from the
+    writer's own counts: reading a segment back parsed every message definition again,
+    which cost a recorder that rotates twice a second most of its CPU."""
+    topics = {}
+    for connection in writer.connections:
+        _, _, old = topics.get(connection.topic, (None, None, 0))
+        topics[connection.topic] = (connection.msgtype, connection.digest,
+                                    old + writer.counts[connection.id])
+    return file_entry(name, writer.min_timestamp, writer.max_timestamp,
+                      sum(writer.counts.values())), topics
+
+
+def file_entry(name, first_ns, last_ns, count):
+    if not count:
+        first_ns = last_ns = 0
+    return {'path': name, 'starting_time': {'nanoseconds_since_epoch': first_ns},
+            'duration': {'nanoseconds': max(0, last_ns - first_ns)}, 'message_count': count}
 
 
 def write_metadata(bag_dir, storage, files):
@@ -67,7 +88,8 @@ def write_metadata(bag_dir, storage, files):
     }
     path = Path(bag_dir) / METADATA
     tmp = path.with_suffix('.yaml.tmp')
-    tmp.write_text(yaml.safe_dump({'rosbag2_bagfile_information': info}, sort_keys=False))
+    tmp.write_text(yaml.dump({'rosbag2_bagfile_information': info}, Dumper=DUMPER,
+                             sort_keys=False))
     tmp.replace(path)
 
 
@@ -82,6 +104,7 @@ class SegmentedBagWriter:
         self.typestore = get_typestore(Stores.ROS2_JAZZY)
         (self.path / STAGING).mkdir(parents=True)
         self.topics = {}  # topic -> msgtype, in the order they were added
+        self._definitions = {}  # msgtype -> (msgdef, RIHS01 hash): each segment needs them
         self.files = []
         self._writer = None
         self._connections = {}
@@ -113,7 +136,7 @@ class SegmentedBagWriter:
         name = f'{self.path.name}_{self._segment:04d}{EXTENSION[self.storage]}'
         (staged / name).replace(self.path / name)
         shutil.rmtree(staged)
-        self.files.append(describe_storage_file(self.path / name))
+        self.files.append(describe_written(writer, name))
         write_metadata(self.path, self.storage, self.files)
         self._segment += 1
 
@@ -138,8 +161,14 @@ class SegmentedBagWriter:
             self._connect(topic)
 
     def _connect(self, topic):
+        msgtype = self.topics[topic]
+        if msgtype not in self._definitions:
+            self._definitions[msgtype] = (
+                self.typestore.generate_msgdef(msgtype, ros_version=2)[0],
+                self.typestore.hash_rihs01(msgtype))
+        msgdef, rihs01 = self._definitions[msgtype]
         self._connections[topic] = self._writer.add_connection(
-            topic, self.topics[topic], typestore=self.typestore)
+            topic, msgtype, msgdef=msgdef, rihs01=rihs01)
 
 
 def recover(path):

@@ -13,10 +13,10 @@ import time  # noqa: E402
 import pytest  # noqa: E402
 import rclpy  # noqa: E402
 from rclpy.context import Context  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 
 from jethr2_msgs_py import resources  # noqa: E402
 from jethr2_msgs_py.robot_model import RobotModel, load_postures  # noqa: E402
+from jethr2_msgs_py.ros_node import LeanExecutor  # noqa: E402
 
 _DOMAINS = itertools.count(random.randint(0, 99))
 
@@ -42,7 +42,7 @@ class Spinner:
     """Spins nodes on one context until a condition holds, with a deadline."""
 
     def __init__(self, context):
-        self.executor = SingleThreadedExecutor(context=context)
+        self.executor = LeanExecutor(context=context)  # what run_node spins
         self.nodes = []
 
     def add(self, node):

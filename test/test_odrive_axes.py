@@ -85,6 +85,18 @@ def test_commanded_only_while_enabled_heard_and_in_closed_loop(book):
     assert book.failure('left_ankle_pitch', book.live(0.7)) == 'stale'
 
 
+def test_a_setpoint_the_axis_holds_is_not_sent_again_until_the_keepalive(book):
+    heartbeat(KNEE, AxisState.CLOSED_LOOP_CONTROL, 0.0, book)
+    book.set_enabled(['left_knee'], True)
+    assert book.setpoint('left_knee', 1.5, 0.0)
+    assert not book.setpoint('left_knee', 1.5, 0.004)  # held already
+    assert book.keepalive(0.04, 0.05) == ([], [])  # counted from when it was sent
+    assert book.keepalive(0.06, 0.05) == ([], [('left_knee', 1.5)])
+    assert book.setpoint('left_knee', 1.25, 0.07)  # a new one goes at once
+    assert book.hold_position('left_knee', 0.08) is None  # enable: the ODrive holds its place
+    assert book.setpoint('left_knee', 1.25, 0.09)  # no longer what the axis holds
+
+
 def test_keepalive_repeats_setpoints_and_tells_stale_changes_once(book):
     heartbeat(KNEE, AxisState.CLOSED_LOOP_CONTROL, 0.0, book)
     book.set_enabled(['left_knee'], True)

@@ -10,7 +10,6 @@ import threading
 
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
 from sensor_msgs.msg import BatteryState, JointState
 from std_msgs.msg import Bool
 from std_srvs.srv import SetBool
@@ -22,7 +21,7 @@ from jethr2_hw.links import SerialLink
 from jethr2_msgs_py import contract, qos, resources
 from jethr2_msgs_py.convert import JointStateWriter, named_values, time_from_ns
 from jethr2_msgs_py.params import ParamSpec
-from jethr2_msgs_py.ros_node import declare_parameters, diagnostic_array, run_node
+from jethr2_msgs_py.ros_node import LeanNode, declare_parameters, diagnostic_array, run_node
 from jethr2_msgs_py.samples import CommandError
 
 PARAMETERS = (
@@ -62,7 +61,7 @@ DIAGNOSTICS_PERIOD_S = 1.0
 PLAUSIBLE_BATTERY_FRACTION = (0.5, 1.5)
 
 
-class FanBridgeNode(Node):
+class FanBridgeNode(LeanNode):
     def __init__(self, **node_options):
         super().__init__('fan_bridge', **node_options)
         self.values = declare_parameters(self, PARAMETERS)

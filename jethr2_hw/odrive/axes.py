@@ -191,11 +191,16 @@ class AxisBook:
             return status.setpoint_turns
 
     def setpoint(self, name: str, turns: float, now: float) -> bool:
-        """Keep a setpoint for an axis; False if the axis is not commanded now."""
+        """Keep a setpoint for an axis; True if it is to be sent: the axis is commanded now
+        and the setpoint is not the one it holds. The ODrive holds its last setpoint, and
+        keepalive() sends it again before the watchdog could miss it: the joints a flight
+        holds still (8 of 10) no longer fill the bus at the command rate."""
         with self.lock:
             if not self.commanded(name, now):
                 return False
             status = self.status[name]
+            if turns == status.setpoint_turns:
+                return False
             status.setpoint_turns, status.sent_s = turns, now
             return True
 

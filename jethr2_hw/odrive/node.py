@@ -15,7 +15,6 @@ import can
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
 from rclpy.task import Future
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
@@ -29,7 +28,7 @@ from jethr2_hw.odrive.joints import load_joint_axes
 from jethr2_msgs_py import contract, qos, resources
 from jethr2_msgs_py.convert import joint_state_msg, named_values, time_from_ns
 from jethr2_msgs_py.params import ParamSpec
-from jethr2_msgs_py.ros_node import declare_parameters, diagnostic_array, run_node
+from jethr2_msgs_py.ros_node import LeanNode, declare_parameters, diagnostic_array, run_node
 from jethr2_msgs_py.samples import CommandError
 
 # udp_multicast is left out on purpose: it sends beyond this machine.
@@ -46,7 +45,8 @@ PARAMETERS = (
               choices=cs.FIRMWARES),
     ParamSpec('publish_rate_hz', 250.0, 'joint_states rate [Hz]', 1.0, 1000.0),
     ParamSpec('keepalive_period', 0.05, 'an enabled axis gets its setpoint again after this '
-              'long without a command, to feed its watchdog [s]', 0.005, 1.0),
+              'long without one sent, to feed its watchdog; a command that repeats the '
+              'setpoint an axis holds is not sent [s]', 0.005, 1.0),
     ParamSpec('enable_timeout', 1.0, 'how long enable waits for closed loop [s]', 0.1, 30.0),
     ParamSpec('input_mode', 'passthrough', 'ODrive input mode for position setpoints',
               choices=('passthrough', 'pos_filter')),
@@ -61,7 +61,7 @@ URGENT_CHECK_S = 0.02
 COUNT_POLL_S = 0.1  # Get_Encoder_Count while the estimates read 0 (the 0.5.6 trap)
 
 
-class OdriveBridgeNode(Node):
+class OdriveBridgeNode(LeanNode):
     def __init__(self, **node_options):
         super().__init__('odrive_bridge', **node_options)
         self.values = declare_parameters(self, PARAMETERS)

@@ -69,12 +69,13 @@ class SlcanDevice:
         self._flush()
 
     def _answer(self, line, frame=False):
+        """Queued; recv() writes the queue out before it waits, so that a burst (ten axes'
+        estimates) goes to the host in one write instead of one per frame."""
         with self._out_lock:
             if len(self._out) + len(line) > OUT_QUEUE_BYTES:
                 self.frames_dropped += frame
             else:
                 self._out += line
-        self._flush()
 
     def _flush(self):
         with self._out_lock:
@@ -84,6 +85,7 @@ class SlcanDevice:
     def recv(self, timeout=None):
         """The next frame from the host, or None after timeout seconds."""
         deadline = None if timeout is None else time.monotonic() + timeout
+        self._flush()
         while not self._pending:
             self._flush()
             remaining = 0.1 if deadline is None else max(0.0, deadline - time.monotonic())

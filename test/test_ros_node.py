@@ -1,0 +1,87 @@
+"""The node layer's lean pieces: LeanNode's endpoints without QoS event handlers, the graph
+check that reports what those handlers would have, and LeanExecutor, which every node
+process (run_node) and every in-process test (conftest's Spinner) spins."""
+import rclpy
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.context import Context
+from rclpy.event_handler import EventHandler
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.task import Future
+from sensor_msgs.msg import Imu
+from std_msgs.msg import Bool
+from std_srvs.srv import Trigger
+
+from jethr2_msgs_py.ros_node import LeanNode, endpoint_problems
+
+RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+BEST_EFFORT = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
+EVERY_ONE = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def event_handlers(node):
+    return [w for w in node.waitables if isinstance(w, EventHandler)]
+
+
+def test_lean_endpoints_carry_no_event_handlers(ros_context):
+    lean = LeanNode('lean', context=ros_context)
+    stock = rclpy.create_node('stock', context=ros_context)
+    for node in (lean, stock):
+        node.create_publisher(Imu, 'x', RELIABLE)
+        node.create_subscription(Imu, 'y', lambda msg: None, RELIABLE)
+    assert event_handlers(stock)  # what LeanNode leaves out is there by default
+    assert event_handlers(lean) == []
+    for node in (lean, stock):
+        node.destroy_node()
+
+
+def test_the_graph_check_reports_peers_that_can_never_match(spinner, ros_context):
+    lean = spinner.add(LeanNode('lean', context=ros_context))
+    lean.create_publisher(Imu, 'x', BEST_EFFORT)
+    lean.create_subscription(Imu, 'z', lambda msg: None, BEST_EFFORT)
+    peers = spinner.add(rclpy.create_node('peers', context=ros_context))
+    peers.create_subscription(Imu, 'x', lambda msg: None, RELIABLE)  # asks more than offered
+    # another type, from a participant of its own: one cannot hold both types on a topic
+    other_context = Context()
+    rclpy.init(context=other_context)
+    other = rclpy.create_node('other', context=other_context)
+    other.create_subscription(Bool, 'x', lambda msg: None, BEST_EFFORT)
+    peers.create_publisher(Imu, 'z', RELIABLE)  # offers more than asked: fine
+    spinner.until(lambda: len(endpoint_problems(lean)) == 2, what=lambda: endpoint_problems(lean))
+    problems = sorted(endpoint_problems(lean))
+    assert [(topic, peer) for topic, peer, _ in problems] == [
+        ('/x', 'subscription of /other'), ('/x', 'subscription of /peers')]
+    texts = [problem for _, _, problem in problems]
+    assert any(t.startswith('incompatible QoS') for t in texts)
+    assert 'std_msgs/msg/Bool, not sensor_msgs/msg/Imu' in texts
+    lean.check_endpoints()
+    lean.check_endpoints()  # logged once; checked again, nothing new
+    other.destroy_node()
+    other_context.try_shutdown()
+
+
+def test_lean_executor_delivers_every_message_and_resumes_coroutines(spinner, ros_context):
+    """A subscription's callback no longer wakes the executor again; a service that awaits
+    a future a timer completes (odrive_bridge's enable) still gets its answer."""
+    node = spinner.add(LeanNode('server', context=ros_context))
+    waits = ReentrantCallbackGroup()  # the service's own group is busy while it awaits
+    received = []
+    node.create_subscription(Bool, 'flags', lambda msg: received.append(msg.data), EVERY_ONE)
+
+    async def answer_later(request, response):
+        future = Future()
+        timer = node.create_timer(0.02, lambda: future.done() or future.set_result(True),
+                                  callback_group=waits)
+        response.success = await future
+        node.destroy_timer(timer)
+        response.message = 'answered after the timer'
+        return response
+    node.create_service(Trigger, 'later', answer_later)
+    peer = spinner.add(rclpy.create_node('client', context=ros_context))
+    publisher = peer.create_publisher(Bool, 'flags', EVERY_ONE)
+    spinner.until(lambda: publisher.get_subscription_count() == 1)
+    for k in range(50):
+        publisher.publish(Bool(data=k % 2 == 0))
+    spinner.until(lambda: len(received) == 50, what=lambda: f'{len(received)} of 50 messages')
+    assert received == [k % 2 == 0 for k in range(50)]
+    answer = spinner.call(peer.create_client(Trigger, 'later'), Trigger.Request())
+    assert (answer.success, answer.message) == (True, 'answered after the timer')
