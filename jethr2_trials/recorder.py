@@ -35,6 +35,20 @@ TAKE_PERIOD_S = 0.02  # a few messages a topic each time, far inside qos.RECORD'
 DIAGNOSTICS_PERIOD_S = 0.5
 
 
+def arrival_ns(received_ns, previous, now):
+    """The node-clock time at which a message arrived, from its DDS arrival on the system
+    clock (received_ns, 0 where the rmw gives none): placed between the previous take and
+    this one, each a (system_ns, node_ns) pair, as the node clock ran between them. On
+    the system clock that is the arrival itself; on sim time, linear within a take."""
+    (system_before, node_before), (system_now, node_now) = previous, now
+    if received_ns <= 0 or received_ns >= system_now:
+        return node_now
+    if received_ns <= system_before:
+        return node_before
+    return node_before + (received_ns - system_before) * (node_now - node_before) // (
+        system_now - system_before)
+
+
 def message_class(type_name):
     """'sensor_msgs/msg/Imu' -> the generated Python class."""
     package, kind, name = type_name.split('/')
@@ -74,6 +88,7 @@ class TrialRecorderNode(LeanNode):
         self.counts = {}
         self._recorded = {}
         self._taken = TakenOnTimer()
+        self._last_take = (time.time_ns(), self.get_clock().now().nanoseconds)
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.diagnostics_pub = self.create_publisher(
             DiagnosticArray, contract.TOPIC_DIAGNOSTICS, 10)
@@ -102,19 +117,19 @@ class TrialRecorderNode(LeanNode):
 
     def take_arrived(self):
         """Everything the subscriptions hold, written in arrival order, each message logged
-        at its DDS arrival: the node's clock now, less how long ago (on the system clock)
-        it arrived."""
-        now_ns, system_ns = self.get_clock().now().nanoseconds, time.time_ns()
+        at its arrival on the node's clock (arrival_ns)."""
+        now = (time.time_ns(), self.get_clock().now().nanoseconds)
         arrived = []
         for topic, subscription in self._recorded.items():
             with subscription.handle:
                 while (taken := subscription.handle.take_message(subscription.msg_type, True)):
                     data, info = taken
-                    received_ns = info['received_timestamp']  # 0 where the rmw has none
-                    age_ns = max(0, system_ns - received_ns) if received_ns > 0 else 0
-                    arrived.append((now_ns - age_ns, topic, data))
-        arrived.sort(key=lambda message: message[0])
-        for log_ns, topic, data in arrived:
+                    received_ns = info['received_timestamp']
+                    arrived.append((arrival_ns(received_ns, self._last_take, now), received_ns,
+                                    topic, data))
+        self._last_take = now
+        arrived.sort(key=lambda message: message[:2])
+        for log_ns, _, topic, data in arrived:
             self._write(topic, log_ns, data)
 
     def _write(self, topic, log_ns, data):
