@@ -16,7 +16,7 @@ from std_msgs.msg import Bool
 from std_srvs.srv import SetBool
 
 import hostile
-from jethr2_hw.odrive.cansimple import AxisState
+from jethr2_hw.odrive.cansimple import AxisState, Cmd
 from jethr2_hw.odrive.joints import load_joint_axes
 from jethr2_hw.odrive.node import OdriveBridgeNode
 from jethr2_msgs_py import contract, qos, resources
@@ -36,7 +36,7 @@ def joints_file(tmp_path):
 
 
 class Harness:
-    def __init__(self, spinner, context, tmp_path, **bridge_values):
+    def __init__(self, spinner, context, tmp_path, watchdog_timeout_s=0.0, **bridge_values):
         self.channel = f'odrive-{uuid.uuid4().hex}'
         self.path = joints_file(tmp_path)
         self.axes = load_joint_axes(self.path, contract.JOINT_NAMES)
@@ -44,7 +44,8 @@ class Harness:
         # the joints start where the bridge will read them: at the offsets, joint angle 0
         self.emulator = OdriveEmulator(
             self.emulator_bus, [a.node_id for a in self.axes.values()],
-            initial_positions={a.node_id: a.zero_offset_turns for a in self.axes.values()})
+            initial_positions={a.node_id: a.zero_offset_turns for a in self.axes.values()},
+            watchdog_timeout_s=watchdog_timeout_s)
         self.emulator.start()
         self.spinner = spinner
         self.bridge = spinner.add(OdriveBridgeNode(context=context, parameter_overrides=[
@@ -110,6 +111,34 @@ def test_enable_then_commands_come_back_with_gear_sign_and_offset(harness):
     assert harness.axis('left_knee').input_pos == pytest.approx(knee.to_motor_turns(0.8), abs=1e-5)
     assert harness.axis('left_knee').input_pos == pytest.approx(
         knee.zero_offset_turns + knee.direction * 50 * 0.8 / (2 * math.pi), abs=1e-5)
+
+
+def test_a_held_setpoint_is_not_resent_per_command_yet_feeds_the_watchdog(
+        spinner, ros_context, tmp_path):
+    """Commands that repeat what an axis holds send nothing; the keepalive alone (no Iq
+    polls either) keeps the ODrive's watchdog, 0.5 s here, from disarming it."""
+    harness = Harness(spinner, ros_context, tmp_path, watchdog_timeout_s=0.5, effort_rate_hz=0.0)
+    try:
+        harness.wait_heartbeats()
+        assert harness.enable().success
+        knee = harness.axes['left_knee'].node_id
+        frames = []
+        harness.emulator.observer = lambda node, cmd, data: (
+            frames.append(time.monotonic()) if node == knee and cmd == Cmd.SET_INPUT_POS else None)
+        held = {name: 0.2 for name in harness.axes}
+        start, commands = time.monotonic(), 0
+        while time.monotonic() - start < 1.5:  # three watchdog timeouts
+            harness.command(held)
+            commands += 1
+            spinner.executor.spin_once(timeout_sec=0.004)
+        elapsed = time.monotonic() - start
+        spinner.until(lambda: len(frames) >= 1, 5.0, 'the first setpoint')
+        assert set(harness.emulator.states().values()) == {AxisState.CLOSED_LOOP_CONTROL}
+        assert not any(a.axis_error for a in harness.emulator.axes.values())
+        # the first command's setpoint, then the keepalive's, at most one each 0.05 s
+        assert len(frames) <= 2 + elapsed / 0.05 < commands, (len(frames), elapsed, commands)
+    finally:
+        harness.close()
 
 
 def test_effort_is_the_measured_iq_at_the_joint(harness):
