@@ -49,7 +49,8 @@ class Trial:
     imu_vertical_force: Series  # world-vertical specific force [m/s^2]
 
 
-def _stamp(msg):
+def stamp_s(msg):
+    """A stamped message's header stamp [s]."""
     return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
 
 
@@ -73,7 +74,7 @@ def load_trial(bag_path):
         for connection, _, raw in reader.messages(connections=wanted):
             topic = connection.topic
             msg = reader.deserialize(raw, connection.msgtype)
-            t = _stamp(msg)
+            t = stamp_s(msg)
             if topic.endswith(contract.TOPIC_GROUND_TRUTH):
                 o = msg.pose.pose.orientation
                 rows['odom'].append((t, euler_from_quaternion((o.x, o.y, o.z, o.w))))

@@ -17,7 +17,9 @@ from rosbags.typesys import Stores, get_typestore
 
 from jethr2_control.takeoff import Phase
 from jethr2_msgs_py import contract
+from jethr2_msgs_py.convert import ns_from_time
 from jethr2_msgs_py.robot_model import foot_pitch
+from jethr2_trials.analysis import stamp_s
 
 LEVELS = {0: 'OK', 1: 'WARN', 2: 'ERROR', 3: 'STALE'}
 AIRBORNE_PHASES = frozenset({Phase.TAKEOFF.value, Phase.HOVER.value, Phase.LANDING.value,
@@ -109,14 +111,6 @@ def number(text):
         return math.nan
 
 
-def _stamp(header):
-    return header.stamp.sec + header.stamp.nanosec * 1e-9
-
-
-def _stamp_ns(header):
-    return header.stamp.sec * 1_000_000_000 + header.stamp.nanosec
-
-
 def _topic(connection_topic):
     """The contract's relative name of a recorded topic, or None."""
     name = connection_topic.lstrip('/')
@@ -147,17 +141,17 @@ def _take(log, topic, msg, log_ns):
             values = {kv.key: kv.value for kv in status.values}
             values.update(level=LEVELS.get(status.level, str(status.level)),
                           message=status.message)
-            log.status.add(_stamp(msg.header), values)
+            log.status.add(stamp_s(msg), values)
     elif topic == contract.TOPIC_CONTROLLER_PARAMETERS:
         for status in msg.status:
             log.parameters = {kv.key: kv.value for kv in status.values}
     elif topic == contract.TOPIC_DIAGNOSTICS:
         for status in msg.status:
-            log.diagnostics.append((_stamp(msg.header), status.name,
+            log.diagnostics.append((stamp_s(msg), status.name,
                                     LEVELS.get(status.level, str(status.level)), status.message,
                                     {kv.key: kv.value for kv in status.values}))
     elif topic == contract.TOPIC_IMU:
-        stamp_ns = _stamp_ns(msg.header)
+        stamp_ns = ns_from_time(msg.header.stamp)
         log.imu.add(stamp_ns * 1e-9, None)
         log.imu_log_ns.setdefault(stamp_ns, log_ns)
     elif topic in (contract.TOPIC_JOINT_COMMANDS, contract.TOPIC_JOINT_STATES):
@@ -166,17 +160,17 @@ def _take(log, topic, msg, log_ns):
                for joint in ('hip_pitch', 'knee', 'ankle_pitch')):
             stream = (log.feet_commanded if topic == contract.TOPIC_JOINT_COMMANDS
                       else log.feet_measured)
-            stream.add(_stamp(msg.header), tuple(foot_pitch(position, leg)
+            stream.add(stamp_s(msg), tuple(foot_pitch(position, leg)
                                                  for leg in contract.LEGS))
     elif topic in (contract.TOPIC_FAN_COMMANDS, contract.TOPIC_FAN_STATES):
         thrusts = dict(zip(msg.name, (float(e) for e in msg.effort)))
         if topic == contract.TOPIC_FAN_COMMANDS:
-            log.thrust_commanded.add(_stamp(msg.header), thrusts)
-            log.commands_log_ns.setdefault(_stamp_ns(msg.header), log_ns)
+            log.thrust_commanded.add(stamp_s(msg), thrusts)
+            log.commands_log_ns.setdefault(ns_from_time(msg.header.stamp), log_ns)
         else:
-            log.thrust_produced.add(_stamp(msg.header), thrusts)
+            log.thrust_produced.add(stamp_s(msg), thrusts)
     elif topic == contract.TOPIC_GROUND_TRUTH:
-        log.height_truth.add(_stamp(msg.header), msg.pose.pose.position.z)
+        log.height_truth.add(stamp_s(msg), msg.pose.pose.position.z)
     elif topic == contract.TOPIC_EMERGENCY_STOP:
         log.emergency_stop.add(log_ns * 1e-9, bool(msg.data))
 
