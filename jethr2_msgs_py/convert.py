@@ -26,6 +26,12 @@ def ns_from_time(stamp):
     return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
+def refill_stamp(header, stamp_ns):
+    """time_from_ns into a reused message's header, without a new Time."""
+    header.stamp.sec = int(stamp_ns // 1_000_000_000)
+    header.stamp.nanosec = int(stamp_ns % 1_000_000_000)
+
+
 def _vector(v):
     return Vector3(x=float(v[0]), y=float(v[1]), z=float(v[2]))
 
@@ -88,8 +94,7 @@ class JointStateWriter:
             if len(values) not in (0, len(self.names)):
                 raise ValueError(f'{len(values)} values for {len(self.names)} names')
         msg = self._msg
-        msg.header.stamp.sec = int(stamp_ns // 1_000_000_000)
-        msg.header.stamp.nanosec = int(stamp_ns % 1_000_000_000)
+        refill_stamp(msg.header, stamp_ns)
         msg.position = array('d', position)
         msg.velocity = array('d', velocity)
         msg.effort = array('d', effort)
@@ -127,8 +132,7 @@ class StatusWriter:
         for pair, value in zip(status.values, values.values()):
             pair.value = status_value(value)
         status.level, status.message = level, message
-        self._msg.header.stamp.sec = int(stamp_ns // 1_000_000_000)
-        self._msg.header.stamp.nanosec = int(stamp_ns % 1_000_000_000)
+        refill_stamp(self._msg.header, stamp_ns)
         return self._msg
 
 
