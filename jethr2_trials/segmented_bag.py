@@ -30,11 +30,8 @@ def describe_storage_file(path):
     """(file entry, {topic: (type, digest, count)}) of one complete storage file, read back."""
     typestore = get_typestore(Stores.ROS2_JAZZY)
     with AnyReader([Path(path)], default_typestore=typestore) as reader:
-        topics = {}
-        for connection in reader.connections:
-            _, _, old = topics.get(connection.topic, (None, None, 0))
-            topics[connection.topic] = (connection.msgtype, connection.digest,
-                                        old + connection.msgcount)
+        topics = topic_counts((c.topic, c.msgtype, c.digest, c.msgcount)
+                              for c in reader.connections)
         # the reader's end is exclusive; rosbag2's duration runs first to last message
         entry = file_entry(Path(path).name, reader.start_time, reader.end_time - 1,
                            reader.message_count)
@@ -45,13 +42,20 @@ def describe_written(writer, name):
     """describe_storage_file's answer for the file a closed rosbags Writer wrote, from the
     writer's own counts: reading a segment back parsed every message definition again,
     which cost a recorder that rotates twice a second most of its CPU."""
-    topics = {}
-    for connection in writer.connections:
-        _, _, old = topics.get(connection.topic, (None, None, 0))
-        topics[connection.topic] = (connection.msgtype, connection.digest,
-                                    old + writer.counts[connection.id])
+    topics = topic_counts((c.topic, c.msgtype, c.digest, writer.counts[c.id])
+                          for c in writer.connections)
     return file_entry(name, writer.min_timestamp, writer.max_timestamp,
                       sum(writer.counts.values())), topics
+
+
+def topic_counts(rows):
+    """{topic: (type, digest, count)} of (topic, type, digest, count) rows, a topic's
+    counts summed over its rows (connections, or files)."""
+    topics = {}
+    for topic, msgtype, digest, count in rows:
+        _, _, old = topics.get(topic, (None, None, 0))
+        topics[topic] = (msgtype, digest, old + count)
+    return topics
 
 
 def file_entry(name, first_ns, last_ns, count):
@@ -63,11 +67,8 @@ def file_entry(name, first_ns, last_ns, count):
 
 def write_metadata(bag_dir, storage, files):
     """metadata.yaml of a multi-file bag; files: [(entry, topics)], written atomically."""
-    totals = {}
-    for _, topics in files:
-        for topic, (msgtype, digest, count) in topics.items():
-            _, _, old = totals.get(topic, (msgtype, digest, 0))
-            totals[topic] = (msgtype, digest, old + count)
+    totals = topic_counts((topic, *described) for _, topics in files
+                          for topic, described in topics.items())
     counted = [entry for entry, _ in files if entry['message_count']]
     start = min((e['starting_time']['nanoseconds_since_epoch'] for e in counted), default=0)
     end = max((e['starting_time']['nanoseconds_since_epoch'] + e['duration']['nanoseconds']
