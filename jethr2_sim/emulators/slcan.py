@@ -87,10 +87,10 @@ class SlcanDevice:
         deadline = None if timeout is None else time.monotonic() + timeout
         self._flush()
         while not self._pending:
-            self._flush()
             remaining = 0.1 if deadline is None else max(0.0, deadline - time.monotonic())
             if self.pty.wait_readable(remaining):
                 self._take(self.pty.read(65536))
+                self._flush()  # the answers to the commands just taken
             if not self._pending and deadline is not None and time.monotonic() >= deadline:
                 return None
         return self._pending.pop(0)
