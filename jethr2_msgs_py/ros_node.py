@@ -1,5 +1,6 @@
 """Node-layer helpers shared by every Jet-HR2 node: parameters declared from ParamSpecs
 with descriptors and ranges, diagnostics messages, and the main() of the ROS 2 examples."""
+import copy
 import gc
 import signal
 import sys
@@ -9,6 +10,7 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration, Infinite
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -89,6 +91,18 @@ def type_name(msg_type):
     return f'{msg_type.__module__.split(".")[0]}/msg/{msg_type.__name__}'
 
 
+def comparable_qos(profile):
+    """A copy of profile with "no deadline, lifespan or lease" said one way. The graph
+    reports a peer's absent deadline as Infinite while a local profile holds the default
+    (0), and rmw's compatibility check, which compares against the default, would take
+    Infinite for a deadline the other side lacks."""
+    profile = copy.copy(profile)
+    for policy in ('deadline', 'lifespan', 'liveliness_lease_duration'):
+        if getattr(profile, policy) == Infinite:
+            setattr(profile, policy, Duration())
+    return profile
+
+
 def endpoint_problems(node):
     """{(topic, peer node, problem)} for every peer of node's publishers and subscriptions
     that can never exchange a message with it: another type, or incompatible QoS (what
@@ -104,9 +118,10 @@ def endpoint_problems(node):
                 if peer.topic_type != type_name(endpoint.msg_type):
                     problem = f'{peer.topic_type}, not {type_name(endpoint.msg_type)}'
                 else:
+                    mine, theirs = (comparable_qos(endpoint.qos_profile),
+                                    comparable_qos(peer.qos_profile))
                     compatibility, reason = qos_check_compatible(
-                        *((endpoint.qos_profile, peer.qos_profile) if mine_publishes
-                          else (peer.qos_profile, endpoint.qos_profile)))
+                        *((mine, theirs) if mine_publishes else (theirs, mine)))
                     if compatibility != QoSCompatibility.ERROR:
                         continue
                     problem = f'incompatible QoS: {reason}'

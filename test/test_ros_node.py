@@ -4,6 +4,7 @@ process (run_node) and every in-process test (conftest's Spinner) spins."""
 import rclpy
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.context import Context
+from rclpy.duration import Duration
 from rclpy.event_handler import EventHandler
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
@@ -38,6 +39,7 @@ def test_the_graph_check_reports_peers_that_can_never_match(spinner, ros_context
     lean = spinner.add(LeanNode('lean', context=ros_context))
     lean.create_publisher(Imu, 'x', BEST_EFFORT)
     lean.create_subscription(Imu, 'z', lambda msg: None, BEST_EFFORT)
+    lean.create_publisher(Imu, 'w', RELIABLE)
     peers = spinner.add(rclpy.create_node('peers', context=ros_context))
     peers.create_subscription(Imu, 'x', lambda msg: None, RELIABLE)  # asks more than offered
     # another type, from a participant of its own: one cannot hold both types on a topic
@@ -46,12 +48,19 @@ def test_the_graph_check_reports_peers_that_can_never_match(spinner, ros_context
     other = rclpy.create_node('other', context=other_context)
     other.create_subscription(Bool, 'x', lambda msg: None, BEST_EFFORT)
     peers.create_publisher(Imu, 'z', RELIABLE)  # offers more than asked: fine
-    spinner.until(lambda: len(endpoint_problems(lean)) == 2, what=lambda: endpoint_problems(lean))
+    # From another participant the graph says "no deadline" as Infinite, where a local
+    # profile holds 0: that alone is no problem, a deadline the publisher lacks is one.
+    other.create_publisher(Imu, 'z', RELIABLE)
+    other.create_subscription(Imu, 'w', lambda msg: None, QoSProfile(
+        depth=10, reliability=ReliabilityPolicy.RELIABLE, deadline=Duration(seconds=0.1)))
+    spinner.until(lambda: len(endpoint_problems(lean)) == 3, what=lambda: endpoint_problems(lean))
     problems = sorted(endpoint_problems(lean))
     assert [(topic, peer) for topic, peer, _ in problems] == [
-        ('/x', 'subscription of /other'), ('/x', 'subscription of /peers')]
+        ('/w', 'subscription of /other'), ('/x', 'subscription of /other'),
+        ('/x', 'subscription of /peers')]
     texts = [problem for _, _, problem in problems]
-    assert any(t.startswith('incompatible QoS') for t in texts)
+    assert 'Subscription has a deadline, but publisher does not' in texts[0]
+    assert 'deadline' not in texts[2] and texts[2].startswith('incompatible QoS')
     assert 'std_msgs/msg/Bool, not sensor_msgs/msg/Imu' in texts
     lean.check_endpoints()
     lean.check_endpoints()  # logged once; checked again, nothing new

@@ -66,6 +66,10 @@ def test_pitch_yaw_trial_flies_records_and_reproduces(tmp_path):
     assert max(abs(metrics['pitch_min_deg']), abs(metrics['pitch_max_deg'])) <= 5.0
     assert max(abs(metrics['yaw_min_deg']), abs(metrics['yaw_max_deg'])) <= 10.0
     assert json.loads((tmp_path / 'a' / 'metrics.json').read_text()) == metrics
+    # every endpoint of the stack matches its peers: no node's graph check found one that
+    # could never exchange a message
+    assert [log.name for log in (tmp_path / 'a').glob('*.log')
+            if 'can never match' in log.read_text()] == []
     with AnyReader([bag]) as reader:
         counts = {c.topic: c.msgcount for c in reader.connections}
     range_rate_hz = defaults(PLANT_PARAMETERS)['range_rate_hz']
