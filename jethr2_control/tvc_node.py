@@ -25,7 +25,15 @@ from jethr2_msgs_py.convert import (
     ns_from_time,
 )
 from jethr2_msgs_py.robot_model import RobotModel, load_postures
-from jethr2_msgs_py.ros_node import LEVELS, LeanNode, declare_parameters, diagnostic_array, run_node
+from jethr2_msgs_py.ros_node import (
+    LEVELS,
+    LeanNode,
+    TakenByOwner,
+    declare_parameters,
+    diagnostic_array,
+    run_node,
+    take_pending,
+)
 from jethr2_msgs_py.rotations import euler_from_quaternion
 from jethr2_msgs_py.samples import CommandError
 from jethr2_msgs_py.timing import ArrivalGaps
@@ -67,15 +75,19 @@ class TvcControllerNode(LeanNode):
         self.parameters_pub = self.create_publisher(
             DiagnosticArray, contract.TOPIC_CONTROLLER_PARAMETERS, qos.LATCHED)
         self.publish_parameters()
-        # before the IMU's: a range reading and the IMU sample that fuses it may come in one
-        # wait, and the subscription made first is taken first
-        self.create_subscription(
-            Range, contract.TOPIC_RANGE, self.on_range, qos.RANGE_SUBSCRIBE)
-        self.create_subscription(
+        # Range readings and joint states are taken when they are needed: before each IMU
+        # sample's step (a reading and the sample that fuses it may arrive together), on
+        # the watchdog's ticks while no sample comes, before arming and the diagnostics. Waking the executor for each of them cost the
+        # node more than its control step.
+        taken = TakenByOwner()
+        self._sensors = (
+            (self.create_subscription(Range, contract.TOPIC_RANGE, self.on_range,
+                                      qos.RANGE_SUBSCRIBE, callback_group=taken), self.on_range),
+            (self.create_subscription(JointState, contract.TOPIC_JOINT_STATES,
+                                      self.on_joint_states, qos.STATES_SUBSCRIBE,
+                                      callback_group=taken), self.on_joint_states))
+        self._imu_sub = self.create_subscription(
             Imu, contract.TOPIC_IMU, self.on_imu, qos.SENSOR_SUBSCRIBE)
-        self.create_subscription(
-            JointState, contract.TOPIC_JOINT_STATES, self.on_joint_states,
-            qos.STATES_SUBSCRIBE)
         self.create_subscription(
             Bool, contract.TOPIC_EMERGENCY_STOP, self.on_emergency_stop, qos.LATCHED)
         self.create_service(SetBool, contract.SERVICE_ARM, self.on_arm)
@@ -104,8 +116,15 @@ class TvcControllerNode(LeanNode):
             'parameters changed: ' + ', '.join(f'{p.name}={p.value}' for p in parameters))
 
     # -- inputs --------------------------------------------------------------------
+    def take_sensors(self):
+        """The range readings and joint states that have arrived, in that order."""
+        for subscription, handle in self._sensors:
+            for msg, _ in take_pending(subscription):
+                handle(msg)
+
     def on_imu(self, msg):
         self.imu_gaps.arrived(self._wall.now().nanoseconds)
+        self.take_sensors()
         frame = self.controller.config['imu_frame_id']  # rebuilt on every parameter change
         if frame and msg.header.frame_id != frame:
             self.rejected['imu_wrong_frame'] += 1
@@ -149,12 +168,19 @@ class TvcControllerNode(LeanNode):
         self._log_phase()
 
     def on_watchdog(self):
+        # rclpy runs a due timer before a ready subscription: after this process was kept
+        # off the CPU, a sample may wait behind this tick. It is the silence of the IMU that
+        # counts, not this node's.
+        for msg, _ in take_pending(self._imu_sub):
+            self.on_imu(msg)
+        self.take_sensors()  # it ticks only while no IMU sample comes
         commands = self.controller.check_watchdog(self._now_ns())
         if commands is not None:
             self.publish(commands)
         self._log_phase()
 
     def on_arm(self, request, response):
+        self.take_sensors()  # the freshness of the joint states decides
         response.success, response.message = self.controller.arm(request.data, self._now_ns())
         self._answer('arm' if request.data else 'disarm', response)
         return response
@@ -218,6 +244,7 @@ class TvcControllerNode(LeanNode):
             self.get_logger().info(text)
 
     def publish_diagnostics(self):
+        self.take_sensors()  # counted, and their queues kept short, while no IMU flows
         status = self.controller.status
         level = PHASE_LEVELS.get(status.phase, 'OK')
         values = {'phase': status.phase.value, 'airborne': status.airborne,

@@ -9,6 +9,7 @@ import time
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.callback_groups import CallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration, Infinite
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
@@ -183,6 +184,32 @@ class LeanExecutor(SingleThreadedExecutor):
             return super()._make_handler(entity, node, take_from_wait_list)
         finally:
             self._guard = guard
+
+
+class TakenByOwner(CallbackGroup):
+    """A group whose entities the executor never waits on nor runs: their owner takes
+    their messages itself (take_pending), when it needs them. Each message then costs no
+    wait of the executor of its own, which costs more than most messages' work."""
+
+    def can_execute(self, entity):
+        return False
+
+    def beginning_execution(self, entity):
+        return False
+
+    def ending_execution(self, entity):
+        pass
+
+
+def take_pending(subscription):
+    """[(message, info)] of everything subscription holds, oldest first; the message is
+    bytes for a raw subscription. info['received_timestamp'] is its DDS arrival."""
+    taken = []
+    with subscription.handle:
+        while (message := subscription.handle.take_message(subscription.msg_type,
+                                                           subscription.raw)):
+            taken.append(message)
+    return taken
 
 
 class StopRequest:

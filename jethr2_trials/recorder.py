@@ -14,12 +14,18 @@ import time
 from pathlib import Path
 
 from diagnostic_msgs.msg import DiagnosticArray
-from rclpy.callback_groups import CallbackGroup
 from rclpy.clock import Clock, ClockType
 
 from jethr2_msgs_py import contract, qos
 from jethr2_msgs_py.params import ParamSpec
-from jethr2_msgs_py.ros_node import LeanNode, declare_parameters, diagnostic_array, run_node
+from jethr2_msgs_py.ros_node import (
+    LeanNode,
+    TakenByOwner,
+    declare_parameters,
+    diagnostic_array,
+    run_node,
+    take_pending,
+)
 from jethr2_trials.segmented_bag import STORAGE, SegmentedBagWriter
 
 PARAMETERS = (
@@ -55,20 +61,6 @@ def message_class(type_name):
     return getattr(importlib.import_module(f'{package}.{kind}'), name)
 
 
-class TakenOnTimer(CallbackGroup):
-    """A group whose entities the executor never waits on nor runs: their owner takes
-    their messages itself."""
-
-    def can_execute(self, entity):
-        return False
-
-    def beginning_execution(self, entity):
-        return False
-
-    def ending_execution(self, entity):
-        pass
-
-
 class TrialRecorderNode(LeanNode):
     def __init__(self, **node_options):
         super().__init__('trial_recorder', **node_options)
@@ -87,7 +79,7 @@ class TrialRecorderNode(LeanNode):
             self.wanted[resolved] = contract.RECORDED_TOPICS.get(relative)
         self.counts = {}
         self._recorded = {}
-        self._taken = TakenOnTimer()
+        self._taken = TakenByOwner()
         self._last_take = (time.time_ns(), self.get_clock().now().nanoseconds)
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.diagnostics_pub = self.create_publisher(
@@ -121,12 +113,10 @@ class TrialRecorderNode(LeanNode):
         now = (time.time_ns(), self.get_clock().now().nanoseconds)
         arrived = []
         for topic, subscription in self._recorded.items():
-            with subscription.handle:
-                while (taken := subscription.handle.take_message(subscription.msg_type, True)):
-                    data, info = taken
-                    received_ns = info['received_timestamp']
-                    arrived.append((arrival_ns(received_ns, self._last_take, now), received_ns,
-                                    topic, data))
+            for data, info in take_pending(subscription):
+                received_ns = info['received_timestamp']
+                arrived.append((arrival_ns(received_ns, self._last_take, now), received_ns,
+                                topic, data))
         self._last_take = now
         arrived.sort(key=lambda message: message[:2])
         for log_ns, _, topic, data in arrived:
