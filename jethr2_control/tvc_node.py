@@ -77,8 +77,8 @@ class TvcControllerNode(LeanNode):
         self.publish_parameters()
         # Range readings and joint states are taken when they are needed: before each IMU
         # sample's step (a reading and the sample that fuses it may arrive together), on
-        # the watchdog's ticks while no sample comes, before arming and the diagnostics. Waking the executor for each of them cost the
-        # node more than its control step.
+        # the watchdog's ticks while no sample comes, before arming and the diagnostics.
+        # Waking the executor for each of them cost the node more than its control step.
         taken = TakenByOwner()
         self._sensors = (
             (self.create_subscription(Range, contract.TOPIC_RANGE, self.on_range,
