@@ -20,3 +20,5 @@ fan_bridge:
     output_on_command: true
     voltage_compensation: false
     reconnect_period: 0.5
+    realtime_priority: 0
+    cpu_affinity_mask: 0

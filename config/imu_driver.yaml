@@ -19,3 +19,5 @@ imu_driver:
     stale_timeout: 0.1
     publish_velocity: false
     publish_fix: false
+    realtime_priority: 0
+    cpu_affinity_mask: 0

@@ -17,3 +17,5 @@ odrive_bridge:
     input_mode: passthrough
     effort_rate_hz: 10.0
     reconnect_period: 1.0
+    realtime_priority: 0
+    cpu_affinity_mask: 0

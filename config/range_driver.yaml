@@ -14,3 +14,5 @@ range_driver:
     time_offset: 0.0
     reconnect_period: 1.0
     stale_timeout: 0.1
+    realtime_priority: 0
+    cpu_affinity_mask: 0

@@ -41,3 +41,5 @@ sim_plant:
     range_noise_m: 0.02
     range_min_m: 0.1
     range_max_m: 12.0
+    realtime_priority: 0
+    cpu_affinity_mask: 0

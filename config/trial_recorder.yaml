@@ -9,3 +9,5 @@ trial_recorder:
     topics: ['imu/data', joint_states, joint_commands, fan_commands, fan_states, 'ground_truth/odom', 'altimeter/range', emergency_stop, diagnostics, 'controller/status', 'controller/parameters']
     storage: mcap
     segment_duration_s: 0.5
+    realtime_priority: 0
+    cpu_affinity_mask: 0

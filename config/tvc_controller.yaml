@@ -70,3 +70,5 @@ tvc_controller:
     joint_states_timeout_s: 0.5
     imu_frame_id: imu_link
     imu_stamp_tolerance_s: 1.0
+    realtime_priority: 0
+    cpu_affinity_mask: 0

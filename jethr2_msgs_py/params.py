@@ -32,3 +32,15 @@ class ParamSpec:
 
 def defaults(specs: Iterable[ParamSpec]) -> dict[str, Any]:
     return {spec.name: spec.default for spec in specs}
+
+
+# Every node process's own scheduling (jethr2_msgs_py.ros_node.run_node applies them): knobs
+# for the robot's computer, off by default.
+SCHEDULING_PARAMETERS = (
+    ParamSpec('realtime_priority', 0, "SCHED_FIFO priority of every thread of the node's "
+              'process (it needs CAP_SYS_NICE or an RLIMIT_RTPRIO that allows it; refused, it '
+              'warns and runs on); 0 = the normal scheduler', 0, 99, read_only=True),
+    ParamSpec('cpu_affinity_mask', 0, "CPUs the node's process may run on, as taskset's mask "
+              '(bit n = CPU n: 2 = CPU 1 alone, 3 = CPUs 0 and 1); 0 = any', 0, 2**31 - 1,
+              read_only=True),
+)

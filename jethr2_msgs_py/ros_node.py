@@ -2,6 +2,7 @@
 with descriptors and ranges, diagnostics messages, and the main() of the ROS 2 examples."""
 import copy
 import gc
+import os
 import signal
 import sys
 import time
@@ -20,6 +21,8 @@ from rclpy.qos import QoSCompatibility, qos_check_compatible
 from rclpy.signals import SignalHandlerOptions
 from rclpy.subscription import Subscription
 from rclpy.timer import Timer
+
+from jethr2_msgs_py.params import SCHEDULING_PARAMETERS
 
 SIGNAL_POLL_S = 0.1
 ENDPOINT_CHECK_PERIOD_S = 2.0
@@ -74,6 +77,43 @@ def declare_parameters(node, specs, read_only=True):
         return SetParametersResult(successful=True)
     node.add_on_set_parameters_callback(check)
     return values
+
+
+def _each_thread(apply):
+    """apply(thread id) for every thread of this process (threads it starts later inherit
+    what their parent has). None when done, else why not."""
+    try:
+        for thread in os.listdir('/proc/self/task'):
+            apply(int(thread))
+    except OSError as error:
+        return str(error)
+    return None
+
+
+def set_realtime_priority(priority):
+    """SCHED_FIFO at priority (1-99) for the whole process; None, or why it was refused.
+    The kernel's real-time throttling leaves the other processes 5 % of each core, so a
+    busy loop here cannot lock the machine."""
+    param = os.sched_param(priority)
+    refused = _each_thread(lambda thread: os.sched_setscheduler(thread, os.SCHED_FIFO, param))
+    return refused and f'SCHED_FIFO {priority} refused: {refused}'
+
+
+def set_cpu_affinity(mask):
+    """The process onto the CPUs of mask (bit n = CPU n); None, or why it was refused."""
+    cpus = {n for n in range(mask.bit_length()) if mask >> n & 1}
+    refused = _each_thread(lambda thread: os.sched_setaffinity(thread, cpus))
+    return refused and f'CPU affinity {sorted(cpus)} refused: {refused}'
+
+
+def apply_scheduling(node):
+    """node's SCHEDULING_PARAMETERS for its process. A refusal is a warning: the process
+    runs on as the system scheduled it."""
+    mask = node.get_parameter('cpu_affinity_mask').value
+    priority = node.get_parameter('realtime_priority').value
+    for refused in (mask and set_cpu_affinity(mask), priority and set_realtime_priority(priority)):
+        if refused:
+            node.get_logger().warn(f'{refused}; running on without it')
 
 
 def diagnostic_array(stamp, statuses):
@@ -141,6 +181,7 @@ class LeanNode(Node):
 
     def __init__(self, node_name, **kwargs):
         super().__init__(node_name, **kwargs)
+        declare_parameters(self, SCHEDULING_PARAMETERS)  # run_node applies them
         self._endpoint_problems = set()
         self.create_timer(ENDPOINT_CHECK_PERIOD_S, self.check_endpoints,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -251,6 +292,7 @@ def run_node(node_factory, args=None, drain_progress=None):
     node = None
     try:
         node = node_factory()
+        apply_scheduling(node)
         executor = LeanExecutor()
         executor.add_node(node)
         # What start-up built (robot model, tables, PyBullet's world) lives as long as the

@@ -12,6 +12,7 @@ from jethr2_hw.ins550.node import PARAMETERS as IMU_DRIVER
 from jethr2_hw.odrive.node import PARAMETERS as ODRIVE_BRIDGE
 from jethr2_hw.tfmini.node import PARAMETERS as RANGE_DRIVER
 from jethr2_msgs_py import resources
+from jethr2_msgs_py.params import SCHEDULING_PARAMETERS
 from jethr2_sim.hil_node import NODE_PARAMETERS as HIL_PLANT
 from jethr2_sim.plant_node import NODE_PARAMETERS, PLANT_PARAMETERS
 from jethr2_trials.recorder import PARAMETERS as RECORDER
@@ -28,10 +29,11 @@ def parameters_in(path, node):
 @pytest.mark.parametrize('node', NODES)
 def test_the_file_holds_every_parameter_at_its_default(node):
     values = parameters_in(resources.config_path(f'{node}.yaml'), node)
+    specs = NODES[node] + SCHEDULING_PARAMETERS  # every node has these (LeanNode)
     defaults = {spec.name: list(spec.default) if isinstance(spec.default, tuple) else spec.default
-                for spec in NODES[node]}
+                for spec in specs}
     assert values == defaults
-    for spec in NODES[node]:
+    for spec in specs:
         assert spec.check(values[spec.name]) is None
 
 

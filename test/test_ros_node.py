@@ -1,6 +1,15 @@
 """The node layer's lean pieces: LeanNode's endpoints without QoS event handlers, the graph
 check that reports what those handlers would have, and LeanExecutor, which every node
 process (run_node) and every in-process test (conftest's Spinner) spins."""
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
 import rclpy
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.context import Context
@@ -94,3 +103,50 @@ def test_lean_executor_delivers_every_message_and_resumes_coroutines(spinner, ro
     assert received == [k % 2 == 0 for k in range(50)]
     answer = spinner.call(peer.create_client(Trigger, 'later'), Trigger.Request())
     assert (answer.success, answer.message) == (True, 'answered after the timer')
+
+
+def fifo_allowed():
+    """Whether this host lets a process take SCHED_FIFO (root without CAP_SYS_NICE may not)."""
+    return subprocess.run([sys.executable, '-c', 'import os; os.sched_setscheduler('
+                           '0, os.SCHED_FIFO, os.sched_param(1))']).returncode == 0
+
+
+def scheduling_of(pid):
+    """{thread id: (policy, allowed CPUs)} of a live process."""
+    threads = {}
+    for task in Path(f'/proc/{pid}/task').iterdir():
+        status = (task / 'status').read_text()
+        cpus = re.search(r'Cpus_allowed_list:\s*(\S+)', status).group(1)
+        threads[int(task.name)] = (os.sched_getscheduler(int(task.name)), cpus)
+    return threads
+
+
+@pytest.mark.parametrize('mask, cpus', [(1, '0'), (1 << 30, None)])
+def test_a_node_process_takes_its_scheduling_parameters(tmp_path, mask, cpus):
+    """Every thread of the process (the serial link's, the DDS ones) on SCHED_FIFO and the
+    mask's CPUs; a mask of no CPU this host has is refused with a warning, and the node
+    runs on."""
+    log = tmp_path / 'range_driver.log'
+    with log.open('w') as out:
+        node = subprocess.Popen(
+            [sys.executable, '-m', 'jethr2_hw.tfmini.node', '--ros-args',
+             '-p', f'port:={tmp_path / "no_such_port"}', '-p', f'cpu_affinity_mask:={mask}',
+             '-p', 'realtime_priority:=3'], stdout=out, stderr=subprocess.STDOUT)
+    want_policy = os.SCHED_FIFO if fifo_allowed() else os.SCHED_OTHER
+    try:
+        deadline = time.monotonic() + 30
+        while not ('cannot open' in log.read_text()
+                   and all(policy == want_policy for policy, _ in scheduling_of(node.pid).values())):
+            assert node.poll() is None and time.monotonic() < deadline, log.read_text()
+            time.sleep(0.05)
+        threads = scheduling_of(node.pid)
+        assert len(threads) > 3  # the link's thread and the middleware's took it too
+        if cpus is not None:
+            assert {allowed for _, allowed in threads.values()} == {cpus}
+        else:
+            assert 'CPU affinity [30] refused' in log.read_text()
+        if want_policy == os.SCHED_OTHER:
+            assert 'SCHED_FIFO 3 refused' in log.read_text()
+    finally:
+        node.send_signal(signal.SIGINT)
+        assert node.wait(timeout=30) == 0

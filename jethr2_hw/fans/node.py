@@ -5,7 +5,6 @@ emergency_stop in, the arm service, an output timer that writes the pulses (and
 fan_states: thrust actually commanded after every limit), diagnostics. An e-stop is
 written out at once, not at the next period; on exit every channel gets the minimum pulse.
 """
-import math
 import threading
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -81,7 +80,6 @@ class FanBridgeNode(LeanNode):
         self.lock = threading.RLock()
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._last_phase = None
-        self._last_write_s = -math.inf
         self._faults_seen = {}
         self.link = SerialLink(self.values['port'], self.values['baud'],
                                lambda data: self.backend.feed(data), self.on_link_state,
@@ -102,8 +100,8 @@ class FanBridgeNode(LeanNode):
                                      qos.SENSOR_SUBSCRIBE)
         # ~/arm (/fan_bridge/arm): the controller's arm is /arm, in the same namespace
         self.create_service(SetBool, contract.SERVICE_FAN_BRIDGE_ARM, self.on_arm)
-        self.create_timer(1.0 / self.values['output_rate_hz'], self.on_output_timer,
-                          clock=self._wall)
+        self._output_timer = self.create_timer(1.0 / self.values['output_rate_hz'],
+                                               self.on_output_timer, clock=self._wall)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics, clock=self._wall)
         self.link.start()
 
@@ -138,6 +136,9 @@ class FanBridgeNode(LeanNode):
             return
         if self.values['output_on_command']:
             self.write_output()
+            # the timer writes only after a period without a command: ticking beside the
+            # stream of commands it woke the node 100 times a second for nothing
+            self._output_timer.reset()
 
     def on_emergency_stop(self, msg):
         with self.lock:
@@ -171,14 +172,13 @@ class FanBridgeNode(LeanNode):
 
     # -- output ------------------------------------------------------------------------------
     def on_output_timer(self):
-        """Writes unless a command did within the last half period: the ramp after a timeout
-        and the idle pulses need the timer, a stream of commands does not."""
-        if self._now() - self._last_write_s >= 0.5 / self.values['output_rate_hz']:
-            self.write_output()
+        """A period without a command (with output_on_command, each one resets the timer):
+        the ramp after a timeout and the idle pulses need the timer, a stream of commands
+        does not."""
+        self.write_output()
 
     def write_output(self):
         with self.lock:
-            self._last_write_s = self._now()
             self.output = self.safety.step(self._now())
             self.backend.write({fan: pulse for fan, (_, pulse) in self.output.items()})
         stamp = self.get_clock().now().nanoseconds
