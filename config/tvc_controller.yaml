@@ -60,6 +60,7 @@ tvc_controller:
     landing_ramp_n_per_s: 30.0
     touchdown_ramp_n_per_s: 300.0
     failsafe_ramp_n_per_s: 40.0
+    attitude_failsafe_ramp_n_per_s: 400.0
     imu_period_s: 0.004
     imu_timeout_periods: 3.0
     attitude_limit_deg: 45.0

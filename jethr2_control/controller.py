@@ -176,6 +176,10 @@ PARAMETERS = (
               '[N/s]: fast, the feet hold their last angles meanwhile', 1.0, 1000.0),
     ParamSpec('failsafe_ramp_n_per_s', 40.0, 'per-fan thrust ramp-down rate of a failsafe [N/s]',
               1.0, 500.0),
+    ParamSpec('attitude_failsafe_ramp_n_per_s', 400.0, 'per-fan thrust ramp-down rate of the '
+              'attitude failsafe [N/s]: tilted beyond the limit the fans no longer carry the '
+              'robot (at full thrust, beyond 33 deg) and thrust only drives it sideways and '
+              'over, so it goes fast', 1.0, 10000.0),
     ParamSpec('imu_period_s', 0.004, 'nominal IMU sample period [s]', 0.0005, 0.1),
     ParamSpec('imu_timeout_periods', 3.0, 'IMU silence, in periods, that triggers the failsafe',
               1.0, 100.0),
@@ -310,6 +314,7 @@ class TvcController:
         self._feet_limited: tuple[bool, ...] = (False, False)
         self._trim_saturated = False
         self._failsafe_by_timer = False  # True once the watchdog drives the ramp-down
+        self._failsafe_ramp_n_per_s = self.config['failsafe_ramp_n_per_s']  # the current one's
         self._watchdog_last_ns = 0
 
     # -- requests ------------------------------------------------------------------
@@ -589,7 +594,7 @@ class TvcController:
 
     def _ramp_down_failsafe(self, dt: float) -> None:
         """The failsafe's thrust ramp; at zero thrust it disarms."""
-        self.thrust_n = ramp_down(self.thrust_n, self.config['failsafe_ramp_n_per_s'], dt)
+        self.thrust_n = ramp_down(self.thrust_n, self._failsafe_ramp_n_per_s, dt)
         if self.thrust_n == 0.0:
             self._set_phase(Phase.DISARMED, f'{self.status.reason}; thrust at zero, disarmed')
 
@@ -620,7 +625,8 @@ class TvcController:
             self.status.pitch_trim_n = 0.0
             self._failsafe_by_timer = False
 
-    def _enter_failsafe(self, reason: str) -> None:
+    def _enter_failsafe(self, reason: str, ramp_n_per_s: Optional[float] = None) -> None:
+        self._failsafe_ramp_n_per_s = ramp_n_per_s or self.config['failsafe_ramp_n_per_s']
         self.status.counters['failsafes'] += 1
         self.status.failsafe_reason = reason
         self._set_phase(Phase.FAILSAFE, f'failsafe: {reason}')
@@ -636,7 +642,8 @@ class TvcController:
         if held_s >= self.config['attitude_limit_time_s'] and self.status.phase in FLYING_PHASES:
             self._enter_failsafe(
                 f'attitude roll {math.degrees(roll):.1f} pitch {math.degrees(pitch):.1f} deg '
-                f'beyond {self.config["attitude_limit_deg"]} deg')
+                f'beyond {self.config["attitude_limit_deg"]} deg',
+                self.config['attitude_failsafe_ramp_n_per_s'])
 
     def _hovering_mission(self) -> bool:
         return self.config['mission'] == 'hover'

@@ -445,6 +445,25 @@ def test_the_watchdog_holds_the_last_feet_and_says_for_how_long(make):
     assert controller.check_watchdog(now + 3 * 10**9) is None  # disarmed: nothing to hold
 
 
+def test_a_robot_tilted_beyond_the_limit_loses_its_thrust_fast(make):
+    """Beyond the attitude limit the fans cannot carry the robot any more: its ramp is the
+    attitude failsafe's (400 N/s: from 48 N in 0.12 s), not the gentle one of an IMU loss."""
+    controller = armed(make(attitude_limit_time_s=0.0))
+    k = airborne(controller)
+    flying = controller.thrust_n
+    controller.update(sample(k, pitch=math.radians(50)), k * PERIOD_NS)
+    assert controller.status.phase == Phase.FAILSAFE
+    thrust = controller.thrust_n
+    controller.update(sample(k + 1, pitch=math.radians(55)), (k + 1) * PERIOD_NS)
+    assert controller.thrust_n == pytest.approx(thrust - 400.0 * 0.004)
+    steps = 2
+    while controller.status.phase == Phase.FAILSAFE:
+        controller.update(sample(k + steps, pitch=math.radians(60)), (k + steps) * PERIOD_NS)
+        steps += 1
+    assert controller.status.phase == Phase.DISARMED and controller.thrust_n == 0.0
+    assert steps * 0.004 <= flying / 400.0 + 0.01
+
+
 def test_landing_ramps_at_its_rate_then_says_landed(make):
     controller = armed(make(landing_ramp_n_per_s=100.0))
     k = airborne(controller)
@@ -462,7 +481,7 @@ def test_landing_ramps_at_its_rate_then_says_landed(make):
 
 def test_the_failsafe_ramp_by_samples_ends_disarmed_with_its_reason(make):
     controller = armed(make(attitude_limit_deg=30.0, attitude_limit_time_s=0.0,
-                            failsafe_ramp_n_per_s=100.0))
+                            attitude_failsafe_ramp_n_per_s=100.0))
     k = airborne(controller)
     controller.update(sample(k, roll=math.radians(40)), k * PERIOD_NS)
     thrust = controller.thrust_n
