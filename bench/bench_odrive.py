@@ -1,6 +1,8 @@
-"""ODrive figures: codec frames/s; odrive_bridge's CPU with 10 axes at 250 Hz (bridge as a
-process, emulated axes behind slcan on a pty); and the bus load the bridge computes for
-that traffic at 1 Mbit/s. Run: ./tasks bench odrive (figures: bench/README.md)."""
+"""ODrive figures: codec frames/s; odrive_bridge's CPU with 10 axes at 250 Hz, as a process
+with the emulated axes behind slcan on a pty, and on python-can's virtual bus (no slcan
+cost: the axes then run in the bridge's process, their thread's CPU taken out); and the bus
+load the bridge computes for that traffic at 1 Mbit/s.
+Run: ./tasks bench odrive (figures: bench/README.md)."""
 import math
 import os
 import signal
@@ -20,7 +22,12 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from std_srvs.srv import SetBool  # noqa: E402
 
 from jethr2_hw.odrive import cansimple as cs  # noqa: E402
-from jethr2_msgs_py import contract, qos  # noqa: E402
+from jethr2_hw.odrive.joints import load_joint_axes  # noqa: E402
+from jethr2_msgs_py import (  # noqa: E402
+    contract,
+    qos,
+    resources,  # noqa: E402
+)
 from jethr2_msgs_py.convert import joint_state_msg  # noqa: E402
 from jethr2_sim.emulators.odrive import OdriveEmulator  # noqa: E402
 from jethr2_sim.emulators.slcan import SlcanDevice  # noqa: E402
@@ -43,15 +50,51 @@ def cpu_seconds(pid):
     return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 
-def bridge_at_250_hz():
-    folder = tempfile.mkdtemp()
-    device = SlcanDevice(Path(folder) / 'can0')
-    emulator = OdriveEmulator(device, range(10))
+def thread_cpu_seconds(pid, thread):
+    fields = Path(f'/proc/{pid}/task/{thread}/stat').read_text().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
+def virtual_bridge(channel):
+    """The subprocess of the virtual-bus figure: the emulated axes on a python-can
+    `virtual` bus (in-process only) beside odrive_bridge's node; the emulator thread's id
+    goes to stdout, so that the bench can take its CPU out of the process's."""
+    import can
+
+    from jethr2_hw.odrive.node import main
+    emulator = OdriveEmulator(can.Bus(interface='virtual', channel=channel), range(10))
     emulator.start()
-    bridge = subprocess.Popen(
-        [sys.executable, '-m', 'jethr2_hw.odrive.node', '--ros-args', '-p', 'can_interface:=slcan',
-         '-p', f'can_channel:={device.pty.link}'], stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL)
+    print(emulator._thread.native_id, flush=True)
+    main(['--ros-args', '-p', 'can_interface:=virtual', '-p', f'can_channel:={channel}'])
+    emulator.stop()
+
+
+def bridge_at_250_hz(interface):
+    """odrive_bridge's CPU over RUN_S of commands to every axis at 250 Hz, each joint
+    swinging within its limits (a command beyond one is refused whole, and a refusal is
+    cheaper than a command). interface: 'slcan' (a process, the axes behind a pty) or
+    'virtual' (the axes in the bridge's process, their thread's CPU taken out)."""
+    folder = tempfile.mkdtemp()
+    device = emulator = None
+    if interface == 'slcan':
+        device = SlcanDevice(Path(folder) / 'can0')
+        emulator = OdriveEmulator(device, range(10))
+        emulator.start()
+        bridge = subprocess.Popen(
+            [sys.executable, '-m', 'jethr2_hw.odrive.node', '--ros-args',
+             '-p', 'can_interface:=slcan', '-p', f'can_channel:={device.pty.link}'],
+            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+        def cpu():
+            return cpu_seconds(bridge.pid)
+    else:
+        bridge = subprocess.Popen(
+            [sys.executable, __file__, '--virtual-bridge', f'bench{os.getpid()}'],
+            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+        emulator_thread = int(bridge.stdout.readline())
+
+        def cpu():
+            return cpu_seconds(bridge.pid) - thread_cpu_seconds(bridge.pid, emulator_thread)
     context = Context()
     rclpy.init(context=context)
     node = rclpy.create_node('bench', context=context)
@@ -62,6 +105,10 @@ def bridge_at_250_hz():
         {kv.key: kv.value for kv in s.values} for s in m.status if s.name == 'odrive_bridge: bus'), 10)
     commands = node.create_publisher(JointState, contract.TOPIC_JOINT_COMMANDS, qos.COMMANDS)
     enable = node.create_client(SetBool, contract.SERVICE_ODRIVE_ENABLE)
+    swings = {name: ((axis.limits[0] + axis.limits[1]) / 2,
+                     min(0.2, (axis.limits[1] - axis.limits[0]) / 4))
+              for name, axis in load_joint_axes(resources.config_path('joints.yaml'),
+                                                contract.JOINT_NAMES).items()}
     try:
         while not enable.service_is_ready():
             executor.spin_once(timeout_sec=0.1)
@@ -74,15 +121,16 @@ def bridge_at_250_hz():
                 break
             if time.monotonic() > deadline:
                 raise SystemExit(f'enable failed: {future.result().message}')
-        cpu_before, start = cpu_seconds(bridge.pid), time.monotonic()
+        cpu_before, start = cpu(), time.monotonic()
         next_send, loads_before = start, len(loads)
         while (t := time.monotonic() - start) < RUN_S:
             if time.monotonic() >= next_send:
-                angles = {name: 0.2 * math.sin(t) for name in contract.JOINT_NAMES}
+                angles = {name: centre + swing * math.sin(t)
+                          for name, (centre, swing) in swings.items()}
                 commands.publish(joint_state_msg(0, angles.keys(), position=angles.values()))
                 next_send += 1 / 250
             executor.spin_once(timeout_sec=0)
-        cpu = (cpu_seconds(bridge.pid) - cpu_before) / (time.monotonic() - start)
+        share = (cpu() - cpu_before) / (time.monotonic() - start)
         load = loads[-1] if len(loads) > loads_before else {}
     finally:
         bridge.send_signal(signal.SIGINT)
@@ -90,12 +138,18 @@ def bridge_at_250_hz():
         executor.shutdown()
         node.destroy_node()
         context.try_shutdown()
-        emulator.stop()
-        device.shutdown()
-    print(f'odrive_bridge, 10 axes at 250 Hz over slcan: {100 * cpu:.0f} % of a core '
-          f'(slcan over a pty: each frame a text line; socketcan on the robot costs less)')
-    print(f'bus load the bridge computes at 1 Mbit/s: {load.get("bus_load_typical_pct")} % typical, '
-          f'{load.get("bus_load_worst_pct")} % worst case, {load.get("frames_per_s")} frames/s')
+        if emulator is not None:
+            emulator.stop()
+            device.shutdown()
+    where = ('over slcan (a pty: each frame a text line; socketcan on the robot costs less)'
+             if interface == 'slcan' else 'on the virtual bus, the emulated axes\' thread taken out')
+    print(f'odrive_bridge, 10 axes at 250 Hz {where}: {100 * share:.0f} % of a core')
+    print(f'  bus load the bridge computes at 1 Mbit/s: {load.get("bus_load_typical_pct")} % '
+          f'typical, {load.get("bus_load_worst_pct")} % worst case, {load.get("frames_per_s")} '
+          f'frames/s; commands refused: {load.get("rejected_commands", "?")}')
+
+
+def reference_load():
     traffic = {8: 10 * 2 * 250 + 10 * 10}
     print(f'reference arithmetic for 5000 + 100 frames/s: '
           f'{100 * cs.bus_load(traffic, 1e6, "typical"):.1f} % typical, '
@@ -103,5 +157,10 @@ def bridge_at_250_hz():
 
 
 if __name__ == '__main__':
-    codec()
-    bridge_at_250_hz()
+    if sys.argv[1:2] == ['--virtual-bridge']:
+        virtual_bridge(sys.argv[2])
+    else:
+        codec()
+        bridge_at_250_hz('slcan')
+        bridge_at_250_hz('virtual')
+        reference_load()

@@ -29,6 +29,7 @@ from jethr2_msgs_py.ros_node import (
     LEVELS,
     LeanNode,
     TakenByOwner,
+    Throttled,
     declare_parameters,
     diagnostic_array,
     run_node,
@@ -56,8 +57,10 @@ class TvcControllerNode(LeanNode):
         self._last_phase = None
         self.rejected = {'imu_wrong_frame': 0, 'joint_states_rejected': 0}
         # a logger per kind of refused sample, so that one kind's throttle hides no other
-        self._refusal_loggers = {kind: self.get_logger().get_child(kind.value)
+        self._refusal_loggers = {kind: Throttled(self.get_logger().get_child(kind.value))
                                  for kind in Refusal}
+        self._wrong_frame_log = Throttled(self.get_logger())
+        self._joint_states_log = Throttled(self.get_logger())
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)  # gaps in wall time, on sim time too
         self.imu_gaps = ArrivalGaps()
 
@@ -128,13 +131,12 @@ class TvcControllerNode(LeanNode):
         frame = self.controller.config['imu_frame_id']  # rebuilt on every parameter change
         if frame and msg.header.frame_id != frame:
             self.rejected['imu_wrong_frame'] += 1
-            self.get_logger().warn(f'IMU sample in frame {msg.header.frame_id!r}, not {frame!r}: '
-                                   'dropped', throttle_duration_sec=1.0)
+            self._wrong_frame_log.warn(f'IMU sample in frame {msg.header.frame_id!r}, not '
+                                       f'{frame!r}: dropped')
             return
         result = self.controller.update(imu_from_msg(msg), self._now_ns())
         if isinstance(result, Refused):
-            self._refusal_loggers[result.kind].warn(f'{result.reason}: dropped',
-                                                    throttle_duration_sec=1.0)
+            self._refusal_loggers[result.kind].warn(f'{result.reason}: dropped')
         else:
             self.publish(result)
             # the watchdog fires only after a period without an accepted sample: ticking
@@ -153,7 +155,7 @@ class TvcControllerNode(LeanNode):
                 raise CommandError('no joint in it')
         except CommandError as error:
             self.rejected['joint_states_rejected'] += 1
-            self.get_logger().warn(f'joint_states dropped: {error}', throttle_duration_sec=1.0)
+            self._joint_states_log.warn(f'joint_states dropped: {error}')
             return
         efforts = dict(zip(msg.name, msg.effort)) if len(msg.effort) == len(msg.name) else {}
         ankles = tuple(efforts.get(f'{leg}_ankle_pitch', math.nan) for leg in contract.LEGS)

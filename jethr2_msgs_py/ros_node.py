@@ -2,6 +2,7 @@
 with descriptors and ranges, diagnostics messages, and the main() of the ROS 2 examples."""
 import copy
 import gc
+import math
 import os
 import signal
 import sys
@@ -77,6 +78,38 @@ def declare_parameters(node, specs, read_only=True):
         return SetParametersResult(successful=True)
     node.add_on_set_parameters_callback(check)
     return values
+
+
+class Throttled:
+    """A logger that says a thing at most once per period_s, and how often it kept quiet.
+    rclpy's own throttle decides only after it has built the caller's identity (inspect,
+    realpath): 0.56 ms a suppressed call here, which a stream of bad input at 250 Hz made
+    14 % of a core. One per kind of message, as rclpy's is one per call site."""
+
+    def __init__(self, logger, period_s=1.0, clock=time.monotonic):
+        self.logger, self.period_s, self._clock = logger, period_s, clock
+        self._next_s = -math.inf
+        self._quiet = 0
+
+    # one call of rclpy's logger per severity: it refuses one call site that changes it
+    def warn(self, message):
+        if (message := self._due(message)) is not None:
+            self.logger.warn(message)
+
+    def error(self, message):
+        if (message := self._due(message)) is not None:
+            self.logger.error(message)
+
+    def _due(self, message):
+        """message, with how often it kept quiet, if it is time to say it; else None."""
+        now = self._clock()
+        if now < self._next_s:
+            self._quiet += 1
+            return None
+        if self._quiet:
+            message += f' ({self._quiet} more like it in the last {self.period_s:g} s)'
+        self._next_s, self._quiet = now + self.period_s, 0
+        return message
 
 
 def _each_thread(apply):

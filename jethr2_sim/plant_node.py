@@ -26,7 +26,13 @@ from jethr2_msgs_py.convert import (
 )
 from jethr2_msgs_py.params import ParamSpec
 from jethr2_msgs_py.robot_model import load_postures
-from jethr2_msgs_py.ros_node import LeanNode, declare_parameters, diagnostic_array, run_node
+from jethr2_msgs_py.ros_node import (
+    LeanNode,
+    Throttled,
+    declare_parameters,
+    diagnostic_array,
+    run_node,
+)
 from jethr2_msgs_py.samples import CommandError
 from jethr2_sim.pacing import MODES, Action, Pacer
 from jethr2_sim.physics import PLANT_PARAMETERS, JetHR2Physics, plant_config
@@ -72,6 +78,9 @@ class SimPlantNode(LeanNode):
         self.emergency_stop = False
         self.counters = {'steps': 0, 'rejected_joint_commands': 0, 'rejected_fan_commands': 0,
                          'imu_samples_withheld': 0}
+        self._rejected_logs = {topic: Throttled(self.get_logger())
+                               for topic in ('joint_commands', 'fan_commands')}
+        self._lockstep_log = Throttled(self.get_logger(), 5.0)
         self.pacer = Pacer(values['pacing'], self.physics.imu_period_ns,
                            round(values['lockstep_resend_s'] * 1e9),
                            round(values['lockstep_timeout_s'] * 1e9))
@@ -143,8 +152,7 @@ class SimPlantNode(LeanNode):
 
     def _reject(self, counter, topic, error):
         self.counters[counter] += 1
-        self.get_logger().error(f'{topic} rejected, not applied: {error}',
-                                throttle_duration_sec=1.0)
+        self._rejected_logs[topic].error(f'{topic} rejected, not applied: {error}')
 
     def _answer(self, topic, msg):
         if self.pacer.answer(topic, ns_from_time(msg.header.stamp)):
@@ -178,11 +186,10 @@ class SimPlantNode(LeanNode):
                 self._publish(self._last_sample, resend=True)
                 return
             if action is Action.STEP_UNANSWERED:
-                self.get_logger().warn(
+                self._lockstep_log.warn(
                     f'lockstep: no answer to the sample at '
                     f'{self.pacer.awaiting_stamp_ns * 1e-9:.3f} s within '
-                    f'{self.values["lockstep_timeout_s"]} s; stepping anyway',
-                    throttle_duration_sec=5.0)
+                    f'{self.values["lockstep_timeout_s"]} s; stepping anyway')
             self.step_and_publish()
             if self._wall_ns() >= deadline_ns:
                 return

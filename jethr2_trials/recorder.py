@@ -21,6 +21,7 @@ from jethr2_msgs_py.params import ParamSpec
 from jethr2_msgs_py.ros_node import (
     LeanNode,
     TakenByOwner,
+    Throttled,
     declare_parameters,
     diagnostic_array,
     run_node,
@@ -78,6 +79,7 @@ class TrialRecorderNode(LeanNode):
             relative = topic.lstrip('/')
             self.wanted[resolved] = contract.RECORDED_TOPICS.get(relative)
         self.counts = {}
+        self._not_written_log = Throttled(self.get_logger())
         self._recorded = {}
         self._taken = TakenByOwner()
         self._last_take = (time.time_ns(), self.get_clock().now().nanoseconds)
@@ -130,8 +132,7 @@ class TrialRecorderNode(LeanNode):
             counts['written'] += 1
         except Exception as error:  # a full disk must not end the recording of the rest
             counts['dropped'] += 1
-            self.get_logger().error(f'{topic}: message not written: {error}',
-                                    throttle_duration_sec=1.0)
+            self._not_written_log.error(f'{topic}: message not written: {error}')
 
     def publish_diagnostics(self):
         statuses = []

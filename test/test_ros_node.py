@@ -21,7 +21,7 @@ from sensor_msgs.msg import Imu
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 
-from jethr2_msgs_py.ros_node import LeanNode, endpoint_problems
+from jethr2_msgs_py.ros_node import LeanNode, Throttled, endpoint_problems
 
 RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 BEST_EFFORT = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
@@ -150,3 +150,20 @@ def test_a_node_process_takes_its_scheduling_parameters(tmp_path, mask, cpus):
     finally:
         node.send_signal(signal.SIGINT)
         assert node.wait(timeout=30) == 0
+
+
+def test_a_throttled_logger_says_a_thing_once_a_period_and_how_often_it_kept_quiet():
+    said, now = [], [0.0]
+    logger = type('Logger', (), {'warn': lambda self, m: said.append(('warn', m)),
+                                 'error': lambda self, m: said.append(('error', m))})()
+    log = Throttled(logger, 1.0, clock=lambda: now[0])
+    log.warn('bad sample')
+    for now[0] in (0.1, 0.5, 0.99):
+        log.error('bad sample')
+    assert said == [('warn', 'bad sample')]
+    now[0] = 1.0
+    log.error('bad sample')
+    now[0] = 2.5
+    log.warn('bad sample')
+    assert said[1:] == [('error', 'bad sample (3 more like it in the last 1 s)'),
+                        ('warn', 'bad sample')]

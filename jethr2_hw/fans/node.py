@@ -20,7 +20,13 @@ from jethr2_hw.links import SerialLink
 from jethr2_msgs_py import contract, qos, resources
 from jethr2_msgs_py.convert import JointStateWriter, named_values, time_from_ns
 from jethr2_msgs_py.params import ParamSpec
-from jethr2_msgs_py.ros_node import LeanNode, declare_parameters, diagnostic_array, run_node
+from jethr2_msgs_py.ros_node import (
+    LeanNode,
+    Throttled,
+    declare_parameters,
+    diagnostic_array,
+    run_node,
+)
 from jethr2_msgs_py.samples import CommandError
 
 PARAMETERS = (
@@ -74,6 +80,8 @@ class FanBridgeNode(LeanNode):
                                 self.values['failsafe_ramp_n_per_s'],
                                 self.values['slew_limit_n_per_s'])
         self.rejected = 0
+        self._rejected_log = Throttled(self.get_logger())
+        self._battery_log = Throttled(self.get_logger())
         self.rejected_battery = 0
         self.output = {}
         # the serial link's thread reports a lost or replugged device: one at a time
@@ -132,7 +140,7 @@ class FanBridgeNode(LeanNode):
                 self.safety.command(named_values(msg, 'effort', contract.FAN_NAMES), self._now())
         except CommandError as error:
             self.rejected += 1
-            self.get_logger().error(f'fan_commands rejected: {error}', throttle_duration_sec=1.0)
+            self._rejected_log.error(f'fan_commands rejected: {error}')
             return
         if self.values['output_on_command']:
             self.write_output()
@@ -156,8 +164,8 @@ class FanBridgeNode(LeanNode):
         low, high = (reference * f for f in PLAUSIBLE_BATTERY_FRACTION)
         if not low <= msg.voltage <= high:  # False for NaN too
             self.rejected_battery += 1
-            self.get_logger().warn(f'fan_battery {msg.voltage} V refused: outside [{low:.1f}, '
-                                   f'{high:.1f}] V', throttle_duration_sec=1.0)
+            self._battery_log.warn(f'fan_battery {msg.voltage} V refused: outside [{low:.1f}, '
+                                   f'{high:.1f}] V')
             return
         self.safety.battery_voltage_v = msg.voltage
 

@@ -28,7 +28,13 @@ from jethr2_hw.odrive.joints import load_joint_axes
 from jethr2_msgs_py import contract, qos, resources
 from jethr2_msgs_py.convert import joint_state_msg, named_values, time_from_ns
 from jethr2_msgs_py.params import ParamSpec
-from jethr2_msgs_py.ros_node import LeanNode, declare_parameters, diagnostic_array, run_node
+from jethr2_msgs_py.ros_node import (
+    LeanNode,
+    Throttled,
+    declare_parameters,
+    diagnostic_array,
+    run_node,
+)
 from jethr2_msgs_py.samples import CommandError
 
 # udp_multicast is left out on purpose: it sends beyond this machine.
@@ -70,6 +76,8 @@ class OdriveBridgeNode(LeanNode):
         self.book = AxisBook(self.axes, self.values['firmware'], self.values['heartbeat_timeout'])
         self.emergency_stop = False
         self.rejected = 0
+        self._rejected_log = Throttled(self.get_logger())
+        self._send_failed_log = Throttled(self.get_logger())
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.joint_pub = self.create_publisher(JointState, contract.TOPIC_JOINT_STATES,
                                                qos.PUBLISH)
@@ -126,8 +134,7 @@ class OdriveBridgeNode(LeanNode):
                           is_remote_frame=rtr)
         if not self.link.write(msg):
             if self.link.connected:  # a lost bus is reported once, by on_link_state
-                self.get_logger().error(f'CAN send failed: {self.link.last_send_error}',
-                                        throttle_duration_sec=1.0)
+                self._send_failed_log.error(f'CAN send failed: {self.link.last_send_error}')
             return False
         self.book.count_frame(len(data), time.monotonic())
         return True
@@ -149,8 +156,7 @@ class OdriveBridgeNode(LeanNode):
                     raise CommandError(f'{name} = {angle:.4f} rad is outside [{low:.4f}, {high:.4f}]')
         except CommandError as error:
             self.rejected += 1
-            self.get_logger().error(f'joint_commands rejected, nothing sent: {error}',
-                                    throttle_duration_sec=1.0)
+            self._rejected_log.error(f'joint_commands rejected, nothing sent: {error}')
             return
         if self.emergency_stop:
             return
