@@ -78,17 +78,18 @@ class TvcControllerNode(LeanNode):
         self.parameters_pub = self.create_publisher(
             DiagnosticArray, contract.TOPIC_CONTROLLER_PARAMETERS, qos.LATCHED)
         self.publish_parameters()
-        # Range readings and joint states are taken when they are needed: before each IMU
-        # sample's step (a reading and the sample that fuses it may arrive together), on
-        # the watchdog's ticks while no sample comes, before arming and the diagnostics.
-        # Waking the executor for each of them cost the node more than its control step.
+        # Range readings and joint states are taken when they are needed: with each IMU
+        # sample (the readings before its step, which fuses them; the joint states, which
+        # no step's commands need, after), on the watchdog's ticks while no sample comes,
+        # before arming and the diagnostics. Waking the executor for each of them cost
+        # the node more than its control step.
         taken = TakenByOwner()
-        self._sensors = (
-            (self.create_subscription(Range, contract.TOPIC_RANGE, self.on_range,
-                                      qos.RANGE_SUBSCRIBE, callback_group=taken), self.on_range),
-            (self.create_subscription(JointState, contract.TOPIC_JOINT_STATES,
-                                      self.on_joint_states, qos.STATES_SUBSCRIBE,
-                                      callback_group=taken), self.on_joint_states))
+        self._range_sub = self.create_subscription(
+            Range, contract.TOPIC_RANGE, self.on_range, qos.RANGE_SUBSCRIBE,
+            callback_group=taken)
+        self._joint_states_sub = self.create_subscription(
+            JointState, contract.TOPIC_JOINT_STATES, self.on_joint_states,
+            qos.STATES_SUBSCRIBE, callback_group=taken)
         self._imu_sub = self.create_subscription(
             Imu, contract.TOPIC_IMU, self.on_imu, qos.SENSOR_SUBSCRIBE)
         self.create_subscription(
@@ -121,13 +122,22 @@ class TvcControllerNode(LeanNode):
     # -- inputs --------------------------------------------------------------------
     def take_sensors(self):
         """The range readings and joint states that have arrived, in that order."""
-        for subscription, handle in self._sensors:
-            for msg, _ in take_pending(subscription):
-                handle(msg)
+        self._take(self._range_sub)
+        self._take(self._joint_states_sub)
+
+    @staticmethod
+    def _take(subscription):
+        for msg, _ in take_pending(subscription):
+            subscription.callback(msg)
 
     def on_imu(self, msg):
         self.imu_gaps.arrived(self._wall.now().nanoseconds)
-        self.take_sensors()
+        self._take(self._range_sub)
+        self._step(msg)
+        self._take(self._joint_states_sub)
+        self._log_phase()
+
+    def _step(self, msg):
         frame = self.controller.config['imu_frame_id']  # rebuilt on every parameter change
         if frame and msg.header.frame_id != frame:
             self.rejected['imu_wrong_frame'] += 1
@@ -142,7 +152,6 @@ class TvcControllerNode(LeanNode):
             # the watchdog fires only after a period without an accepted sample: ticking
             # beside a flowing IMU it doubled the node's wake-ups
             self._watchdog.reset()
-        self._log_phase()
 
     def on_range(self, msg):
         """REP-117: +-inf and NaN are no reading; the estimate counts them."""
