@@ -117,7 +117,10 @@ def _each_thread(apply):
     what their parent has). None when done, else why not."""
     try:
         for thread in os.listdir('/proc/self/task'):
-            apply(int(thread))
+            try:
+                apply(int(thread))
+            except ProcessLookupError:
+                pass  # it ended meanwhile
     except OSError as error:
         return str(error)
     return None
