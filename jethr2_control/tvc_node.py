@@ -182,8 +182,7 @@ class TvcControllerNode(LeanNode):
         # rclpy runs a due timer before a ready subscription: after this process was kept
         # off the CPU, a sample may wait behind this tick. It is the silence of the IMU that
         # counts, not this node's.
-        for msg, _ in take_pending(self._imu_sub):
-            self.on_imu(msg)
+        self._take(self._imu_sub)
         self.take_sensors()  # it ticks only while no IMU sample comes
         commands = self.controller.check_watchdog(self._now_ns())
         if commands is not None:
