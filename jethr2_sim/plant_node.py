@@ -79,7 +79,8 @@ class SimPlantNode(LeanNode):
         self.counters = {'steps': 0, 'rejected_joint_commands': 0, 'rejected_fan_commands': 0,
                          'imu_samples_withheld': 0}
         self._rejected_logs = {topic: Throttled(self.get_logger())
-                               for topic in ('joint_commands', 'fan_commands')}
+                               for topic in (contract.TOPIC_JOINT_COMMANDS,
+                                             contract.TOPIC_FAN_COMMANDS)}
         self._lockstep_log = Throttled(self.get_logger(), 5.0)
         self.pacer = Pacer(values['pacing'], self.physics.imu_period_ns,
                            round(values['lockstep_resend_s'] * 1e9),
@@ -131,7 +132,7 @@ class SimPlantNode(LeanNode):
                     raise CommandError(
                         f'{name} = {target:.4f} rad is outside [{low:.4f}, {high:.4f}]')
         except CommandError as error:
-            self._reject('rejected_joint_commands', 'joint_commands', error)
+            self._reject('rejected_joint_commands', contract.TOPIC_JOINT_COMMANDS, error)
             return
         self.physics.set_joint_targets(targets)
         self._answer(contract.TOPIC_JOINT_COMMANDS, msg)
@@ -144,7 +145,7 @@ class SimPlantNode(LeanNode):
                 if not 0.0 <= thrust <= limit:
                     raise CommandError(f'{name} thrust {thrust:.2f} N is outside [0, {limit}] N')
         except CommandError as error:
-            self._reject('rejected_fan_commands', 'fan_commands', error)
+            self._reject('rejected_fan_commands', contract.TOPIC_FAN_COMMANDS, error)
             return
         if not self.emergency_stop:
             self.physics.set_fan_commands(thrusts)
