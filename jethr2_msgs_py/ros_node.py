@@ -189,14 +189,14 @@ def endpoint_problems(node):
             (node.publishers, node.get_subscriptions_info_by_topic, True),
             (node.subscriptions, node.get_publishers_info_by_topic, False)):
         for endpoint in endpoints:
+            mine = comparable_qos(endpoint.qos_profile)
             for peer in peers_of(endpoint.topic_name):
                 if peer.node_name == UNKNOWN_NODE_NAME:  # its node is not discovered yet
                     continue
                 if peer.topic_type != type_name(endpoint.msg_type):
                     problem = f'{peer.topic_type}, not {type_name(endpoint.msg_type)}'
                 else:
-                    mine, theirs = (comparable_qos(endpoint.qos_profile),
-                                    comparable_qos(peer.qos_profile))
+                    theirs = comparable_qos(peer.qos_profile)
                     compatibility, reason = qos_check_compatible(
                         *((mine, theirs) if mine_publishes else (theirs, mine)))
                     if compatibility != QoSCompatibility.ERROR:
