@@ -32,6 +32,7 @@ os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from proc_cpu import cpu_seconds  # noqa: E402  (bench/, beside this script)
 from rclpy.context import Context  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from sensor_msgs.msg import Imu, JointState  # noqa: E402
@@ -93,11 +94,6 @@ def print_profiles():
         print(f'--- {path.stem}: {total} samples; the ten largest own shares')
         for leaf, count in sorted(own.items(), key=lambda item: -item[1])[:10]:
             print(f'  {100 * count / total:5.1f} %  {leaf}')
-
-
-def cpu_seconds(pid):
-    fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 
 def summary(name, values_ms):

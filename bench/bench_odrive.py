@@ -16,6 +16,7 @@ os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 
 import rclpy  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from proc_cpu import cpu_seconds  # noqa: E402  (bench/, beside this script)
 from rclpy.context import Context  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
@@ -43,16 +44,6 @@ def codec():
         cs.decode_set_input_pos(data)
     rate = FRAMES / (time.perf_counter() - start)
     print(f'CAN Simple codec: {rate:.0f} Set_Input_Pos frames/s encoded and decoded')
-
-
-def cpu_seconds(pid):
-    fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
-
-
-def thread_cpu_seconds(pid, thread):
-    fields = Path(f'/proc/{pid}/task/{thread}/stat').read_text().rsplit(')', 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 
 def virtual_bridge(channel):
@@ -94,7 +85,7 @@ def bridge_at_250_hz(interface):
         emulator_thread = int(bridge.stdout.readline())
 
         def cpu():
-            return cpu_seconds(bridge.pid) - thread_cpu_seconds(bridge.pid, emulator_thread)
+            return cpu_seconds(bridge.pid) - cpu_seconds(bridge.pid, emulator_thread)
     context = Context()
     rclpy.init(context=context)
     node = rclpy.create_node('bench', context=context)
