@@ -13,6 +13,7 @@ Fans have first-order spool-up lag and a rotor reaction torque about their axis.
 """
 from __future__ import annotations
 
+import functools
 import math
 import tempfile
 import xml.etree.ElementTree as ET
@@ -27,7 +28,7 @@ import pybullet
 from jethr2_msgs_py import contract
 from jethr2_msgs_py.params import ParamSpec, defaults
 from jethr2_msgs_py.robot_model import RobotModel
-from jethr2_msgs_py.rotations import quaternion_from_euler, quaternion_multiply, rotation_matrix
+from jethr2_msgs_py.rotations import quaternion_from_euler, quaternion_multiply, rotate, rotation_matrix
 from jethr2_msgs_py.samples import BodyState, ImuSample, rep117_range
 
 GRAVITY = 9.81
@@ -244,9 +245,9 @@ class JetHR2Physics:
                              lateralFriction=cfg.foot_friction)
         self._fan_link_indices = [self.link_index[name] for name in contract.FAN_NAMES]
         tilt = math.radians(cfg.foot_fan_tilt_deg)
-        self._thrust_axis = {name: np.array([0.0, 0.0, 1.0]) for name in contract.FAN_NAMES}
+        self._thrust_axis = {name: (0.0, 0.0, 1.0) for name in contract.FAN_NAMES}
         for name in (contract.LEFT_FOOT_FAN, contract.RIGHT_FOOT_FAN):
-            self._thrust_axis[name] = np.array([math.sin(tilt), 0.0, math.cos(tilt)])
+            self._thrust_axis[name] = (math.sin(tilt), 0.0, math.cos(tilt))
         dyn = p.getDynamicsInfo(self.robot, -1)
         self._base_inertial_pos, self._base_inertial_orn = dyn[3], dyn[4]
 
@@ -343,15 +344,14 @@ class JetHR2Physics:
         self._apply_due_targets()
         thrusts = self.fans.step(self.fan_commands, self.dt)
         links = p.getLinkStates(self.robot, self._fan_link_indices, computeForwardKinematics=True)
-        for (name, thrust), link in zip(thrusts.items(), links):
-            index = self.link_index[name]
+        for (name, thrust), link, index in zip(thrusts.items(), links, self._fan_link_indices):
             pos, orn = link[4:6]
-            axis = rotation_matrix(orn) @ self._thrust_axis[name]
-            p.applyExternalForce(self.robot, index, (axis * thrust).tolist(), pos,
+            ax, ay, az = rotate(orn, self._thrust_axis[name])
+            p.applyExternalForce(self.robot, index, (ax * thrust, ay * thrust, az * thrust), pos,
                                  pybullet.WORLD_FRAME)
             reaction = -cfg.fan_spin_direction[name] * cfg.fan_reaction_torque_m * thrust
             # Torques are free vectors: applied to the base they act on the whole body.
-            p.applyExternalTorque(self.robot, -1, (axis * reaction).tolist(),
+            p.applyExternalTorque(self.robot, -1, (ax * reaction, ay * reaction, az * reaction),
                                   pybullet.WORLD_FRAME)
         p.stepSimulation()
         self.time_ns += round(self.dt * 1e9)
@@ -450,8 +450,7 @@ class _ClientBound:
         self._client = client
 
     def __getattr__(self, name: str) -> Callable[..., Any]:
-        function = getattr(pybullet, name)
-
-        def bound(*args: Any, **kwargs: Any) -> Any:
-            return function(*args, physicsClientId=self._client, **kwargs)
+        # bound once: __getattr__ runs only for a name the instance does not hold yet
+        bound = functools.partial(getattr(pybullet, name), physicsClientId=self._client)
+        setattr(self, name, bound)
         return bound

@@ -7,7 +7,7 @@ import pytest
 
 from jethr2_msgs_py import contract, resources
 from jethr2_msgs_py.params import defaults
-from jethr2_msgs_py.rotations import euler_from_quaternion, quaternion_from_euler
+from jethr2_msgs_py.rotations import euler_from_quaternion, quaternion_from_euler, rotation_matrix
 from jethr2_sim.physics import (
     BUILDS,
     PLANT_PARAMETERS,
@@ -85,6 +85,28 @@ def test_equal_thrust_lifts_off_and_the_com_offset_dives(physics):
         assert body.position[2] > z0 + 0.02
         pitches.append(euler_from_quaternion(body.orientation)[1])
     assert 0 < pitches[0] < pitches[1]
+
+
+def test_a_tilted_foot_fan_axis_leans_only_the_foot_fans_thrust(physics):
+    """foot_fan_tilt_deg leans the foot fans' thrust axis about the foot's y axis by that
+    angle; the waist fans push along their own axis. Each fan's force is its thrust."""
+    sim = physics(foot_fan_tilt_deg=10.0, **QUIET)
+    sim.set_fan_commands({name: 30.0 for name in contract.FAN_NAMES})
+    run(sim, 0.1)
+    applied = []
+    sim._p.applyExternalForce = lambda body, link, force, pos, frame: applied.append(
+        (link, np.array(force)))
+    sim.step()
+    by_link = {link: force for link, force in applied[-len(contract.FAN_NAMES):]}
+    thrusts = sim.fan_thrusts()
+    for name in contract.FAN_NAMES:
+        force = by_link[sim.link_index[name]]
+        _, orientation = sim.link_pose(name)
+        local = np.array(rotation_matrix(orientation)).T @ force
+        tilt = 10.0 if name in (contract.LEFT_FOOT_FAN, contract.RIGHT_FOOT_FAN) else 0.0
+        assert np.linalg.norm(force) == pytest.approx(thrusts[name], rel=0.01)
+        assert math.degrees(math.atan2(local[0], local[2])) == pytest.approx(tilt, abs=0.05)
+        assert local[1] == pytest.approx(0.0, abs=1e-3 * thrusts[name])  # pose read a step on
 
 
 def test_ankle_error_makes_the_robot_spin(physics):
