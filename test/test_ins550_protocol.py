@@ -479,20 +479,27 @@ def test_covariances_exactly():
 
 
 def test_device_clock_exact_values():
-    clock = protocol.DeviceClock(gain=0.5, max_slew_ns=1000, jump_ns=10_000)
-    assert clock.stamp(1.0, 5_000_000_000) == 5_000_000_000  # offset 4 s
-    # 800 ns later by the host than the device: half of it, within the slew
-    assert clock.stamp(1.000001, 5_000_001_800) == 5_000_001_400
-    assert clock.offset_ns == 4_000_000_400
-    # 3000 ns: half is 1500, slewed to 1000
-    assert clock.stamp(1.000002, 5_000_005_400) == 5_000_003_400
-    # a host 10 us off the filter: not yet a jump; one more ns is
-    assert clock.stamp(1.000003, 4_000_001_400 + 1_000_003_000 + 10_000) == 5_000_005_400
-    assert clock.resets == 0
-    clock.stamp(1.000004, 4_000_002_400 + 1_000_004_000 + 10_001)
-    assert clock.resets == 1 and clock.offset_ns == 4_000_002_400 + 10_001
+    clock = protocol.DeviceClock(window_frames=3, max_slew_ns=1000, jump_ns=10_000)
+
+    def stamp(k, delay_ns):
+        """Frame k, 1 ms apart, arriving delay_ns after the 4 s the clocks are apart."""
+        return clock.stamp(1.0 + k * 0.001, 5_000_000_000 + k * 1_000_000 + delay_ns) \
+            - (5_000_000_000 + k * 1_000_000)
+
+    # the first window follows the least delay at once: 300, then 100 ns
+    assert [stamp(0, 300), stamp(1, 100), stamp(2, 200)] == [300, 100, 100]
+    # after it, by at most the slew a frame, towards the least of the last three
+    assert stamp(3, -3_000) == -900
+    assert [stamp(4, 5_000), stamp(5, 5_000)] == [-1_900, -2_900]
+    assert stamp(6, 5_000) == -1_900  # the early frame left the window: the least is 5000
+    assert clock.offset_ns == 4_000_000_000 - 1_900 and clock.resets == 0
+    # a host 10 us off the mapping is not yet a jump; one more ns is
+    stamp(7, -1_900 + 10_000)
+    assert clock.resets == 0 and clock.offset_ns == 4_000_000_000 - 900
+    stamp(8, -900 + 10_001)
+    assert clock.resets == 1 and clock.offset_ns == 4_000_000_000 - 900 + 10_001
     clock.reset()
-    assert clock.offset_ns is None  # the next stamp starts the filter again
+    assert clock.offset_ns is None  # the next stamp starts again
     assert clock.stamp(0.5, 6_000_000_000) == 6_000_000_000 and clock.resets == 1
     assert clock.stamp(0.5, 6_000_000_100) == 6_000_000_100 and clock.resets == 2  # repeated
     assert clock.monotonic(6_000_000_050) == 6_000_000_101
@@ -500,15 +507,65 @@ def test_device_clock_exact_values():
 
 
 def test_device_clock_defaults_and_equal_stamps():
-    clock = protocol.DeviceClock()  # the driver's: gain 0.01, slew 10 us, jump 1 s
+    clock = protocol.DeviceClock()  # the driver's: a 250-frame window, slew 10 us, jump 1 s
     clock.stamp(1.0, 5_000_000_000)
-    clock.stamp(1.004, 5_004_100_000)  # 100 us late: 1 us of it
-    assert clock.offset_ns == 4_000_001_000
-    clock.stamp(1.008, 5_010_001_000)  # 2 ms late: slewed to 10 us
-    assert clock.offset_ns == 4_000_011_000
-    clock.stamp(1.012, 1_012_000_000 + 4_000_011_000 + 1_000_000_000)  # 1 s off: not a jump
-    assert clock.resets == 0 and clock.offset_ns == 4_000_021_000
-    clock.stamp(1.016, 1_016_000_000 + 4_000_021_000 + 1_000_000_001)  # beyond 1 s: a jump
+    for k in range(1, 250):
+        clock.stamp(1.0 + k * 0.004, 5_000_000_000 + k * 4_000_000 + 100_000)  # 100 us late
+    assert clock.offset_ns == 4_000_000_000  # the least delay of the first window
+    clock.stamp(1.0 + 250 * 0.004, 5_000_000_000 + 250 * 4_000_000 + 100_000)
+    assert clock.offset_ns == 4_000_010_000  # the early frame left: slewed 10 us up
+    clock.stamp(2.004, 2_004_000_000 + clock.offset_ns + 1_000_000_000)  # 1 s off: not a jump
+    assert clock.resets == 0
+    clock.stamp(2.008, 2_008_000_000 + clock.offset_ns + 1_000_000_001)  # beyond 1 s: a jump
     assert clock.resets == 1
     last = clock.last_stamp_ns
     assert clock.monotonic(last) == last + 1  # an equal stamp is moved on too
+
+
+def _frames(count, start_host_ns=7_000_000_000, period_ns=4_000_000):
+    """(device time s, host send time ns) of a stream that starts at device time 100 s."""
+    return [(100 + k * period_ns * 1e-9, start_host_ns + k * period_ns) for k in range(count)]
+
+
+def test_device_clock_takes_a_backlog_at_start_for_what_it_is():
+    """The port held 0.4 s of frames before the driver opened it: they come in one read.
+    From the end of the backlog on the stamps sit at the frames' send times plus the least
+    delay (0.2 ms) and the least jitter seen so far, not 0.4 s late; after the first window,
+    within 20 us."""
+    clock = protocol.DeviceClock()
+    rng = np.random.default_rng(1)
+    frames = _frames(2000)
+    backlog = 100
+    read_at = frames[backlog][1] + 200_000
+    errors = []
+    for k, (device_s, sent_ns) in enumerate(frames):
+        arrived = read_at if k < backlog else sent_ns + 200_000 + int(rng.exponential(1e6))
+        errors.append(clock.stamp(device_s, arrived) - sent_ns)
+    errors = np.array(errors) - 200_000  # ns
+    assert np.abs(errors[backlog + 10:]).max() < 1_000_000
+    assert np.abs(errors[clock.window_frames:]).max() < 20_000
+    assert (np.diff([clock.stamp(*f) for f in _frames(3, read_at + 10**9)]) > 0).all()
+
+
+def test_device_clock_a_stalled_host_moves_no_stamp():
+    """A reader kept off the CPU for 300 ms gets the frames of that time in one burst: their
+    stamps keep the device's spacing."""
+    clock = protocol.DeviceClock()
+    stamps = []
+    for k, (device_s, sent_ns) in enumerate(_frames(1500)):
+        arrived = sent_ns + 500_000
+        if 1000 <= k < 1075:
+            arrived = _frames(1075)[-1][1] + 500_000
+        stamps.append(clock.stamp(device_s, arrived))
+    assert np.abs(np.diff(stamps) - 4_000_000).max() < 20_000
+
+
+def test_device_clock_follows_a_drifting_device_clock():
+    """A device clock 100 ppm slow against the host's: the mapping follows it within a
+    slew step's worth of its drift a frame."""
+    clock = protocol.DeviceClock()
+    errors = []
+    for k, (_, sent_ns) in enumerate(_frames(15_000)):  # 60 s
+        device_s = 100 + k * 0.004 * (1 - 100e-6)
+        errors.append(clock.stamp(device_s, sent_ns + 300_000) - sent_ns)
+    assert np.abs(np.array(errors[300:]) - 300_000).max() < 500_000  # ns

@@ -12,6 +12,7 @@ vectors map (x, -y, -z), and q_ENU<-FLU = T_ned->enu * q_NED<-FRD * T_flu->frd
 """
 import math
 import struct
+from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Optional
@@ -324,24 +325,31 @@ def to_imu_sample(frame: Ins550Frame, stamp_ns: int, polled: PolledFields,
 class DeviceClock:
     """Maps the INS's 0.25 ms time of week to host time.
 
-    offset = host receive time - device time, low-pass filtered with a bounded slew, so
-    that the stamps keep the device's even spacing while following slow drift (and not
-    the bursts of a stalled host or USB adapter). A device clock that goes back (reset,
-    weekly wrap) or disagrees with the host by more than jump_ns resets the filter, as
-    does reset() on a reconnect. Stamps never go backwards."""
+    A frame cannot arrive before it was sent: host receive time - device time is the clocks'
+    offset plus that frame's transport delay, and its least value over the last
+    window_frames frames is the offset plus the least delay. The mapping follows that
+    minimum: at once for the first window after a start or reset(), when the first frames
+    may be a backlog that the port held for up to seconds, then by at most max_slew_ns a
+    frame, so that the stamps keep the device's even spacing and follow slow drift. A
+    stalled host delivers frames late, never early, so a stall moves nothing. A device
+    clock that goes back (reset, weekly wrap) or disagrees with the mapping by more than
+    jump_ns starts again. Stamps never go backwards."""
 
-    def __init__(self, gain: float = 0.01, max_slew_ns: int = 10_000,
+    def __init__(self, window_frames: int = 250, max_slew_ns: int = 10_000,
                  jump_ns: int = 1_000_000_000):
-        self.gain = gain
+        self.window_frames = window_frames
         self.max_slew_ns = max_slew_ns
         self.jump_ns = jump_ns
-        self.offset_ns: Optional[float] = None
+        self.offset_ns: Optional[int] = None
         self.last_device_ns = 0
         self.last_stamp_ns: Optional[int] = None
         self.resets = 0
+        self._frames = 0  # since the last start
+        # (frame, host - device) with rising offsets: the window's least is the first
+        self._window: deque[tuple[int, int]] = deque()
 
     def reset(self) -> None:
-        self.offset_ns = None  # the next stamp starts the filter again
+        self.offset_ns = None  # the next stamp starts again
 
     def stamp(self, device_s: float, host_ns: int) -> int:
         device_ns = round(device_s * 1e9)
@@ -350,12 +358,21 @@ class DeviceClock:
                 or abs(raw - self.offset_ns) > self.jump_ns):
             if self.offset_ns is not None:
                 self.resets += 1
-            self.offset_ns = raw
+            self._frames = 0
+            self._window.clear()
+        self._frames += 1
+        while self._window and self._window[-1][1] >= raw:
+            self._window.pop()
+        self._window.append((self._frames, raw))
+        if self._window[0][0] <= self._frames - self.window_frames:
+            self._window.popleft()
+        least = self._window[0][1]
+        if self.offset_ns is None or self._frames <= self.window_frames:
+            self.offset_ns = least
         else:
-            step = self.gain * (raw - self.offset_ns)
-            self.offset_ns += max(-self.max_slew_ns, min(self.max_slew_ns, step))
+            self.offset_ns += max(-self.max_slew_ns, min(self.max_slew_ns, least - self.offset_ns))
         self.last_device_ns = device_ns
-        return self.monotonic(device_ns + round(self.offset_ns))
+        return self.monotonic(device_ns + self.offset_ns)
 
     def monotonic(self, stamp_ns: int) -> int:
         if self.last_stamp_ns is not None and stamp_ns <= self.last_stamp_ns:
