@@ -7,7 +7,8 @@ and the ground truth of base_link.
 Modelled error sources of the paper, with as-built defaults in PlantConfig:
 - com_offset_m: the CoM is not where the URDF says (moves the base_link's inertial origin);
 - ankle_position_error_deg: at equal command the left ankle angle exceeds the right one by this
-  (position control errors under thrust load, the cause of the spin the paper reports);
+  (position control errors under thrust load, the cause of the spin the paper reports); the
+  drives' encoders do not see it (joint_states reads the drive side);
 - fan_thrust_error: per-fan relative thrust error (fan-to-fan mismatch).
 Fans have first-order spool-up lag and a rotor reaction torque about their axis.
 """
@@ -254,6 +255,9 @@ class JetHR2Physics:
         self.joint_targets: dict[str, float] = {}
         self._pending_targets: list[tuple[int, dict[str, float]]] = []
         self._ankle_output: dict[str, float] = {}  # ankle angle the backlash holds [rad]
+        # foot target minus drive target [rad]: the ankle error and play, which lie between
+        # the drive's encoder and the foot
+        self._foot_offset: dict[str, float] = {}
         self.joint_targets.update(posture_joint_positions)
         self._drive_joints(posture_joint_positions)
         self.fan_commands = {name: 0.0 for name in contract.FAN_NAMES}
@@ -309,8 +313,9 @@ class JetHR2Physics:
         """PyBullet keeps motor settings until changed."""
         half_error = math.radians(self.config.ankle_position_error_deg) / 2
         half_play = math.radians(self.config.ankle_backlash_deg) / 2
-        for name, target in targets.items():
+        for name, commanded in targets.items():
             joint = self.model.joints[name]
+            target = commanded
             if name == 'left_ankle_pitch':
                 target += half_error
             elif name == 'right_ankle_pitch':
@@ -320,6 +325,7 @@ class JetHR2Physics:
                 held = self._ankle_output.get(name, target)
                 target = max(target - half_play, min(target + half_play, held))
                 self._ankle_output[name] = target
+            self._foot_offset[name] = target - commanded
             self._p.setJointMotorControl2(
                 self.robot, self.joint_index[name], pybullet.POSITION_CONTROL,
                 targetPosition=target, force=joint.effort, maxVelocity=joint.velocity,
@@ -418,9 +424,13 @@ class JetHR2Physics:
         return rep117_range(round(distance * 100) / 100, cfg.range_min_m, cfg.range_max_m)
 
     def joint_states(self) -> dict[str, tuple[float, float, float]]:
-        """{name: (position rad, velocity rad/s, effort N m)} of the ten joints."""
+        """{name: (position rad, velocity rad/s, effort N m)} of the ten joints, as their
+        drives measure them: an ankle's error and play lie between its encoder and the
+        foot, so its position is the foot's less those (a drive that holds where it reads,
+        as an ODrive does on entering closed loop, leaves the foot where it is)."""
         states = self._p.getJointStates(self.robot, list(self.joint_index.values()))
-        return {name: (s[0], s[1], s[3]) for name, s in zip(self.joint_index, states)}
+        return {name: (s[0] - self._foot_offset.get(name, 0.0), s[1], s[3])
+                for name, s in zip(self.joint_index, states)}
 
     def body_state(self) -> BodyState:
         p = self._p

@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 from jethr2_hw.fans import maestro
 from jethr2_hw.fans.thrust_curve import load_curves
 from jethr2_hw.ins550 import protocol
+from jethr2_hw.odrive import cansimple as cs
 from jethr2_hw.odrive.cansimple import AxisState
 from jethr2_hw.odrive.joints import load_joint_axes
 from jethr2_msgs_py import contract, resources
@@ -76,6 +77,38 @@ def hil():
     yield devices, physics, joints
     physics.close()
     bus.shutdown()
+
+
+def test_enabling_the_axes_leaves_the_standing_ankle_torque_alone(hil):
+    """odrive_bridge's enable: each axis holds where its encoder reads, then takes the
+    posture again. The sum of the ankle efforts, from which the controller estimates the
+    CoM while standing, stays what it was (it swung by +-12 N m when the encoder read the
+    foot, ankle error included, and holding it moved the foot by that error)."""
+    devices, physics, joints = hil
+
+    def ankle_torque():
+        states = physics.joint_states()
+        return states['left_ankle_pitch'][2] + states['right_ankle_pitch'][2]
+
+    for _ in range(50):
+        devices.step()
+    standing = ankle_torque()
+    for joint in joints.values():
+        arbitration, data, _ = cs.set_axis_requested_state(
+            joint.node_id, AxisState.CLOSED_LOOP_CONTROL)
+        devices.odrives.handle(can.Message(arbitration_id=arbitration, is_extended_id=False,
+                                           data=data))
+    seen = []
+    for _ in range(50):
+        devices.step()
+        seen.append(ankle_torque())
+    posture = load_postures(resources.config_path('postures.yaml'))[0]['P1'].joint_positions
+    for name, joint in joints.items():
+        devices.odrives.axes[joint.node_id].input_pos = joint.to_motor_turns(posture[name])
+    for _ in range(125):
+        devices.step()
+        seen.append(ankle_torque())
+    assert seen == pytest.approx([standing] * len(seen), abs=1.0)  # N m: the sag settling
 
 
 def test_devices_and_physics_exchange_pulses_positions_and_frames(hil):

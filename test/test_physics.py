@@ -189,6 +189,24 @@ def test_a_build_sets_the_errors_left_at_their_defaults_only():
     assert nominal.com_offset_m == (0.005, 0.0, 0.0) and nominal.ankle_backlash_deg == 0.0
 
 
+def test_the_ankles_drives_read_the_command_and_holding_it_moves_no_foot(physics):
+    """The ankle error and play lie between the drive and the foot: the drive's encoder
+    reads the commanded angle, the foot sits the error away, and a drive told to hold where
+    it reads (an ODrive entering closed loop) leaves the foot where it is."""
+    sim = physics(ankle_position_error_deg=2.0, ankle_backlash_deg=1.0, **QUIET)
+    run(sim, 0.5)
+    ankles = ('left_ankle_pitch', 'right_ankle_pitch')
+    read = {name: sim.joint_states()[name][0] for name in ankles}
+    for name in ankles:
+        assert read[name] == pytest.approx(sim.joint_targets[name], abs=math.radians(0.1))
+    feet = [s[0] for s in sim._p.getJointStates(sim.robot, [sim.joint_index[n] for n in ankles])]
+    assert math.degrees(feet[0] - feet[1]) == pytest.approx(2.0, abs=0.1)  # left minus right
+    sim.set_joint_targets(read)
+    run(sim, 0.2)
+    after = [s[0] for s in sim._p.getJointStates(sim.robot, [sim.joint_index[n] for n in ankles])]
+    assert after == pytest.approx(feet, abs=math.radians(0.05))
+
+
 def test_ankle_play_holds_the_foot_until_the_command_takes_it_up(physics):
     sim = physics(ankle_backlash_deg=2.0, ankle_position_error_deg=0.0)
     name = 'right_ankle_pitch'
