@@ -47,9 +47,12 @@ class OfflineTrial:
 
 
 def fly(condition='pitch_yaw', duration_s=3.0, seed=0, posture='P1', plant=None, control=None,
-        standing_s=0.5):
+        standing_s=0.5, imu_path=None, fan_path=None):
     """Stand standing_s (the controller sees the sensors, as before a real takeoff), arm,
-    take off, fly duration_s; plant and control are parameter overrides."""
+    take off, fly duration_s; plant and control are parameter overrides. imu_path(sample)
+    and fan_path(thrusts {fan: N}, sim time ns) stand for what lies between the plant and
+    the controller on the hardware stack (a driver's codec, a bridge's limits): each
+    returns what comes out of it."""
     postures, _ = load_postures(resources.config_path('postures.yaml'))
     model = RobotModel.from_file(resources.urdf_path())
     pitch_on, yaw_on = CONDITIONS[condition]
@@ -63,6 +66,8 @@ def fly(condition='pitch_yaw', duration_s=3.0, seed=0, posture='P1', plant=None,
         """One IMU period; the rangefinder's reading and the joint states go in as
         sim_plant publishes them."""
         imu = physics.step()
+        if imu is not None and imu_path is not None:
+            imu = imu_path(imu)
         distance = physics.range_due()
         if distance is not None:
             controller.range_received(physics.time_ns, distance)
@@ -90,7 +95,8 @@ def fly(condition='pitch_yaw', duration_s=3.0, seed=0, posture='P1', plant=None,
             commands = controller.update(sample, sample.stamp_ns)
             if isinstance(commands, Commands):
                 physics.set_joint_targets(commands.joint_positions)
-                physics.set_fan_commands(commands.fan_thrusts_n)
+                physics.set_fan_commands(commands.fan_thrusts_n if fan_path is None
+                                         else fan_path(commands.fan_thrusts_n, physics.time_ns))
                 feet = tuple(math.degrees(foot_pitch(commands.joint_positions, leg))
                              for leg in contract.LEGS)
                 thrusts = tuple(commands.fan_thrusts_n[name] for name in contract.FAN_NAMES)

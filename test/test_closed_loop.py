@@ -24,6 +24,25 @@ def test_both_loops_fly_stably(seed):
         assert np.std(np.diff(foot[after])) < 1.0
 
 
+def test_the_paths_between_plant_and_controller_carry_what_they_return():
+    """imu_path and fan_path stand for a driver and a bridge: the controller sees what the
+    first returns, the fans get what the second returns."""
+    seen, sent = [], []
+
+    def imu_path(sample):
+        seen.append(sample.stamp_ns)
+        return sample
+
+    def fan_path(thrusts, time_ns):
+        sent.append(time_ns)
+        return {fan: 0.0 for fan in thrusts}  # a bridge that never lets a fan run
+    trial = fly('pitch_yaw', duration_s=1.5, seed=0, control=PAPER, imu_path=imu_path,
+                fan_path=fan_path)
+    assert trial.liftoff_t is None and np.abs(trial.height).max() < 0.01
+    assert len(seen) >= 1.5 * 250 and sent == sorted(sent) and len(sent) >= 1.5 * 250
+    assert trial.thrusts.max() > 20.0  # the controller commanded a takeoff
+
+
 @pytest.mark.parametrize('condition, angle, at_least_deg', [
     ('off', 'pitch', 25.0), ('pitch_only', 'yaw', 40.0)])
 def test_without_a_loop_the_paper_s_dive_and_spin_appear(condition, angle, at_least_deg):
