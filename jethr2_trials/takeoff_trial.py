@@ -33,6 +33,7 @@ from std_srvs.srv import SetBool, Trigger
 from jethr2_control.controller import CONDITIONS, MISSIONS, PARAMETERS
 from jethr2_msgs_py import contract, qos
 from jethr2_msgs_py.convert import ns_from_time
+from jethr2_msgs_py.params import SCHEDULING_PARAMETERS
 from jethr2_msgs_py.ros_node import StopRequest
 from jethr2_sim import hil_node, plant_node
 from jethr2_sim.pacing import MODES
@@ -43,6 +44,11 @@ STARTUP_TIMEOUT_S = 60.0
 BACKENDS = ('sim', 'hil')
 FAN_BRIDGE_ARM = '/fan_bridge/arm'  # contract.SERVICE_FAN_BRIDGE_ARM, from outside the node
 HIL_DEVICES = ('ins550', 'maestro', 'tfmini', 'slcan')
+# The simulated world keeps the wall clock whatever the stack under test does, as a HIL
+# simulator on its own machine would: on the machine they share, hil_plant runs at this
+# SCHED_FIFO priority where the system permits (it warns and runs on where not), and the
+# stack at its defaults. --plant-param realtime_priority=0 turns it off.
+HIL_PLANT_REALTIME_PRIORITY = 10
 STOP_TIMEOUT_S = 10.0
 
 
@@ -250,7 +256,9 @@ def run_trial(condition='pitch_yaw', duration_s=3.0, out_dir=None, seed=0, pacin
     processes = Processes(out, env)
     client = None
     hil = backend == 'hil'
-    plant_args = dict(seed=seed, posture=posture, build=build, **(plant_parameters or {}))
+    plant_args = {'seed': seed, 'posture': posture, 'build': build,
+                  **({'realtime_priority': HIL_PLANT_REALTIME_PRIORITY} if hil else {}),
+                  **(plant_parameters or {})}
     controller_args = dict(use_sim_time=not hil, enable_pitch_control=pitch,
                            enable_yaw_control=yaw, posture=posture, **controller_parameters)
     # the bag holds duration_s from the fans' start, where compute_metrics counts from
@@ -396,10 +404,11 @@ def main(argv=None):
         if problem:
             parser.error(f'{flag}: {problem}')
     controller_parameters = _overrides(parser, '--controller-param', args.controller_param,
-                                       PARAMETERS, 'tvc_controller', OWN_FLAGS['tvc_controller'])
+                                       PARAMETERS + SCHEDULING_PARAMETERS, 'tvc_controller',
+                                       OWN_FLAGS['tvc_controller'])
     plant = hil_node if args.backend == 'hil' else plant_node
     plant_parameters = _overrides(parser, '--plant-param', args.plant_param,
-                                  plant.NODE_PARAMETERS + PLANT_PARAMETERS,
+                                  plant.NODE_PARAMETERS + PLANT_PARAMETERS + SCHEDULING_PARAMETERS,
                                   f'{args.backend}_plant', OWN_FLAGS['plant'])
     try:
         with stop_on_signals():  # explicit: also when started in the background

@@ -39,3 +39,39 @@ def test_a_bad_or_doubled_parameter_is_a_usage_error(flown, capsys, flag, item, 
         takeoff_trial.main([flag, item])
     assert stop.value.code == 2 and message in capsys.readouterr().err
     assert flown == []
+
+
+def test_the_scheduling_parameters_are_flags_too(flown):
+    assert takeoff_trial.main([
+        '--backend', 'hil', '--plant-param', 'realtime_priority=0',
+        '--controller-param', 'cpu_affinity_mask=2']) == 1
+    assert flown[0]['plant_parameters'] == {'realtime_priority': 0}
+    assert flown[0]['controller_parameters'] == {'cpu_affinity_mask': 2}
+
+
+@pytest.mark.parametrize('backend, given, expected', [
+    ('hil', {}, takeoff_trial.HIL_PLANT_REALTIME_PRIORITY),
+    ('hil', {'realtime_priority': 0}, 0),
+    ('sim', {}, None),
+])
+def test_a_hil_plant_runs_at_a_realtime_priority_unless_told_not_to(
+        monkeypatch, tmp_path, backend, given, expected):
+    """The simulated world must keep the wall clock while the stack under test loads the
+    machine; a sim plant keeps the normal scheduler."""
+    started = []
+
+    class Stop(Exception):
+        pass
+
+    def start(self, name, module, args):
+        started.append((name, args))
+        raise Stop
+    monkeypatch.setattr(takeoff_trial.Processes, 'start', start)
+    monkeypatch.setattr(takeoff_trial, 'TrialClient', lambda domain: None)
+    with pytest.raises(Stop):
+        takeoff_trial.run_trial(out_dir=tmp_path / 'trial', backend=backend,
+                                plant_parameters=given)
+    name, args = started[0]
+    assert name.endswith('plant')
+    priority = [a for a in args if a.startswith('realtime_priority:=')]
+    assert priority == ([] if expected is None else [f'realtime_priority:={expected}'])
