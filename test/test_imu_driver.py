@@ -138,12 +138,14 @@ def test_a_long_stream_at_250_hz_from_a_driver_process(ros_context, spinner, dev
     finally:
         stop(process)
     assert process.returncode == 0
-    # what reached the listener came in order, once each, and with device-time stamps that
-    # keep the INS's 4 ms spacing between consecutive frames, whatever the host's jitter
+    # what reached the listener came in order, once each, with stamps that never go back,
+    # and, once the driver has learnt the INS's clock (its first window of frames), with
+    # device-time stamps that keep the INS's 4 ms spacing, whatever the host's jitter
     indices = np.array([frame_index(m) for m in listener.imu])
     stamps = np.array([ns_from_time(m.header.stamp) for m in listener.imu])
-    assert (np.diff(indices) > 0).all()
-    consecutive = np.diff(indices) == 1
+    assert (np.diff(indices) > 0).all() and (np.diff(stamps) > 0).all()
+    learnt = indices[1:] >= protocol.DeviceClock().window_frames  # the stream starts at 0
+    consecutive = (np.diff(indices) == 1) & learnt
     assert consecutive.sum() > 0.5 * len(indices)
     spacing_ms = np.diff(stamps)[consecutive] * 1e-6
     assert np.abs(spacing_ms - 4.0).max() < 0.1
