@@ -23,6 +23,8 @@ from jethr2_sim.emulators.hil import FARTHEST_CM, HilDevices, ins_state, tfmini_
 from jethr2_sim.emulators.ins550 import Ins550Emulator
 from jethr2_sim.emulators.maestro import MaestroEmulator
 from jethr2_sim.emulators.odrive import OdriveEmulator
+from jethr2_sim.emulators.stream import RECORD_FRAMES
+from jethr2_sim.emulators.tfmini import TfminiEmulator
 from jethr2_sim.physics import JetHR2Physics
 
 angles = st.floats(-math.pi + 1e-3, math.pi - 1e-3)
@@ -130,3 +132,13 @@ def test_devices_and_physics_exchange_pulses_positions_and_frames(hil):
     assert axis.position == pytest.approx(knee.to_motor_turns(physics.joint_states()['left_knee'][0]))
     assert physics.fan_commands[contract.WAIST_FRONT_FAN] == pytest.approx(20.0, abs=0.05)
     assert len(devices.ins.device.frames) == frames >= 240  # one frame a sample
+
+
+def test_an_emulator_serving_for_hours_keeps_only_the_newest_records():
+    """hil_plant serves its devices as long as it runs: what the stream emulators record of
+    the frames they wrote, for tests to read back, is bounded."""
+    emulator = TfminiEmulator(Written())
+    for _ in range(RECORD_FRAMES + 10):
+        emulator.emit()
+    assert len(emulator.sent_valid) == RECORD_FRAMES
+    assert emulator.sent_valid[0][0] == 10 and emulator.sent_valid[-1][0] == RECORD_FRAMES + 9

@@ -61,8 +61,6 @@ class Ins550Emulator(StreamEmulator):
         self.garbage_fraction = garbage_fraction
         self.drop_byte_fraction = drop_byte_fraction
         self.time_of_week_start_s = time_of_week_start_s
-        self.sent_valid = []  # frame indices written intact
-        self.sent_corrupt = []  # frame indices written with a flipped bit or a lost byte
         self.garbage_bytes = 0
         # seconds since start for the frames' GPS time; None: frame k's schedule, k / rate_hz
         # (hardware in the loop sends frames as the physics makes them, on the wall clock)

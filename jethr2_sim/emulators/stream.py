@@ -2,12 +2,19 @@
 and TFmini-S emulators share. A subclass writes one frame per emit()."""
 import threading
 import time
+from collections import deque
+
+# what a test reads back of the frames written (intact or corrupted): the last this many,
+# so that a plant serving a device for hours does not keep every frame's record
+RECORD_FRAMES = 100_000
 
 
 class StreamEmulator:
     def __init__(self, rate_hz):
         self.rate_hz = rate_hz
         self.index = 0  # the next frame's number
+        self.sent_valid = deque(maxlen=RECORD_FRAMES)  # the frames written intact, oldest first
+        self.sent_corrupt = deque(maxlen=RECORD_FRAMES)  # written with an injected fault
         self._stop = threading.Event()
         self._thread = None
 

@@ -30,8 +30,6 @@ class TfminiEmulator(StreamEmulator):
         self.rng = random.Random(seed)
         self.corrupt_fraction = corrupt_fraction
         self.garbage_fraction = garbage_fraction
-        self.sent_valid = []  # (index, distance_cm) of the frames written intact
-        self.sent_corrupt = []
 
     def frame(self, k):
         distance_cm, strength = self.trajectory(k / self.rate_hz)
@@ -48,7 +46,7 @@ class TfminiEmulator(StreamEmulator):
             data = bytearray(protocol.HEADER + bytes(self.rng.randrange(256) for _ in range(3))) + data
         written = self.device.write(bytes(data))
         if written == len(data):
-            (self.sent_corrupt if faulty else self.sent_valid).append(
+            (self.sent_corrupt if faulty else self.sent_valid).append(  # (index, distance_cm)
                 (k, protocol.decode(self.frame(k)).distance_cm))
         self.index += 1
         return k
