@@ -241,14 +241,17 @@ class TimedWrites:
 
 
 def flipping_roll(t):
-    sign = 1.0 if math.floor(t / FLIP_PERIOD_S) % 2 == 0 else -1.0
+    # t is frame k's k / rate: without the nudge, 0.3 / 0.1 floors to 2 and a flip's
+    # first frame would still carry the old sign
+    sign = 1.0 if math.floor(t / FLIP_PERIOD_S + 1e-9) % 2 == 0 else -1.0
     return InsState(roll_deg=sign * FLIP_ROLL_DEG)
 
 
 def wire_to_wire(frame_times_ns, rate_hz, history, channel, since_ns):
     """Latencies [ms]: from each flip's first frame to the first Maestro command after it
-    that moves the channel's pulse the new way (a roll to the right, positive, raises the
-    left foot fan: the roll law pushes that side up)."""
+    that moves the channel's pulse the new way. REP-103: a positive roll lifts the left
+    side, and the roll law takes thrust from the left foot fan (test_controller); a negative
+    roll gives it more."""
     frames_per_flip = round(FLIP_PERIOD_S * rate_hz)
     pulses = [(t, pulse) for t, ch, pulse in history if ch == channel]
     times = [int(t * 1e9) for t, _ in pulses]
@@ -257,7 +260,7 @@ def wire_to_wire(frame_times_ns, rate_hz, history, channel, since_ns):
         flip_ns = frame_times_ns[k]
         if flip_ns < since_ns:
             continue
-        up = flipping_roll(k / rate_hz).roll_deg > 0
+        up = flipping_roll(k / rate_hz).roll_deg < 0
         i = bisect.bisect_right(times, flip_ns)
         while i < len(pulses) and i > 0:
             change = pulses[i][1] - pulses[i - 1][1]
