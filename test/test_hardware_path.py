@@ -10,7 +10,10 @@ test's process), and once 202 ms in a full fresh-clone run; the default 12 ms wa
 rightly ends the flight in its failsafe. The IMU chain still runs as processes of its own,
 as on the robot. For the same reason fan_bridge's command timeout is 2 s instead of 0.2 s: a
 loaded run saw the controller's commands pause beyond 0.2 s, and the bridge rightly ramped
-the fans down. Both timeouts have tests of their own; issue 13 brings the gaps down."""
+the fans down. Both timeouts have tests of their own. On 2026-12-17, with the default
+watchdog and two busy loops beside it, this test passed 2 runs of 3: the bridges share this
+process with the test's spinner, and the stack as processes (bench_latency, hardware part)
+holds the period with one busy loop, not yet this."""
 import math
 import os
 import subprocess
