@@ -210,21 +210,27 @@ class TrialClient:
         self.context.try_shutdown()
 
 
-def start_hil_stack(processes, client, out, plant_args, controller_args):
+def start_hil_stack(processes, client, out, plant_args, controller_args, stack_priority=0):
     """hil_plant with its devices' ptys in out/devices, then the hardware stack on them,
     each with its defaults but the port: imu_driver, range_driver, odrive_bridge (slcan),
-    fan_bridge, and tvc_controller on the wall clock."""
+    fan_bridge, and tvc_controller on the wall clock. stack_priority > 0: each of them at
+    that SCHED_FIFO priority (realtime_priority), as on a robot's computer set up for it."""
     links = {name: out / 'devices' / name for name in HIL_DEVICES}
     processes.start('hil_plant', 'jethr2_sim.hil_node', ros_args(
         **{f'{name}_link': str(link) for name, link in links.items()}, **plant_args))
     client.wait_for(lambda: all(link.exists() for link in links.values()), STARTUP_TIMEOUT_S,
                     "hil_plant's devices", processes)
-    processes.start('imu_driver', 'jethr2_hw.ins550.node', ros_args(port=str(links['ins550'])))
-    processes.start('range_driver', 'jethr2_hw.tfmini.node', ros_args(port=str(links['tfmini'])))
+    scheduling = {'realtime_priority': stack_priority} if stack_priority else {}
+    processes.start('imu_driver', 'jethr2_hw.ins550.node', ros_args(
+        port=str(links['ins550']), **scheduling))
+    processes.start('range_driver', 'jethr2_hw.tfmini.node', ros_args(
+        port=str(links['tfmini']), **scheduling))
     processes.start('odrive_bridge', 'jethr2_hw.odrive.node', ros_args(
-        can_interface='slcan', can_channel=str(links['slcan'])))
-    processes.start('fan_bridge', 'jethr2_hw.fans.node', ros_args(port=str(links['maestro'])))
-    processes.start('tvc_controller', 'jethr2_control.tvc_node', ros_args(**controller_args))
+        can_interface='slcan', can_channel=str(links['slcan']), **scheduling))
+    processes.start('fan_bridge', 'jethr2_hw.fans.node', ros_args(
+        port=str(links['maestro']), **scheduling))
+    processes.start('tvc_controller', 'jethr2_control.tvc_node', ros_args(
+        **{**scheduling, **controller_args}))
 
 
 def call_until_success(client, service, request, processes, what):
@@ -239,9 +245,10 @@ def call_until_success(client, service, request, processes, what):
 def run_trial(condition='pitch_yaw', duration_s=3.0, out_dir=None, seed=0, pacing='lockstep',
               posture='P1', plant_parameters=None, controller_parameters=None, env=None,
               mission='paper', hover_height_m=1.0, hover_time_s=3.0, build='nominal',
-              backend='sim'):
+              backend='sim', stack_priority=0):
     """Run one trial; returns (metrics dict, bag path). Raises TrialError on failure.
-    backend hil: the hardware stack behind hil_plant, in real time (pacing is ignored)."""
+    backend hil: the hardware stack behind hil_plant, in real time (pacing is ignored),
+    its nodes at SCHED_FIFO stack_priority when that is > 0."""
     pitch, yaw = CONDITIONS[condition]
     controller_parameters = {'mission': mission, 'hover_height_m': hover_height_m,
                              'hover_time_s': hover_time_s, **(controller_parameters or {})}
@@ -266,7 +273,8 @@ def run_trial(condition='pitch_yaw', duration_s=3.0, out_dir=None, seed=0, pacin
     try:
         client = TrialClient(env['ROS_DOMAIN_ID'])
         if hil:
-            start_hil_stack(processes, client, out, plant_args, controller_args)
+            start_hil_stack(processes, client, out, plant_args, controller_args,
+                            stack_priority)
         else:
             processes.start('sim_plant', 'jethr2_sim.plant_node', ros_args(
                 pacing=pacing, start_paused=True, **plant_args))
@@ -394,9 +402,18 @@ def main(argv=None):
                         help='a sim_plant (or, with --backend hil, hil_plant) parameter other '
                         'than its default (repeatable), e.g. an injected IMU dropout: '
                         'imu_dropout_start_s=1.5 imu_dropout_duration_s=1')
+    parser.add_argument('--stack-priority', type=int, default=0, metavar='N',
+                        help='with --backend hil: run imu_driver, range_driver, odrive_bridge, '
+                        'fan_bridge and tvc_controller at SCHED_FIFO N (1-99; above the '
+                        f"plant's {HIL_PLANT_REALTIME_PRIORITY}), as on a robot's computer set "
+                        'up for it; 0 (default): their defaults')
     args = parser.parse_args(argv)
     if args.duration <= 0:
         parser.error('--duration must be positive')
+    if not 0 <= args.stack_priority <= 99:
+        parser.error('--stack-priority must be 0-99')
+    if args.stack_priority and args.backend != 'hil':
+        parser.error('--stack-priority is for --backend hil')
     specs = {spec.name: spec for spec in PARAMETERS}
     for flag, name, value in (('--hover-height', 'hover_height_m', args.hover_height),
                               ('--hover-time', 'hover_time_s', args.hover_time)):
@@ -417,6 +434,7 @@ def main(argv=None):
                                      hover_height_m=args.hover_height,
                                      hover_time_s=args.hover_time, build=args.build,
                                      backend=args.backend,
+                                     stack_priority=args.stack_priority,
                                      controller_parameters=controller_parameters,
                                      plant_parameters=plant_parameters)
     except KeyboardInterrupt:

@@ -75,3 +75,38 @@ def test_a_hil_plant_runs_at_a_realtime_priority_unless_told_not_to(
     assert name.endswith('plant')
     priority = [a for a in args if a.startswith('realtime_priority:=')]
     assert priority == ([] if expected is None else [f'realtime_priority:={expected}'])
+
+
+def test_the_stack_priority_reaches_every_node_of_the_hardware_stack(monkeypatch, tmp_path):
+    """--stack-priority: the robot's scheduling for the five nodes of the stack, the plant
+    keeping its own; a controller parameter given explicitly still wins."""
+    started = {}
+
+    def start(self, name, module, args):
+        started[name] = args
+    monkeypatch.setattr(takeoff_trial.Processes, 'start', start)
+
+    class Client:
+        def wait_for(self, *args):
+            pass  # for the plant's devices
+    takeoff_trial.start_hil_stack(takeoff_trial.Processes(tmp_path, {}), Client(), tmp_path,
+                                  {'realtime_priority': 10}, {'realtime_priority': 5},
+                                  stack_priority=30)
+    priority = {name: [a for a in args if a.startswith('realtime_priority:=')]
+                for name, args in started.items()}
+    assert priority == {'hil_plant': ['realtime_priority:=10'],
+                        'imu_driver': ['realtime_priority:=30'],
+                        'range_driver': ['realtime_priority:=30'],
+                        'odrive_bridge': ['realtime_priority:=30'],
+                        'fan_bridge': ['realtime_priority:=30'],
+                        'tvc_controller': ['realtime_priority:=5']}
+
+
+def test_the_stack_priority_is_for_hil_and_within_range(flown, capsys):
+    for argv, message in ((['--stack-priority', '20'], 'is for --backend hil'),
+                          (['--backend', 'hil', '--stack-priority', '100'], '0-99')):
+        with pytest.raises(SystemExit):
+            takeoff_trial.main(argv)
+        assert message in capsys.readouterr().err
+    assert takeoff_trial.main(['--backend', 'hil', '--stack-priority', '20']) == 1
+    assert flown[0]['stack_priority'] == 20
