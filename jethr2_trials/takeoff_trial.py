@@ -334,6 +334,9 @@ def run_trial(condition='pitch_yaw', duration_s=3.0, out_dir=None, seed=0, pacin
     metrics.update(condition=condition, mission=mission, build=build, seed=seed,
                    backend=backend, pacing='realtime' if hil else pacing, posture=posture,
                    duration_s=duration_s, real_time_factor=round(real_time_factor, 3))
+    if hil:  # what the real-time processes ran at: runs compare only alike
+        metrics.update(plant_realtime_priority=plant_args.get('realtime_priority', 0),
+                       stack_priority=stack_priority)
     (out / 'metrics.json').write_text(json.dumps(metrics, indent=2) + '\n')
     return metrics, bag
 

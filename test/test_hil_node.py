@@ -15,7 +15,7 @@ from jethr2_msgs_py import contract, qos
 from jethr2_msgs_py.convert import fan_thrusts_msg
 from jethr2_sim.hil_node import HilPlantNode
 from jethr2_trials import review_trial
-from jethr2_trials.takeoff_trial import FAN_BRIDGE_ARM, run_trial
+from jethr2_trials.takeoff_trial import FAN_BRIDGE_ARM, HIL_PLANT_REALTIME_PRIORITY, run_trial
 
 IDLE_US = 1000.0  # fan_bridge's pwm_min_us
 
@@ -61,6 +61,8 @@ def test_a_hil_trial_records_the_drivers_that_made_its_data(tmp_path):
     metrics, bag = run_trial('pitch_yaw', 3.0, tmp_path / 'hil', seed=7, backend='hil',
                              controller_parameters={'imu_timeout_periods': 100.0})
     assert metrics['backend'] == 'hil'  # how it flew depends on the machine's speed
+    assert metrics['plant_realtime_priority'] == HIL_PLANT_REALTIME_PRIORITY
+    assert metrics['stack_priority'] == 0
     names = set()
     with AnyReader([bag]) as reader:
         connections = [c for c in reader.connections if c.topic == '/diagnostics']
