@@ -14,13 +14,13 @@ What is left between these rows and a HIL trial's metrics is the real-time part:
 samples and commands arrive. Run: ./tasks bench hil_paths (figures: README, issue 14)."""
 from jethr2_hw.fans import maestro
 from jethr2_hw.fans import node as fan_bridge
-from jethr2_hw.fans.safety import FanSafety
+from jethr2_hw.fans.safety import FanPhase, FanSafety
 from jethr2_hw.fans.thrust_curve import load_curves
 from jethr2_hw.ins550 import node as imu_driver
 from jethr2_hw.ins550 import protocol
 from jethr2_msgs_py import contract, resources
 from jethr2_msgs_py.params import defaults
-from jethr2_sim.emulators.hil import ins_state
+from jethr2_sim.emulators.hil import ins_state, thrust_of_pulse
 from jethr2_sim.emulators.ins550 import Ins550Emulator
 from jethr2_sim.emulators.maestro import MaestroEmulator
 from jethr2_trials.analysis import compute_metrics, standing_time_s
@@ -65,17 +65,13 @@ def maestro_path(slew=True):
 
     def through(thrusts, time_ns):
         now = time_ns * 1e-9
-        if safety.phase.value != 'armed':
+        if safety.phase != FanPhase.ARMED:
             safety.arm(True, now)
         safety.command(thrusts, now)
         for fan, (_, pulse) in safety.step(now).items():
             board.feed(maestro.set_target(channels[fan], pulse))
-        out = {}
-        for fan, curve in curves.items():  # as hil_plant reads the pulses
-            pulse = board.pulse_us(channels[fan])
-            out[fan] = (curve.thrust_at(pulse)
-                        if pulse is not None and pulse > curve.idle_pulse_us else 0.0)
-        return out
+        return {fan: thrust_of_pulse(curve, board.pulse_us(channels[fan]))
+                for fan, curve in curves.items()}
     return through
 
 

@@ -64,6 +64,14 @@ def load_calibrations(joints_path, fans_path) -> tuple[dict[str, Any], dict[str,
             load_curves(fans_path, contract.FAN_NAMES))
 
 
+def thrust_of_pulse(curve: Any, pulse_us: Optional[float]) -> float:
+    """The thrust [N] a fan makes on a Maestro channel's pulse (None: no pulses): the inverse
+    of its curve, nothing at or below the ESC's idle pulse."""
+    if pulse_us is None or pulse_us <= curve.idle_pulse_us:
+        return 0.0
+    return curve.thrust_at(pulse_us)
+
+
 class HilDevices:
     def __init__(self, physics: Any, ins: Any, odrives: Any, maestro: Any,
                  joint_axes: Mapping[str, Any], fan_channels: Mapping[str, int],
@@ -86,13 +94,8 @@ class HilDevices:
 
     def fan_thrusts(self) -> dict[str, float]:
         """{fan: thrust [N]} of the pulses on the Maestro now."""
-        thrusts = {}
-        for fan, channel in self.fan_channels.items():
-            pulse = self.maestro.pulse_us(channel)
-            curve = self.curves[fan]
-            thrusts[fan] = (curve.thrust_at(pulse)
-                            if pulse is not None and pulse > curve.idle_pulse_us else 0.0)
-        return thrusts
+        return {fan: thrust_of_pulse(self.curves[fan], self.maestro.pulse_us(channel))
+                for fan, channel in self.fan_channels.items()}
 
     def step(self) -> Optional[ImuSample]:
         """One IMU period: devices in, physics, devices out. The sample, if one is due."""
