@@ -3,7 +3,6 @@ with descriptors and ranges, diagnostics messages, and the main() of the ROS 2 e
 import copy
 import gc
 import math
-import os
 import signal
 import sys
 import time
@@ -24,6 +23,7 @@ from rclpy.subscription import Subscription
 from rclpy.timer import Timer
 
 from jethr2_msgs_py.params import SCHEDULING_PARAMETERS
+from jethr2_msgs_py.scheduling import set_cpu_affinity, set_realtime_priority
 
 SIGNAL_POLL_S = 0.1
 ENDPOINT_CHECK_PERIOD_S = 2.0
@@ -110,36 +110,6 @@ class Throttled:
             message += f' ({self._quiet} more like it in the last {self.period_s:g} s)'
         self._next_s, self._quiet = now + self.period_s, 0
         return message
-
-
-def _each_thread(apply):
-    """apply(thread id) for every thread of this process (threads it starts later inherit
-    what their parent has). None when done, else why not."""
-    try:
-        for thread in os.listdir('/proc/self/task'):
-            try:
-                apply(int(thread))
-            except ProcessLookupError:
-                pass  # it ended meanwhile
-    except OSError as error:
-        return str(error)
-    return None
-
-
-def set_realtime_priority(priority):
-    """SCHED_FIFO at priority (1-99) for the whole process; None, or why it was refused.
-    The kernel's real-time throttling leaves the other processes 5 % of each core, so a
-    busy loop here cannot lock the machine."""
-    param = os.sched_param(priority)
-    refused = _each_thread(lambda thread: os.sched_setscheduler(thread, os.SCHED_FIFO, param))
-    return refused and f'SCHED_FIFO {priority} refused: {refused}'
-
-
-def set_cpu_affinity(mask):
-    """The process onto the CPUs of mask (bit n = CPU n); None, or why it was refused."""
-    cpus = {n for n in range(mask.bit_length()) if mask >> n & 1}
-    refused = _each_thread(lambda thread: os.sched_setaffinity(thread, cpus))
-    return refused and f'CPU affinity {sorted(cpus)} refused: {refused}'
 
 
 def apply_scheduling(node):

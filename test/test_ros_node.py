@@ -152,6 +152,30 @@ def test_a_node_process_takes_its_scheduling_parameters(tmp_path, mask, cpus):
         assert node.wait(timeout=30) == 0
 
 
+def test_an_emulator_process_takes_its_realtime_priority(tmp_path):
+    """A device emulator (the TFmini-S's) with --realtime-priority runs every thread at
+    SCHED_FIFO; refused, it warns and serves on the normal scheduler."""
+    log, link = tmp_path / 'tfmini.log', tmp_path / 'tfmini'
+    with log.open('w') as out:
+        emulator = subprocess.Popen(
+            [sys.executable, '-m', 'jethr2_sim.emulators.tfmini', '--link', str(link),
+             '--realtime-priority', '4'], stdout=out, stderr=subprocess.STDOUT)
+    want_policy = os.SCHED_FIFO if fifo_allowed() else os.SCHED_OTHER
+    try:
+        deadline = time.monotonic() + 30
+        while 'TFmini-S emulator at' not in log.read_text():
+            assert emulator.poll() is None and time.monotonic() < deadline, log.read_text()
+            time.sleep(0.05)
+        assert {policy for policy, _ in scheduling_of(emulator.pid).values()} == {want_policy}
+        if want_policy == os.SCHED_FIFO:
+            assert os.sched_getparam(emulator.pid).sched_priority == 4
+        else:
+            assert 'SCHED_FIFO 4 refused' in log.read_text()
+    finally:
+        emulator.send_signal(signal.SIGINT)
+        assert emulator.wait(timeout=30) == 0
+
+
 def test_a_throttled_logger_says_a_thing_once_a_period_and_how_often_it_kept_quiet():
     said, now = [], [0.0]
     logger = type('Logger', (), {'warn': lambda self, m: said.append(('warn', m)),

@@ -5,13 +5,12 @@ later.
 
   python -m jethr2_sim.emulators.ins550 --link /tmp/ins550 [--corrupt 0.01] [--garbage 0.01]
 """
-import argparse
 import math
 import random
 from dataclasses import dataclass
 
 from jethr2_hw.ins550 import protocol
-from jethr2_sim.emulators.pty_device import PtyDevice, serve
+from jethr2_sim.emulators.pty_device import PtyDevice, device_parser, serve
 from jethr2_sim.emulators.stream import StreamEmulator
 
 POLL_CYCLE = (protocol.POLL_POSITION_SIGMA, protocol.POLL_VELOCITY_SIGMA,
@@ -106,8 +105,7 @@ class Ins550Emulator(StreamEmulator):
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description='INS550 emulator on a pseudo-terminal')
-    parser.add_argument('--link', required=True, help='path of the symlink to create')
+    parser = device_parser('INS550 emulator on a pseudo-terminal')
     parser.add_argument('--frame-length', type=int, choices=(58, 63), default=58)
     parser.add_argument('--corrupt', type=float, default=0.0, help='fraction of corrupt frames')
     parser.add_argument('--garbage', type=float, default=0.0, help='fraction with garbage before')
@@ -118,7 +116,8 @@ def main(argv=None):
     emulator = Ins550Emulator(device, frame_length=args.frame_length, seed=args.seed,
                               corrupt_fraction=args.corrupt, garbage_fraction=args.garbage,
                               byte_order=args.byte_order)
-    serve(emulator.run, device.close, f'INS550 emulator at {args.link}')
+    serve(emulator.run, device.close, f'INS550 emulator at {args.link}',
+          args.realtime_priority)
 
 
 if __name__ == '__main__':

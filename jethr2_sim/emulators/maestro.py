@@ -6,12 +6,11 @@ every channel to its home position (home 0: no pulses, the Maestro's default).
 
   python -m jethr2_sim.emulators.maestro --link /tmp/maestro
 """
-import argparse
 import threading
 import time
 
 from jethr2_hw.fans import maestro
-from jethr2_sim.emulators.pty_device import PtyDevice, serve
+from jethr2_sim.emulators.pty_device import PtyDevice, device_parser, serve
 
 CHANNELS = 24
 
@@ -130,8 +129,7 @@ class MaestroEmulator:
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description='Pololu Maestro emulator on a pseudo-terminal')
-    parser.add_argument('--link', required=True)
+    parser = device_parser('Pololu Maestro emulator on a pseudo-terminal')
     parser.add_argument('--serial-timeout', type=float, default=0.0,
                         help='seconds of host silence before every channel goes home (0: off)')
     parser.add_argument('--home-us', type=float, default=0.0,
@@ -140,7 +138,8 @@ def main(argv=None):
     device = PtyDevice(args.link)
     emulator = MaestroEmulator(device, serial_timeout_s=args.serial_timeout,
                                home_us=[args.home_us] * CHANNELS)
-    serve(emulator.run, device.close, f'Maestro emulator at {args.link}')
+    serve(emulator.run, device.close, f'Maestro emulator at {args.link}',
+          args.realtime_priority)
 
 
 if __name__ == '__main__':

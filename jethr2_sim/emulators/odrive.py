@@ -6,7 +6,6 @@ SlcanDevice on a pseudo-terminal for a bridge in another process.
 
   python -m jethr2_sim.emulators.odrive --slcan /tmp/can0 --nodes 0-9
 """
-import argparse
 import threading
 import time
 from dataclasses import dataclass, field
@@ -15,7 +14,7 @@ import can
 
 from jethr2_hw.odrive import cansimple as cs
 from jethr2_hw.odrive.cansimple import AxisState, Cmd
-from jethr2_sim.emulators.pty_device import serve
+from jethr2_sim.emulators.pty_device import device_parser, serve
 from jethr2_sim.emulators.slcan import SlcanDevice
 
 
@@ -220,8 +219,7 @@ def parse_nodes(text):
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description='ODrive axes behind an slcan pty')
-    parser.add_argument('--slcan', required=True, help='path of the symlink to the pty')
+    parser = device_parser('ODrive axes behind an slcan pty', '--slcan')
     parser.add_argument('--nodes', default='0-9')
     parser.add_argument('--firmware', choices=cs.FIRMWARES, default='0.5.6')
     parser.add_argument('--watchdog', type=float, default=0.0, help='timeout [s]; 0 = off')
@@ -230,7 +228,8 @@ def main(argv=None):
     emulator = OdriveEmulator(device, parse_nodes(args.nodes), args.firmware,
                               watchdog_timeout_s=args.watchdog)
     serve(emulator.run, device.shutdown,
-          f'ODrive emulator: nodes {args.nodes} behind slcan at {args.slcan}')
+          f'ODrive emulator: nodes {args.nodes} behind slcan at {args.slcan}',
+          args.realtime_priority)
 
 
 if __name__ == '__main__':

@@ -6,13 +6,17 @@ Writes never block: like a UART without flow control, bytes the host does not re
 time are dropped and counted. Reads and writes may race an unplug from another thread: they
 then act as if the device were already gone.
 """
+import argparse
 import errno
 import os
 import select
 import signal
+import sys
 import time
 import tty
 from pathlib import Path
+
+from jethr2_msgs_py.scheduling import set_realtime_priority
 
 # nothing to read or no room (EAGAIN), the host side closed (EIO), unplugged meanwhile (EBADF)
 GONE = (errno.EAGAIN, errno.EIO, errno.EBADF)
@@ -97,11 +101,27 @@ class PtyDevice:
         self.unplug()
 
 
-def serve(run, release, banner):
+def device_parser(description, link_option='--link'):
+    """The command line every pty emulator shares: where its device appears, and the
+    scheduling of the process that stands for a device keeping its own time."""
+    parser = argparse.ArgumentParser(description=description)
+    parser.add_argument(link_option, required=True, help='path of the symlink to the pty')
+    parser.add_argument('--realtime-priority', type=int, default=0, choices=range(100),
+                        metavar='0-99', help='SCHED_FIFO priority of the emulator: on a loaded '
+                        'host it then keeps its device\'s timing, as hardware does; 0 = the '
+                        'normal scheduler')
+    return parser
+
+
+def serve(run, release, banner, realtime_priority=0):
     """The command-line life of an emulator: say where it is, run until Ctrl-C or SIGTERM,
-    and release its device (the host then sees it vanish)."""
+    and release its device (the host then sees it vanish). A refused realtime_priority is
+    a warning: it runs on as the system schedules it."""
     for number in (signal.SIGINT, signal.SIGTERM):
         signal.signal(number, signal.default_int_handler)
+    refused = realtime_priority and set_realtime_priority(realtime_priority)
+    if refused:
+        print(f'warning: {refused}; running on without it', file=sys.stderr, flush=True)
     print(banner, flush=True)
     try:
         run()

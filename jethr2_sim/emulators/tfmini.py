@@ -4,11 +4,10 @@ test double of range_driver.
 
   python -m jethr2_sim.emulators.tfmini --link /tmp/tfmini [--distance-cm 123] [--corrupt 0.01]
 """
-import argparse
 import random
 
 from jethr2_hw.tfmini import protocol
-from jethr2_sim.emulators.pty_device import PtyDevice, serve
+from jethr2_sim.emulators.pty_device import PtyDevice, device_parser, serve
 from jethr2_sim.emulators.stream import StreamEmulator
 
 TEMPERATURE_RAW = (35 + 256) * 8  # 35 deg C
@@ -53,8 +52,7 @@ class TfminiEmulator(StreamEmulator):
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description='TFmini-S emulator on a pseudo-terminal')
-    parser.add_argument('--link', required=True, help='path of the symlink to create')
+    parser = device_parser('TFmini-S emulator on a pseudo-terminal')
     parser.add_argument('--distance-cm', type=int, default=42, help='distance or code to send')
     parser.add_argument('--corrupt', type=float, default=0.0, help='fraction of corrupt frames')
     parser.add_argument('--garbage', type=float, default=0.0, help='fraction with garbage before')
@@ -63,7 +61,8 @@ def main(argv=None):
     device = PtyDevice(args.link)
     emulator = TfminiEmulator(device, lambda t: (args.distance_cm, 2000), seed=args.seed,
                               corrupt_fraction=args.corrupt, garbage_fraction=args.garbage)
-    serve(emulator.run, device.close, f'TFmini-S emulator at {args.link}')
+    serve(emulator.run, device.close, f'TFmini-S emulator at {args.link}',
+          args.realtime_priority)
 
 
 if __name__ == '__main__':
