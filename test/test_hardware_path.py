@@ -12,10 +12,11 @@ One controller parameter differs from the defaults: imu_timeout_periods, 100 (40
 maximum) instead of 3 (12 ms). Beside two busy loops on this 2-core machine, 2026-12-17:
 - on the normal scheduler the IMU stream reaching the controller showed gaps of 56-202 ms,
   and with the default watchdog this test passed 2 runs of 3;
-- at SCHED_FIFO as here, with the default watchdog it failed 3 runs of about 140, each on
-  a gap of 13-15 ms. Two causes were caught: a pty's bytes reach their reader through a
-  kernel worker on the normal scheduler, which the busy loops delayed by up to 26 ms; and
-  once imu_driver stood still for 314 ms, every thread of it, cause not found.
+- at SCHED_FIFO, with the default watchdog it failed 9 runs of 274 (3 %) in three
+  arrangements of the processes (1 of 40 as here), each on a gap of 13 ms or more. Two
+  causes were caught: a pty's bytes reach their reader through a kernel worker on the
+  normal scheduler, which the busy loops delayed by up to 26 ms; and once imu_driver
+  stood still for 314 ms, every thread of it, cause not found.
 The watchdog then rightly ends the flight in its failsafe; it has tests of its own. The
 test asserts that no failsafe came between arming and the e-stop. fan_bridge keeps a 2 s
 command timeout instead of 0.2 s for the same reason."""
