@@ -31,4 +31,3 @@ def set_cpu_affinity(mask):
     cpus = {n for n in range(mask.bit_length()) if mask >> n & 1}
     refused = _each_thread(lambda thread: os.sched_setaffinity(thread, cpus))
     return refused and f'CPU affinity {sorted(cpus)} refused: {refused}'
-
