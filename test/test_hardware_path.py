@@ -4,19 +4,18 @@ hover mission, the controller's default, arms only with a height), and ODrive em
 slcan -> odrive_bridge for joint_states and joint_commands. Every node and every emulator
 but the Maestro's, which the test reads, is a process of its own, as users start them.
 
-They run at SCHED_FIFO, as a robot's computer runs its control stack (`realtime_priority`,
-the nodes' own parameter; the emulators, which stand for devices keeping their own time,
-above them). A host that refuses it gets a warning from each and the normal scheduler.
-
-One controller parameter differs from the defaults: imu_timeout_periods, 100 (400 ms, its
-maximum) instead of 3 (12 ms). Beside two busy loops on this 2-core machine, 2026-12-17:
-- on the normal scheduler the IMU stream reaching the controller showed gaps of 56-202 ms,
-  and with the default watchdog this test passed 2 runs of 3;
-- at SCHED_FIFO, with the default watchdog it failed 9 runs of 274 (3 %) in three
-  arrangements of the processes (1 of 40 as here), each on a gap of 13 ms or more. Two
-  causes were caught: a pty's bytes reach their reader through a kernel worker on the
-  normal scheduler, which the busy loops delayed by up to 26 ms; and once imu_driver
-  stood still for 314 ms, every thread of it, cause not found.
+The emulators, which stand for devices keeping their own time, run at SCHED_FIFO (refused,
+each warns and runs on); the nodes on the normal scheduler. One controller parameter
+differs from the defaults: imu_timeout_periods, 100 (400 ms, its maximum) instead of 3
+(12 ms). Beside two busy loops on this 2-core machine, 2026-12-17:
+- on the normal scheduler, with the default watchdog, this test failed 1 run of 3 (IMU gaps
+  of 56-202 ms at the controller);
+- with the nodes at SCHED_FIFO too (`realtime_priority`), it failed 9 runs of 274 (3 %),
+  each on a gap of 13 ms or more: a pty's bytes reach their reader through a kernel worker
+  on the normal scheduler, which the busy loops delayed by up to 26 ms, and once every
+  thread of imu_driver stood still for 314 ms. And one run hung: Fast DDS's asynchronous
+  writer thread (`dds.asyn`) of odrive_bridge and of fan_bridge spun at 90 % of a core each
+  while a reader lagged, and at SCHED_FIFO that starves every process below it (README).
 The watchdog then rightly ends the flight in its failsafe; it has tests of its own. The
 test asserts that no failsafe came between arming and the e-stop. fan_bridge keeps a 2 s
 command timeout instead of 0.2 s for the same reason."""
@@ -43,7 +42,6 @@ pytestmark = pytest.mark.slow  # processes of many seconds: `pytest -m "not slow
 
 P1_KNEE_RAD = math.radians(75.266)  # config/postures.yaml
 DEVICE_PRIORITY = 30  # the emulated INS550, TFmini-S and ODrive: devices keep their own time
-STACK_PRIORITY = 20  # the drivers, the bridges and tvc_controller
 
 
 def test_controller_drives_the_hardware_bridges(spinner, ros_context, tmp_path):
@@ -51,24 +49,23 @@ def test_controller_drives_the_hardware_bridges(spinner, ros_context, tmp_path):
     maestro = MaestroEmulator(maestro_device)
     maestro.start()
     device = ('--realtime-priority', str(DEVICE_PRIORITY))  # refused, each warns and runs on
-    stack = ('-p', f'realtime_priority:={STACK_PRIORITY}')
     ins_link, range_link, can_link = tmp_path / 'ins550', tmp_path / 'tfmini', tmp_path / 'can0'
     commands = {
         'odrive_emulator': ('jethr2_sim.emulators.odrive', '--slcan', str(can_link), *device),
         'ins550_emulator': ('jethr2_sim.emulators.ins550', '--link', str(ins_link), *device),
         'imu_driver': ('jethr2_hw.ins550.node', '--ros-args', '-p', f'port:={ins_link}',
-                       '-p', 'reconnect_period:=0.1', *stack),
+                       '-p', 'reconnect_period:=0.1'),
         'tfmini_emulator': ('jethr2_sim.emulators.tfmini', '--link', str(range_link),
                             '--distance-cm', '60', *device),
         'range_driver': ('jethr2_hw.tfmini.node', '--ros-args', '-p', f'port:={range_link}',
-                         '-p', 'reconnect_period:=0.1', *stack),
-        'tvc_controller': ('jethr2_control.tvc_node', '--ros-args', *stack,
+                         '-p', 'reconnect_period:=0.1'),
+        'tvc_controller': ('jethr2_control.tvc_node', '--ros-args',
                            '-p', 'imu_timeout_periods:=100.0'),
         'odrive_bridge': ('jethr2_hw.odrive.node', '--ros-args', '-p', 'can_interface:=slcan',
                           '-p', f'can_channel:={can_link}',
-                          '-p', 'publish_rate_hz:=100.0', *stack),
+                          '-p', 'publish_rate_hz:=100.0'),
         'fan_bridge': ('jethr2_hw.fans.node', '--ros-args', '-p', f'port:={maestro_device.link}',
-                       '-p', 'command_timeout:=2.0', *stack)}
+                       '-p', 'command_timeout:=2.0')}
     processes = []
     for name, command in commands.items():
         with open(tmp_path / f'{name}.log', 'wb') as log:  # a pipe nobody reads would block it
