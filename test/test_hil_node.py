@@ -25,9 +25,12 @@ def test_fan_bridge_flies_the_hil_plant_and_an_e_stop_idles_every_channel(
     plant = spinner.add(HilPlantNode(context=ros_context, parameter_overrides=[
         Parameter(f'{name}_link', value=str(tmp_path / name))
         for name in ('ins550', 'maestro', 'tfmini', 'slcan')]))
+    # command_timeout 2 s: a loaded run stalled this process's spinner beyond the default
+    # 0.2 s between arming and the first command, and the bridge rightly timed out and
+    # disarmed (CI, 2026-12-17); the timeout has tests of its own (test_fan_bridge)
     bridge = spinner.add(FanBridgeNode(context=ros_context, parameter_overrides=[
         Parameter('port', value=str(tmp_path / 'maestro')),
-        Parameter('slew_limit_n_per_s', value=5000.0)]))
+        Parameter('slew_limit_n_per_s', value=5000.0), Parameter('command_timeout', value=2.0)]))
     tester = spinner.add(Node('tester', context=ros_context))
     commands = tester.create_publisher(JointState, contract.TOPIC_FAN_COMMANDS, qos.COMMANDS)
     estop = tester.create_publisher(Bool, contract.TOPIC_EMERGENCY_STOP, qos.LATCHED)
