@@ -1,5 +1,6 @@
 """A process's own scheduling, for the nodes (SCHEDULING_PARAMETERS) and for the device
 emulators that stand for hardware keeping its own time. No ROS here."""
+import argparse
 import os
 
 
@@ -31,3 +32,15 @@ def set_cpu_affinity(mask):
     cpus = {n for n in range(mask.bit_length()) if mask >> n & 1}
     refused = _each_thread(lambda thread: os.sched_setaffinity(thread, cpus))
     return refused and f'CPU affinity {sorted(cpus)} refused: {refused}'
+
+
+def priority_argument(text):
+    """argparse type of a command line's SCHED_FIFO priority: 0 (the normal scheduler) to 99."""
+    try:
+        priority = int(text)
+    except ValueError:
+        priority = -1
+    if not 0 <= priority <= 99:
+        raise argparse.ArgumentTypeError(f'{text!r}: a SCHED_FIFO priority is 0-99 '
+                                         '(0 = the normal scheduler)')
+    return priority

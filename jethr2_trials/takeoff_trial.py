@@ -35,6 +35,7 @@ from jethr2_msgs_py import contract, qos
 from jethr2_msgs_py.convert import ns_from_time
 from jethr2_msgs_py.params import SCHEDULING_PARAMETERS
 from jethr2_msgs_py.ros_node import StopRequest
+from jethr2_msgs_py.scheduling import priority_argument
 from jethr2_sim import hil_node, plant_node
 from jethr2_sim.pacing import MODES
 from jethr2_sim.physics import BUILDS, PLANT_PARAMETERS
@@ -405,7 +406,7 @@ def main(argv=None):
                         help='a sim_plant (or, with --backend hil, hil_plant) parameter other '
                         'than its default (repeatable), e.g. an injected IMU dropout: '
                         'imu_dropout_start_s=1.5 imu_dropout_duration_s=1')
-    parser.add_argument('--stack-priority', type=int, default=0, metavar='N',
+    parser.add_argument('--stack-priority', type=priority_argument, default=0, metavar='N',
                         help='with --backend hil: run imu_driver, range_driver, odrive_bridge, '
                         'fan_bridge and tvc_controller at SCHED_FIFO N (1-99; above the '
                         f"plant's {HIL_PLANT_REALTIME_PRIORITY}), as on a robot's computer set "
@@ -413,8 +414,6 @@ def main(argv=None):
     args = parser.parse_args(argv)
     if args.duration <= 0:
         parser.error('--duration must be positive')
-    if not 0 <= args.stack_priority <= 99:
-        parser.error('--stack-priority must be 0-99')
     if args.stack_priority and args.backend != 'hil':
         parser.error('--stack-priority is for --backend hil')
     specs = {spec.name: spec for spec in PARAMETERS}

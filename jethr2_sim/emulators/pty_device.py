@@ -16,7 +16,7 @@ import time
 import tty
 from pathlib import Path
 
-from jethr2_msgs_py.scheduling import set_realtime_priority
+from jethr2_msgs_py.scheduling import priority_argument, set_realtime_priority
 
 # nothing to read or no room (EAGAIN), the host side closed (EIO), unplugged meanwhile (EBADF)
 GONE = (errno.EAGAIN, errno.EIO, errno.EBADF)
@@ -106,7 +106,7 @@ def device_parser(description, link_option='--link'):
     scheduling of the process that stands for a device keeping its own time."""
     parser = argparse.ArgumentParser(description=description)
     parser.add_argument(link_option, required=True, help='path of the symlink to the pty')
-    parser.add_argument('--realtime-priority', type=int, default=0, choices=range(100),
+    parser.add_argument('--realtime-priority', type=priority_argument, default=0,
                         metavar='0-99', help='SCHED_FIFO priority of the emulator: on a loaded '
                         'host it then keeps its device\'s timing, as hardware does; 0 = the '
                         'normal scheduler')
