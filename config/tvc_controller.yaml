@@ -26,7 +26,7 @@ tvc_controller:
     roll_kp: 120.0
     roll_kd: 25.0
     roll_ki: 40.0
-    max_roll_differential_n: 8.0
+    max_roll_differential_n: 14.0
     pitch_feedforward: true
     com_from_ankle_efforts: true
     pitch_dt_kp: 300.0
@@ -35,12 +35,14 @@ tvc_controller:
     pitch_dt_fade_s: 0.5
     max_pitch_trim_n: 20.0
     drift_gain: 0.15
-    max_lean_deg: 1.6
+    max_lean_deg: 1.0
     height_kp: 6.0
     height_kd: 4.0
     height_ki: 4.0
     max_vertical_accel_m_s2: 3.0
     height_integral_limit_m_s2: 2.0
+    lift_learning_time_s: 0.5
+    fan_time_constant_s: 0.08
     max_fan_thrust_n: 50.0
     range_timeout_s: 0.3
     range_noise_m: 0.03

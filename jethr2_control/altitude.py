@@ -62,6 +62,11 @@ class HeightEstimator:
         return float(self.x[1])
 
     @property
+    def accel_bias(self) -> float:
+        """The vertical accelerometer bias [m/s^2]: specific force read minus true."""
+        return float(self.x[2])
+
+    @property
     def initialised(self) -> bool:
         return self.reference is not None
 
@@ -153,6 +158,52 @@ class HeightLoop:
         self.terms = (p, self.integral, d)
         accel = p + d + self.integral
         return max(-self.max_accel, min(self.max_accel, accel))
+
+
+class LiftLearner:
+    """How far the robot's real lift per commanded newton, per kilogram, sits from the
+    model's: the IMU's vertical specific force times the model's mass, over the lift the
+    fans were commanded, both low-passed over time_constant_s. Below 1 the robot is heavier
+    or its fans weaker than the model, above 1 lighter or stronger. The weight feed-forward
+    divides by it, so that the height loop's PID is left with the transients: on the model's
+    weight alone a robot 5 % light climbs 10 cm past its setpoint, and the I term, held during
+    the climb, takes seconds to win them back. The command is first passed through the fans'
+    spool-up lag, so that a thrust change is not read as a change of the robot."""
+
+    def __init__(self, time_constant_s: float, fan_time_constant_s: float,
+                 bounds: tuple[float, float] = (0.8, 1.25)):
+        self.time_constant_s = time_constant_s
+        self.fan_time_constant_s = fan_time_constant_s
+        self.bounds = bounds
+        self.reset()
+
+    def reset(self) -> None:
+        self._lift_n: Optional[float] = None  # the command after the fans' lag
+        self._measured = self._commanded = 0.0  # the low-passed products [N]
+
+    @property
+    def gain(self) -> float:
+        """Real lift per modelled lift; 1 until it has learnt (and with learning off)."""
+        if self._commanded <= 0.0:
+            return 1.0
+        return max(self.bounds[0], min(self.bounds[1], self._measured / self._commanded))
+
+    def update(self, commanded_lift_n: float, specific_force_m_s2: float, mass_kg: float,
+               dt: float) -> None:
+        """One airborne sample: the world-vertical force the last command asked for, the
+        vertical specific force measured (bias removed) and the model's mass."""
+        if self.time_constant_s <= 0.0 or dt <= 0.0:
+            return
+        if self._lift_n is None:
+            # start from the model: what is learnt grows in from 1 over time_constant_s
+            self._lift_n = commanded_lift_n
+            self._measured = self._commanded = commanded_lift_n
+            return
+        lag = self.fan_time_constant_s
+        self._lift_n += (commanded_lift_n - self._lift_n) * (min(1.0, dt / lag) if lag > 0 else 1.0)
+        alpha = min(1.0, dt / self.time_constant_s)
+        self._measured += (specific_force_m_s2 * mass_kg - self._measured) * alpha
+        self._commanded += (self._lift_n - self._commanded) * alpha
 
 
 def collective_thrust(mass_kg: float, acceleration_m_s2: float, lift_per_newton: float) -> float:

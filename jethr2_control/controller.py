@@ -15,6 +15,7 @@ import numpy as np
 from jethr2_control.altitude import (
     HeightEstimator,
     HeightLoop,
+    LiftLearner,
     RangefinderMount,
     base_height,
     collective_thrust,
@@ -61,6 +62,7 @@ TOUCHDOWN_LEAD_M = 0.02  # the setpoint this far below the estimate: the ground 
 APPROACH_RATE_PER_S = 2.0  # climb rate per metre still to climb near the hover height
 FLYING_PHASES = (Phase.TAKEOFF, Phase.HOVER, Phase.LANDING)  # the mission's own phases
 AIRBORNE_PHASES = (*FLYING_PHASES, Phase.FAILSAFE)
+LIFT_LEARNING_MIN_HEIGHT_M = 0.1  # below it a foot may still touch the ground
 
 PARAMETERS = (
     ParamSpec('mission', 'hover', 'what takeoff flies: hover (climb to hover_height_m, hold, '
@@ -99,8 +101,9 @@ PARAMETERS = (
     ParamSpec('roll_kd', 25.0, 'thrust difference per roll rate [N/(rad/s)]', 0.0, 100.0),
     ParamSpec('roll_ki', 40.0, 'thrust difference per integrated roll error [N/(rad s)]',
               0.0, 500.0),
-    ParamSpec('max_roll_differential_n', 8.0, 'limit of the foot-fan thrust difference / 2 [N]',
-              0.0, 25.0),
+    ParamSpec('max_roll_differential_n', 14.0, 'limit of the foot-fan thrust difference / 2 '
+              '[N]: 14 N hold a CoM 12 mm to the side (3 sigma of the campaigns\' spread) at '
+              'hover thrust; 8 N let such robots roll away', 0.0, 25.0),
     ParamSpec('pitch_trim_rate', 40.0, 'hover mission: how fast the waist fans take the pitch '
               'trim over from the feet, waist thrust difference per second per radian of '
               'common foot pitch [N/(s rad)]; the feet then touch down nearly flat; 0 = off',
@@ -126,11 +129,19 @@ PARAMETERS = (
               'rear) / 2 [N]; the fans\' headroom and the lift margin limit it further', 0.0, 25.0),
     ParamSpec('drift_gain', 0.15, 'hover mission: body lean against the horizontal velocity '
               'integrated from the IMU [rad/(m/s)]; 0 = off', 0.0, 1.0),
-    ParamSpec('max_lean_deg', 1.6, 'largest lean the drift damping asks for [deg]', 0.0, 15.0),
+    ParamSpec('max_lean_deg', 1.0, 'largest lean the drift damping asks for [deg]: it adds to '
+              'the attitude error the hover is judged on (2 deg), so 1.6 deg left too little '
+              'for the rest', 0.0, 15.0),
     ParamSpec('height_kp', 6.0, 'vertical acceleration per height error [1/s^2]', 0.0, 100.0),
     ParamSpec('height_kd', 4.0, 'vertical acceleration per climb-rate error [1/s]', 0.0, 50.0),
     ParamSpec('height_ki', 4.0, 'vertical acceleration per integrated height error [1/s^3]',
               0.0, 50.0),
+    ParamSpec('lift_learning_time_s', 0.5, 'hover mission: time constant of learning, in the '
+              'air, how much lift a commanded newton really makes against the model\'s mass '
+              '(a robot lighter, heavier, stronger or weaker than its model) [s]; the weight '
+              'feed-forward uses it; 0 = off', 0.0, 60.0),
+    ParamSpec('fan_time_constant_s', 0.08, 'spool-up time constant the lift learning expects '
+              'of the fans [s] (reference: 40-150 ms for 90 mm EDFs)', 0.0, 1.0),
     ParamSpec('max_vertical_accel_m_s2', 3.0, 'largest vertical acceleration the height loop '
               'asks for [m/s^2]', 0.1, 9.0),
     ParamSpec('height_integral_limit_m_s2', 2.0, 'largest acceleration the height I term may '
@@ -265,6 +276,7 @@ class TvcController:
         self.height_loop = HeightLoop(cfg['height_kp'], cfg['height_ki'], cfg['height_kd'],
                                       cfg['max_vertical_accel_m_s2'],
                                       cfg['height_integral_limit_m_s2'])
+        self.lift = LiftLearner(cfg['lift_learning_time_s'], cfg['fan_time_constant_s'])
         sensor = model.link_transform(contract.RANGE_FRAME, {})
         self.rangefinder = RangefinderMount(tuple(sensor[:3, 3]), tuple(sensor[:3, 0]))
         force_model = ForceModelParameters.from_robot(model, self.posture)
@@ -362,6 +374,7 @@ class TvcController:
         self.roll_law.reset()
         self.pitch_dt_rate.reset()
         self.height_loop.reset()
+        self.lift.reset()
         self._trim_learned_n = 0.0
         self.status.com_offset_m = (
             self.standing_com.offset_m(euler_from_quaternion(sample.orientation)[1])
@@ -739,12 +752,16 @@ class TvcController:
                 status.reason = 'touched down: fans ramp down'
                 self._touchdown_thrust_n = self.thrust_n
                 self._touchdown_feet = self._feet
+        if (status.touchdown_stamp_ns is None and self._commands is not None
+                and self.height.height > LIFT_LEARNING_MIN_HEIGHT_M):
+            self.lift.update(self._vertical_force(sample, self._commands.fan_thrusts_n),
+                             vertical - self.height.accel_bias, self.model.total_mass, dt)
         loop = self.height_loop
         self._laws_run.add('height')
         accel = self._accel_asked = loop.acceleration(
             status.height_setpoint_m - self.height.height, climb - self.height.climb_rate, dt,
             integrate=status.phase != Phase.TAKEOFF)
-        per_fan = collective_thrust(self.model.total_mass, accel,
+        per_fan = collective_thrust(self.model.total_mass / self.lift.gain, accel,
                                     self._lift_per_newton(sample)) / len(contract.FAN_NAMES)
         # attitude first: the foot fans keep the roll difference's headroom (_fan_thrusts)
         top = cfg['max_fan_thrust_n']
@@ -774,13 +791,20 @@ class TvcController:
         return now_ns - self._touchdown_since_ns >= cfg['touchdown_time_s'] * 1e9
 
     def _lift_per_newton(self, sample: ImuSample) -> float:
-        """World-vertical force per newton of collective thrust, all four fans equal: the
-        waist fans along the body z axis, the foot fans pitched by the last foot angles."""
+        """World-vertical force per newton of collective thrust, all four fans equal."""
+        return self._vertical_force(sample, dict.fromkeys(contract.FAN_NAMES, 1.0)) / len(
+            contract.FAN_NAMES)
+
+    def _vertical_force(self, sample: ImuSample, thrusts_n: dict[str, float]) -> float:
+        """World-vertical force of these fan thrusts [N]: the waist fans along the body z
+        axis, the foot fans pitched by the last foot angles."""
         rotation = rotation_matrix(sample.orientation)
         waist = float(rotation[2, 2])
-        feet = sum(float(rotation[2, 0]) * math.sin(theta) + waist * math.cos(theta)
-                   for theta in self._feet)
-        return (2 * waist + feet) / len(contract.FAN_NAMES)
+        force = waist * (thrusts_n[contract.WAIST_FRONT_FAN] + thrusts_n[contract.WAIST_REAR_FAN])
+        for fan, theta in zip((contract.LEFT_FOOT_FAN, contract.RIGHT_FOOT_FAN), self._feet):
+            force += thrusts_n[fan] * (float(rotation[2, 0]) * math.sin(theta)
+                                       + waist * math.cos(theta))
+        return force
 
     def _fan_thrusts(self) -> dict[str, float]:
         thrusts = {name: self.thrust_n for name in contract.FAN_NAMES}
@@ -813,10 +837,11 @@ class TvcController:
     def telemetry(self) -> dict[str, Union[float, bool, str]]:
         """The controller's state after its last step, flat and in fixed key order, for
         its status topic (tvc_node) and reviews: phase and failsafe reason; measured
-        attitude, setpoints and errors [deg]; height [m]; each law's P, I and D
-        contributions (0 where the law did not run that step): foot pitch [deg] for pitch
-        and yaw, foot-fan thrust difference [N] for roll, vertical acceleration [m/s^2] for
-        the height; and the saturation flags of each law and each actuator."""
+        attitude, setpoints and errors [deg]; height [m]; the thrust and the lift learnt per
+        modelled newton (LiftLearner); each law's P, I and D contributions (0 where the law
+        did not run that step): foot pitch [deg] for pitch and yaw, foot-fan thrust
+        difference [N] for roll, vertical acceleration [m/s^2] for the height; and the
+        saturation flags of each law and each actuator."""
         status, sample, deg = self.status, self.last_sample, math.degrees
         measured = (euler_from_quaternion(sample.orientation) if sample is not None
                     else (math.nan,) * 3)
@@ -835,6 +860,7 @@ class TvcController:
             'climb_rate_estimate_m_s': self.height.climb_rate,
             'height_setpoint_m': math.nan if height_setpoint is None else height_setpoint,
             'thrust_per_fan_n': self.thrust_n,
+            'lift_gain': self.lift.gain,
             'roll_differential_n': status.roll_differential_n,
             'pitch_trim_n': status.pitch_trim_n,
             'foot_common_deg': deg(status.foot.common) if status.foot else 0.0,

@@ -265,6 +265,7 @@ class TvcControllerNode(LeanNode):
                        'climb_rate_estimate_m_s': f'{height.climb_rate:.3f}',
                        'roll_differential_n': f'{status.roll_differential_n:.2f}',
                        'pitch_trim_n': f'{status.pitch_trim_n:.2f}',
+                       'lift_gain': f'{self.controller.lift.gain:.3f}',
                        'thrust_saturated': status.thrust_saturated, **height.counters,
                        **self.imu_gaps.report(self._wall.now().nanoseconds, 'imu')})
         if status.height_setpoint_m is not None:

@@ -10,6 +10,7 @@ from hypothesis import strategies as st
 from jethr2_control.altitude import (
     HeightEstimator,
     HeightLoop,
+    LiftLearner,
     RangefinderMount,
     base_height,
     collective_thrust,
@@ -424,6 +425,65 @@ def test_weak_fans_climb_saturated_and_the_integral_does_not_wind_up(postures, r
         saturated.append(controller.status.thrust_saturated)
     assert any(saturated)
     assert controller.height_loop.integral <= controller.config['height_integral_limit_m_s2']
+
+
+def test_the_lift_learner_finds_the_ratio_and_keeps_inside_its_bounds():
+    mass, dt = 17.0, 0.004
+    idle = LiftLearner(0.0, 0.08)
+    learner = LiftLearner(0.5, 0.08)
+    assert learner.gain == 1.0  # nothing learnt yet: the model
+    learner.update(170.0, 170.0 * 1.06 / mass, mass, 0.0)  # no time passed: nothing
+    assert learner.gain == 1.0
+    for _ in range(round(3.0 / dt)):  # a robot 6 % light, or its fans 6 % strong
+        learner.update(170.0, 170.0 * 1.06 / mass, mass, dt)
+        idle.update(170.0, 170.0 * 1.06 / mass, mass, dt)
+    assert learner.gain == pytest.approx(1.06, rel=0.001) and idle.gain == 1.0
+    for ratio, bound in ((2.0, 1.25), (0.3, 0.8)):
+        learner.reset()
+        for _ in range(round(3.0 / dt)):
+            learner.update(170.0, 170.0 * ratio / mass, mass, dt)
+        assert learner.gain == bound
+
+
+def test_the_lift_learner_does_not_take_the_fans_lag_for_a_lighter_robot():
+    """A thrust step that the fans follow with their spool-up lag: the lag model keeps the
+    gain near 1; without it, the 18 % step reads as a robot some 2 % off for a while."""
+    mass, dt, lag = 17.0, 0.004, 0.08
+    worst = {}
+    for expected in (lag, 0.0):
+        learner = LiftLearner(0.5, expected)
+        actual = 170.0
+        gains = []
+        for k in range(round(2.0 / dt)):
+            command = 170.0 if k * dt < 1.0 else 200.0
+            actual += (command - actual) * dt / lag
+            learner.update(command, actual / mass, mass, dt)
+            gains.append(learner.gain)
+        worst[expected] = max(abs(g - 1.0) for g in gains)
+    assert worst[lag] < 0.002 and worst[0.0] > 0.015
+
+
+def test_a_robot_lighter_than_its_model_climbs_to_its_height_not_past_it(postures, robot_model):
+    """6 % light: on the model's weight alone the climb overshoots and the hover holds off
+    its height while the I term (held in the climb) catches up; the lift learnt in the air
+    takes both away."""
+    flights = {}
+    for learning_s in (0.0, 0.5):
+        controller = hover_controller(postures, robot_model, lift_learning_time_s=learning_s,
+                                      fan_time_constant_s=0.0, hover_time_s=3.0)
+        robot = PointMass(controller)
+        robot.mass *= 0.94
+        heights = []
+        for _ in range(600):
+            robot.fly(0.01)
+            heights.append((controller.status.phase, robot.z))
+        hover = np.array([z for phase, z in heights if phase == Phase.HOVER])
+        flights[learning_s] = (max(z for _, z in heights), float(np.sqrt(np.mean((hover - 1.0) ** 2))),
+                               controller.lift.gain)
+    (off_top, off_rms, off_gain), (on_top, on_rms, on_gain) = flights[0.0], flights[0.5]
+    assert off_gain == 1.0 and on_gain == pytest.approx(1 / 0.94, rel=0.01)
+    assert off_top > 1.10 and off_rms > 0.05
+    assert on_top < 1.06 and on_rms < 0.02
 
 
 def test_the_pitch_trim_starts_from_the_model_and_never_costs_lift(postures, robot_model):

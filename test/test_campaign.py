@@ -228,8 +228,9 @@ def test_an_offline_trial_stands_for_the_same_trial_through_ros(mission, tmp_pat
     ros = run_one(Campaign(1, 3, mission, transport='ros'), 0, str(tmp_path))
     assert ros['failure'] == offline['failure'] and ros['failsafes'] == offline['failsafes']
     for key in RULES[mission].metrics:
-        if key.endswith('_deg'):
-            assert ros[key] == pytest.approx(offline[key], abs=0.1), key
+        if key.endswith('_deg'):  # a robot on its back reads about 180 or -180: the same
+            assert (ros[key] - offline[key] + 180.0) % 360.0 - 180.0 == pytest.approx(
+                0.0, abs=0.1), key
         elif key.endswith('_m'):
             assert ros[key] == pytest.approx(offline[key], abs=0.01), key
         elif key.endswith('_s'):
