@@ -51,7 +51,7 @@ tvc_controller:
     touchdown_height_m: 0.1
     touchdown_accel_m_s2: 1.5
     touchdown_time_s: 0.0
-    rate_filter_hz: 15.0
+    rate_filter_hz: 11.0
     integral_limit_deg: 10.0
     pitch_setpoint_deg: 0.0
     max_common_foot_pitch_deg: 40.0

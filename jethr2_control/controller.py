@@ -163,8 +163,10 @@ PARAMETERS = (
               'this far above g is the feet striking the ground [m/s^2]', 0.1, 50.0),
     ParamSpec('touchdown_time_s', 0.0, 'how long height and climb rate must stay at touchdown '
               'before the fans idle and the controller disarms [s]', 0.0, 5.0),
-    ParamSpec('rate_filter_hz', 15.0, 'cut-off of the low-pass on the body rates of the D '
-              'terms [Hz]; 0 = unfiltered', 0.0, 125.0),
+    ParamSpec('rate_filter_hz', 11.0, 'cut-off of the low-pass on the body rates of the D '
+              'terms [Hz]; 0 = unfiltered. At 15 Hz, with 10-15 ms of IMU and joint latency, '
+              'the pitch loop swung the feet +-10 deg at about 23 Hz in 11 of 100 campaign '
+              'hovers (README)', 0.0, 125.0),
     ParamSpec('integral_limit_deg', 10.0, 'largest foot pitch the I terms may contribute [deg]',
               0.0, 45.0),
     ParamSpec('pitch_setpoint_deg', 0.0, 'body pitch held in the air [deg], + nose down',
