@@ -166,7 +166,7 @@ class LiftLearner:
     fans were commanded, both low-passed over time_constant_s. Below 1 the robot is heavier
     or its fans weaker than the model, above 1 lighter or stronger. The weight feed-forward
     divides by it, so that the height loop's PID is left with the transients: on the model's
-    weight alone a robot 5 % light climbs 10 cm past its setpoint, and the I term, held during
+    weight alone a robot 6 % light climbs 10 cm past its setpoint, and the I term, held during
     the climb, takes seconds to win them back. The command is first passed through the fans'
     spool-up lag, so that a thrust change is not read as a change of the robot."""
 
