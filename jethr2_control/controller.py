@@ -754,17 +754,20 @@ class TvcController:
                 status.reason = 'touched down: fans ramp down'
                 self._touchdown_thrust_n = self.thrust_n
                 self._touchdown_feet = self._feet
+        lift = self._lift_per_fan_newton(sample)
         if (status.touchdown_stamp_ns is None and self._commands is not None
                 and self.height.height > LIFT_LEARNING_MIN_HEIGHT_M):
-            self.lift.update(self._vertical_force(sample, self._commands.fan_thrusts_n),
-                             vertical - self.height.accel_bias, self.model.total_mass, dt)
+            commanded = sum(lift[fan] * thrust
+                            for fan, thrust in self._commands.fan_thrusts_n.items())
+            self.lift.update(commanded, vertical - self.height.accel_bias,
+                             self.model.total_mass, dt)
         loop = self.height_loop
         self._laws_run.add('height')
         accel = self._accel_asked = loop.acceleration(
             status.height_setpoint_m - self.height.height, climb - self.height.climb_rate, dt,
             integrate=status.phase != Phase.TAKEOFF)
         per_fan = collective_thrust(self.model.total_mass / self.lift.gain, accel,
-                                    self._lift_per_newton(sample)) / len(contract.FAN_NAMES)
+                                    sum(lift.values()) / len(lift)) / len(contract.FAN_NAMES)
         # attitude first: the foot fans keep the roll difference's headroom (_fan_thrusts)
         top = cfg['max_fan_thrust_n']
         headroom = (abs(status.roll_differential_n) + abs(status.pitch_trim_n)) / 2
@@ -794,19 +797,18 @@ class TvcController:
 
     def _lift_per_newton(self, sample: ImuSample) -> float:
         """World-vertical force per newton of collective thrust, all four fans equal."""
-        return self._vertical_force(sample, dict.fromkeys(contract.FAN_NAMES, 1.0)) / len(
-            contract.FAN_NAMES)
+        lift = self._lift_per_fan_newton(sample)
+        return sum(lift.values()) / len(lift)
 
-    def _vertical_force(self, sample: ImuSample, thrusts_n: dict[str, float]) -> float:
-        """World-vertical force of these fan thrusts [N]: the waist fans along the body z
+    def _lift_per_fan_newton(self, sample: ImuSample) -> dict[str, float]:
+        """World-vertical force per newton of each fan: the waist fans along the body z
         axis, the foot fans pitched by the last foot angles."""
         rotation = rotation_matrix(sample.orientation)
         waist = float(rotation[2, 2])
-        force = waist * (thrusts_n[contract.WAIST_FRONT_FAN] + thrusts_n[contract.WAIST_REAR_FAN])
+        lift = {contract.WAIST_FRONT_FAN: waist, contract.WAIST_REAR_FAN: waist}
         for fan, theta in zip((contract.LEFT_FOOT_FAN, contract.RIGHT_FOOT_FAN), self._feet):
-            force += thrusts_n[fan] * (float(rotation[2, 0]) * math.sin(theta)
-                                       + waist * math.cos(theta))
-        return force
+            lift[fan] = float(rotation[2, 0]) * math.sin(theta) + waist * math.cos(theta)
+        return lift
 
     def _fan_thrusts(self) -> dict[str, float]:
         thrusts = {name: self.thrust_n for name in contract.FAN_NAMES}
