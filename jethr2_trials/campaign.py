@@ -2,14 +2,17 @@
 
   trial_campaign --trials N --seed S [--mission paper|hover] [--condition pitch_yaw|...]
                  [--spread K] [--workers W] [--engine local|ray] [--ray-address ADDR]
-                 [--transport offline|ros] [--worst K] [--resume] --out DIR
+                 [--transport offline|ros] [--com-shift-x-mm D] [--worst K] [--resume]
+                 --out DIR
 
 Trial i of campaign S flies the error set uncertainty.draw(S, i, K) with its own plant
 seed, whatever the worker count or engine. It is judged by one rule per mission (RULES)
 and becomes row i of DIR/campaign.csv. DIR/summary.json gives the success rate with its
 95 % Wilson interval. DIR/report.md has the sensitivity figure and the worst trials,
 flown again through the ROS processes into bags (DIR/worst/) that analyze_trial opens.
-Ctrl-C keeps the finished rows, and --resume goes on from them.
+Ctrl-C keeps the finished rows, and --resume goes on from them. --com-shift-x-mm is a
+design what-if, not a tolerance: every robot's CoM moved that far forward (negative: back),
+as moving mass on the real robot would; campaign.csv keeps the drawn offsets.
 
 Engines: local (a process pool on this machine) or ray (the same trial function as Ray
 tasks, on a local instance or on the cluster at --ray-address; README "Campaigns").
@@ -29,7 +32,7 @@ import tempfile
 import time
 from collections.abc import Callable, Generator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from dataclasses import asdict, dataclass
+from dataclasses import MISSING, asdict, dataclass, fields
 from multiprocessing import get_context
 from pathlib import Path
 from typing import Any, Optional
@@ -44,6 +47,7 @@ DURATION_S = {'paper': 4.0, 'hover': 12.0}  # from the fans' start, as takeoff_t
 ENGINES = ('local', 'ray')
 TRANSPORTS = ('offline', 'ros')
 WALL_TIME_COLUMN = 'wall_time_s'
+MAX_COM_SHIFT_MM = 100.0  # --com-shift-x-mm: 8 sigma of the CoM tolerance, ample for a what-if
 
 
 @dataclass(frozen=True)
@@ -121,6 +125,13 @@ class Campaign:
     condition: str = 'pitch_yaw'
     spread: float = 1.0
     transport: str = 'offline'
+    com_shift_x_m: float = 0.0  # the design what-if of --com-shift-x-mm
+
+    def plant_parameters(self, errors: dict[str, float]) -> dict[str, Any]:
+        """sim_plant parameters of a trial's error set, the CoM shift added."""
+        parameters = uncertainty.plant_parameters(errors)
+        parameters['com_offset_m'][0] += self.com_shift_x_m
+        return parameters
 
     def controller_parameters(self) -> dict:
         return {'mission': self.mission, 'hover_height_m': HOVER_HEIGHT_M,
@@ -136,7 +147,7 @@ def run_one(campaign: Campaign, index: int, work_dir: Optional[str] = None) -> d
     started = time.monotonic()
     errors = uncertainty.draw(campaign.seed, index, campaign.spread)
     seed = uncertainty.trial_seed(campaign.seed, index)
-    plant = uncertainty.plant_parameters(errors)
+    plant = campaign.plant_parameters(errors)
     duration_s = DURATION_S[campaign.mission]
     hover = campaign.mission == 'hover'
     if campaign.transport == 'ros':
@@ -291,7 +302,10 @@ def run(campaign: Campaign, out: Path, workers: int = 1, engine: str = 'local',
     if resume:
         if not spec.exists() or not table.exists():
             raise SystemExit(f'--resume: no campaign in {out}')
-        if json.loads(spec.read_text()) != asdict(campaign):
+        # a field added since the campaign began holds its default there
+        stored = {**{f.name: f.default for f in fields(Campaign) if f.default is not MISSING},
+                  **json.loads(spec.read_text())}
+        if stored != asdict(campaign):
             raise SystemExit(f'--resume: {spec} describes another campaign: '
                              f'{spec.read_text().strip()}')
         rows = read_rows(table)
@@ -354,6 +368,10 @@ def main(argv: Optional[list[str]] = None) -> int:
     parser.add_argument('--engine', choices=ENGINES, default='local')
     parser.add_argument('--ray-address', help='a Ray cluster (default: a local instance)')
     parser.add_argument('--transport', choices=TRANSPORTS, default='offline')
+    parser.add_argument('--com-shift-x-mm', type=float, default=0.0,
+                        help='what-if: every robot\'s CoM this far forward (negative: back) '
+                        'of its drawn offset, as moving mass on the robot would (README '
+                        '"Campaigns"; default 0)')
     parser.add_argument('--worst', type=int, default=3,
                         help='worst trials flown again through ROS for the report (default 3)')
     parser.add_argument('--resume', action='store_true',
@@ -362,10 +380,12 @@ def main(argv: Optional[list[str]] = None) -> int:
     args = parser.parse_args(argv)
     if args.trials < 1 or args.workers < 1 or args.spread < 0:
         parser.error('--trials and --workers must be >= 1, --spread >= 0')
+    if not abs(args.com_shift_x_mm) <= MAX_COM_SHIFT_MM:  # NaN too
+        parser.error(f'--com-shift-x-mm must be within +-{MAX_COM_SHIFT_MM:g} mm')
     if args.ray_address and args.engine != 'ray':
         parser.error('--ray-address needs --engine ray')
     campaign = Campaign(args.trials, args.seed, args.mission, args.condition, args.spread,
-                        args.transport)
+                        args.transport, args.com_shift_x_mm * 1e-3)
     started = time.monotonic()
     rows, finished = run(campaign, args.out, args.workers, args.engine, args.ray_address,
                          args.resume)

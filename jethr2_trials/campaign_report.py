@@ -78,7 +78,7 @@ def reflow(campaign, row: dict, out: Path) -> tuple[Path, dict]:
     """Trial `row` once more, through the ROS processes in lockstep, into a bag."""
     from jethr2_trials.campaign import fly_ros
     errors = {name: row[name] for name in uncertainty.NAMES}
-    metrics, bag = fly_ros(campaign, row['trial_seed'], uncertainty.plant_parameters(errors), out)
+    metrics, bag = fly_ros(campaign, row['trial_seed'], campaign.plant_parameters(errors), out)
     return bag, metrics
 
 
@@ -90,6 +90,9 @@ def write_report(campaign, rows: list[dict], result: dict, out: Path, worst: int
     lines = [
         f'# Campaign: {result["trials"]} trials, {campaign.mission} mission, '
         f'{campaign.condition}, spread {campaign.spread:g}, seed {campaign.seed}', '',
+        *([f'What-if: every robot\'s CoM {campaign.com_shift_x_m * 1e3:+g} mm along x from '
+           'its drawn offset (--com-shift-x-mm); the table keeps the drawn offsets.', '']
+          if campaign.com_shift_x_m else []),
         f'Success rule: {rule.text}.', '',
         f'**Success rate {result["success_rate"]:.3f}** ({result["successes"]} of '
         f'{result["trials"]}); 95 % Wilson interval [{low:.3f}, {high:.3f}]. Transport: '

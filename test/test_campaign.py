@@ -2,12 +2,14 @@
 reproduces on any engine and worker count, Ctrl-C and --resume, and the fast offline
 trial standing for the same trial through the ROS processes."""
 import csv
+import json
 import math
 import os
 import signal
 import subprocess
 import sys
 import time
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
@@ -15,8 +17,8 @@ import pytest
 
 from jethr2_msgs_py.params import defaults
 from jethr2_sim.physics import BUILDS, PLANT_PARAMETERS, plant_config
-from jethr2_trials import campaign, uncertainty
-from jethr2_trials.campaign import RULES, Campaign, run, run_one, wilson_interval
+from jethr2_trials import campaign, offline, uncertainty
+from jethr2_trials.campaign import RULES, Campaign, run, run_one, wilson_interval, write_rows
 from jethr2_trials.campaign_report import worst_rows, write_report
 
 FAST = Campaign(trials=4, seed=3)
@@ -157,6 +159,50 @@ def test_a_row_holds_the_errors_the_verdict_and_the_judged_metrics():
     assert row['liftoff_time_s'] is not None
     assert row['worst_attitude_deg'] == max(row['roll_abs_max_within_2s_deg'],
                                             row['pitch_abs_max_within_2s_deg'])
+
+
+def test_a_com_shift_moves_every_flown_robot_and_the_table_keeps_the_drawn_offsets(
+        monkeypatch):
+    shifted = Campaign(trials=4, seed=3, com_shift_x_m=-0.02)
+    errors = uncertainty.draw(3, 2)
+    flown = {}
+
+    class Flown(Exception):
+        pass
+
+    def fly(*args, plant, **kwargs):
+        flown.update(plant)
+        raise Flown
+    monkeypatch.setattr(offline, 'fly', fly)
+    with pytest.raises(Flown):
+        run_one(shifted, 2)
+    assert flown['com_offset_m'] == pytest.approx(
+        [errors['com_offset_x_m'] - 0.02, errors['com_offset_y_m'], errors['com_offset_z_m']])
+    assert shifted.plant_parameters(errors) == {
+        **uncertainty.plant_parameters(errors), 'com_offset_m': flown['com_offset_m']}
+    assert shifted.columns() == FAST.columns()  # the drawn offsets, not the shifted ones
+
+
+@pytest.mark.parametrize('shift', ['120', '-100.5', 'nan'])
+def test_a_com_shift_beyond_its_range_is_refused(shift, tmp_path, capsys):
+    with pytest.raises(SystemExit):
+        campaign.main(['--trials', '1', '--seed', '3', '--com-shift-x-mm', shift,
+                       '--out', str(tmp_path / 'out')])
+    assert '--com-shift-x-mm must be within +-100 mm' in capsys.readouterr().err
+    assert not (tmp_path / 'out').exists()
+
+
+def test_resume_reads_a_campaign_from_before_a_field_was_added(tmp_path):
+    """campaign.json of a campaign begun before com_shift_x_m existed."""
+    stored = asdict(FAST)
+    del stored['com_shift_x_m']
+    (tmp_path / 'campaign.json').write_text(json.dumps(stored))
+    write_rows(tmp_path / 'campaign.csv', FAST.columns(),
+               [{**{c: None for c in FAST.columns()}, 'index': i} for i in range(FAST.trials)])
+    rows, finished = run(FAST, tmp_path, resume=True)
+    assert finished and len(rows) == FAST.trials  # nothing left to fly
+    with pytest.raises(SystemExit, match='another campaign'):
+        run(Campaign(trials=4, seed=3, com_shift_x_m=0.01), tmp_path, resume=True)
 
 
 @pytest.mark.slow
