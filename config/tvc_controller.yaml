@@ -34,6 +34,7 @@ tvc_controller:
     pitch_trim_rate: 40.0
     pitch_dt_fade_s: 0.5
     max_pitch_trim_n: 20.0
+    balance_margin_n: 6.0
     drift_gain: 0.15
     max_lean_deg: 1.0
     height_kp: 6.0

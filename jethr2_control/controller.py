@@ -127,6 +127,10 @@ PARAMETERS = (
               0.0, 10.0),
     ParamSpec('max_pitch_trim_n', 20.0, 'limit of the waist-fan thrust difference (front - '
               'rear) / 2 [N]; the fans\' headroom and the lift margin limit it further', 0.0, 25.0),
+    ParamSpec('balance_margin_n', 6.0, 'hover mission, standing: the diagnostics warn when the '
+              'waist-fan trim the CoM needs at hover thrust leaves less than this of what the '
+              'fans and the drift lean give (Balance) [N]. In issue 12\'s hover campaign robots '
+              'with less succeeded 1 in 4, with more 4 in 5', 0.0, 50.0),
     ParamSpec('drift_gain', 0.15, 'hover mission: body lean against the horizontal velocity '
               'integrated from the IMU [rad/(m/s)]; 0 = off', 0.0, 1.0),
     ParamSpec('max_lean_deg', 1.0, 'largest lean the drift damping asks for [deg]: it adds to '
@@ -253,6 +257,35 @@ class Status:
         'imu_samples': 0, **{kind.value: 0 for kind in Refusal}, 'failsafes': 0})
 
 
+@dataclass(frozen=True)
+class Balance:
+    """Whether a robot, with its CoM where the ankles show it standing, can hover with its
+    feet flat: the waist fans' pitch trim it needs at hover thrust against what they have
+    there under max_fan_thrust_n, plus what the drift lean lets the feet carry without
+    pushing it forward (feet pitched 2 max_lean_deg). The roll difference, unknown before
+    the flight, takes its share of the same room: margin_n keeps it. Beyond, the feet carry
+    the rest, their thrust pushes the robot forward, and it tips over on touchdown (README,
+    "Campaigns"). Trims are (front - rear) / 2 [N]."""
+    com_ahead_of_model_m: float
+    needed_n: float
+    available_n: float
+    margin_n: float
+    move_m: float  # how far forward (negative: back) the CoM must move to keep the margin
+
+    def warning(self) -> Optional[str]:
+        left = self.available_n - self.needed_n
+        if left >= self.margin_n:
+            return None
+        way = 'back' if self.move_m < 0 else 'forward'
+        rest = (f'{-left:.1f} N short' if left < 0 else
+                f'{left:.1f} N left for the roll difference (balance_margin_n {self.margin_n:g} N)')
+        return (f'balance for a hover: the CoM {self.com_ahead_of_model_m * 1e3:.1f} mm ahead '
+                f'of the model needs {self.needed_n:.1f} N of waist-fan trim at hover thrust; '
+                f'the fans and the drift lean give {self.available_n:.1f} N, {rest}. The feet '
+                f'may carry the rest, push the robot forward and tip it over on touchdown: '
+                f'move mass until the CoM is {abs(self.move_m) * 1e3:.0f} mm further {way}')
+
+
 class TvcController:
     def __init__(self, config: dict, postures: dict[str, Posture], model: RobotModel):
         self.config = {**defaults(PARAMETERS), **config}
@@ -330,6 +363,20 @@ class TvcController:
         self._failsafe_by_timer = False  # True once the watchdog drives the ramp-down
         self._failsafe_ramp_n_per_s = self.config['failsafe_ramp_n_per_s']  # the current one's
         self._watchdog_last_ns = 0
+
+    def balance(self, com_ahead_of_model_m: float) -> Balance:
+        """The hover-thrust pitch budget of a robot whose CoM sits this far ahead of the
+        model (Balance), at the model's weight shared by the four fans."""
+        cfg = self.config
+        hover_n = self.model.total_mass * GRAVITY / len(contract.FAN_NAMES)
+        trim_per_newton = self._trim_per_newton + self._trim_per_newton_per_m * com_ahead_of_model_m
+        room = max(0.0, min(cfg['max_pitch_trim_n'], 2 * (cfg['max_fan_thrust_n'] - hover_n)))
+        lean_share = 2 * math.radians(cfg['max_lean_deg']) / self._foot_pitch_per_trim * hover_n
+        needed, available = abs(trim_per_newton) * hover_n, room + lean_share
+        short = max(0.0, needed + cfg['balance_margin_n'] - available)
+        move = short / (self._trim_per_newton_per_m * hover_n)
+        return Balance(com_ahead_of_model_m, needed, available, cfg['balance_margin_n'],
+                       -math.copysign(move, trim_per_newton))
 
     # -- requests ------------------------------------------------------------------
     def arm(self, enable: bool, now_ns: int) -> tuple[bool, str]:

@@ -273,15 +273,24 @@ class TvcControllerNode(LeanNode):
         sample = self.controller.last_sample
         standing = (self.controller.standing_com.offset_m(  # what the ankles show standing
             euler_from_quaternion(sample.orientation)[1]) if sample is not None else None)
+        message = status.reason
         if standing is not None:
             values['com_ahead_of_model_mm'] = f'{standing * 1e3:.1f}'
+            if (self.controller.config['mission'] == 'hover'
+                    and status.phase in (Phase.DISARMED, Phase.ARMED)):
+                balance = self.controller.balance(standing)
+                values['pitch_trim_needed_at_hover_n'] = f'{balance.needed_n:.1f}'
+                values['pitch_trim_available_at_hover_n'] = f'{balance.available_n:.1f}'
+                warning = balance.warning()
+                if warning is not None:
+                    level, message = 'WARN', f'{message}; {warning}'
         if status.foot is not None:
             values['foot_pitch_left_deg'] = f'{math.degrees(status.foot.left):.2f}'
             values['foot_pitch_right_deg'] = f'{math.degrees(status.foot.right):.2f}'
         self.diagnostics_pub.publish(diagnostic_array(
             self.get_clock().now().to_msg(),
             [('tvc_controller: takeoff', self.get_fully_qualified_name(), level,
-              status.reason, values)]))
+              message, values)]))
 
 
 def main(args=None):

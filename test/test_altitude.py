@@ -608,6 +608,30 @@ def test_the_ankle_efforts_standing_show_how_far_the_com_sits_ahead(postures, ro
     assert wrong.offset_m(0.0) is None
 
 
+def test_balance_warns_standing_when_the_fans_cannot_trim_the_com_for_a_hover(
+        postures, robot_model):
+    def controller(**config):
+        return TvcController(config, postures, robot_model)
+    c = controller()
+    nominal = c.balance(0.0)
+    assert nominal.warning() is None and nominal.move_m == 0.0
+    paper = c.balance(0.036)  # the paper build's CoM: it drifts and tips over on touchdown
+    assert paper.needed_n > paper.available_n
+    assert 'further back' in paper.warning() and paper.move_m < -0.010
+    moved = c.balance(0.036 + paper.move_m)  # the move it asks for gives the margin, no more
+    assert moved.available_n - moved.needed_n == pytest.approx(c.config['balance_margin_n'])
+    assert c.balance(0.036 + paper.move_m - 1e-4).warning() is None  # 0.1 mm more
+    assert 'further forward' in c.balance(-0.080).warning()
+    # what the fans have: their room under the top at hover thrust, plus the lean's share
+    assert controller(max_lean_deg=0.0).balance(0.0).available_n < nominal.available_n
+    assert controller(max_fan_thrust_n=46.0).balance(0.0).available_n < nominal.available_n
+    # the trim needed is the weight feed-forward's at hover thrust (eq. 3)
+    hover_n = robot_model.total_mass * GRAVITY / 4
+    spacing = (robot_model.position(contract.WAIST_FRONT_FAN, {})
+               - robot_model.position(contract.WAIST_REAR_FAN, {}))[0]
+    assert paper.needed_n - nominal.needed_n == pytest.approx(4 * 0.036 / spacing * hover_n)
+
+
 def test_the_measured_com_moves_the_waist_fans_trim_from_the_takeoff_command_on(
         postures, robot_model):
     ahead = GRAVITY * robot_model.total_mass * 0.010  # what 10 mm ahead adds to the efforts
