@@ -132,9 +132,17 @@ def test_a_long_stream_at_250_hz_from_a_driver_process(ros_context, spinner, dev
         # with two busy loops beside it the driver process can be starved long enough for
         # the pty's buffer to overflow (1997 of 2000 in a loaded CI run); the parser's own
         # tests count every frame
-        spinner.until(lambda: published_by_driver(listener) >= 0.995 * len(emulator.sent_valid),
-                      10.0, lambda: f'99.5 % of the frames: {published_by_driver(listener)} of '
-                      f'{len(emulator.sent_valid)} intact ones')
+        try:
+            spinner.until(
+                lambda: published_by_driver(listener) >= 0.995 * len(emulator.sent_valid),
+                10.0, lambda: f'99.5 % of the frames: {published_by_driver(listener)} of '
+                f'{len(emulator.sent_valid)} intact ones')
+        except AssertionError as error:  # say what the driver saw: a flake must explain itself
+            report = {kv.key: kv.value for kv in listener.diagnostics[-1].values} if (
+                listener.diagnostics) else {}
+            raise AssertionError(
+                f'{error}; the pty dropped {device.bytes_dropped} bytes; the driver\'s last '
+                f'report {report}; its log:\n{stop(process)[-3000:]}') from None
     finally:
         stop(process)
     assert process.returncode == 0
