@@ -364,6 +364,22 @@ class TvcController:
         self._failsafe_ramp_n_per_s = self.config['failsafe_ramp_n_per_s']  # the current one's
         self._watchdog_last_ns = 0
 
+    def com_ahead_of_model_m(self) -> Optional[float]:
+        """Where the CoM sits ahead of the model: standing, what the ankles show now; from
+        the takeoff command on, what they showed then, which the flight's trim uses (in the
+        air the efforts carry the feet's own loads). None before it is known or measured."""
+        if self.status.phase not in (Phase.DISARMED, Phase.ARMED):
+            return self.status.com_offset_m
+        if self.last_sample is None:
+            return None
+        return self.standing_com.offset_m(euler_from_quaternion(self.last_sample.orientation)[1])
+
+    def balance_now(self) -> Optional[Balance]:
+        """The hover mission's Balance at com_ahead_of_model_m(); None in the paper mission
+        (its feet take the trim over by design) or while the CoM is unknown."""
+        com = self.com_ahead_of_model_m()
+        return self.balance(com) if self._hovering_mission() and com is not None else None
+
     def balance(self, com_ahead_of_model_m: float) -> Balance:
         """The hover-thrust pitch budget of a robot whose CoM sits this far ahead of the
         model (Balance), at the model's weight shared by the four fans."""

@@ -35,7 +35,6 @@ from jethr2_msgs_py.ros_node import (
     run_node,
     take_pending,
 )
-from jethr2_msgs_py.rotations import euler_from_quaternion
 from jethr2_msgs_py.samples import CommandError
 from jethr2_msgs_py.timing import ArrivalGaps
 
@@ -252,6 +251,10 @@ class TvcControllerNode(LeanNode):
             self.get_logger().warn(text)
         else:
             self.get_logger().info(text)
+        balance = self.controller.balance_now()
+        warning = balance.warning() if balance is not None else None
+        if status.phase == Phase.TAKEOFF and not status.airborne and warning is not None:
+            self.get_logger().warn(warning)  # once a flight: the diagnostics repeat it
 
     def publish_diagnostics(self):
         self.take_sensors()  # counted, and their queues kept short, while no IMU flows
@@ -270,20 +273,17 @@ class TvcControllerNode(LeanNode):
                        **self.imu_gaps.report(self._wall.now().nanoseconds, 'imu')})
         if status.height_setpoint_m is not None:
             values['height_setpoint_m'] = f'{status.height_setpoint_m:.3f}'
-        sample = self.controller.last_sample
-        standing = (self.controller.standing_com.offset_m(  # what the ankles show standing
-            euler_from_quaternion(sample.orientation)[1]) if sample is not None else None)
         message = status.reason
-        if standing is not None:
-            values['com_ahead_of_model_mm'] = f'{standing * 1e3:.1f}'
-            if (self.controller.config['mission'] == 'hover'
-                    and status.phase in (Phase.DISARMED, Phase.ARMED)):
-                balance = self.controller.balance(standing)
-                values['pitch_trim_needed_at_hover_n'] = f'{balance.needed_n:.1f}'
-                values['pitch_trim_available_at_hover_n'] = f'{balance.available_n:.1f}'
-                warning = balance.warning()
-                if warning is not None:
-                    level, message = 'WARN', f'{message}; {warning}'
+        com = self.controller.com_ahead_of_model_m()
+        if com is not None:
+            values['com_ahead_of_model_mm'] = f'{com * 1e3:.1f}'
+        balance = self.controller.balance_now()
+        if balance is not None:
+            values['pitch_trim_needed_at_hover_n'] = f'{balance.needed_n:.1f}'
+            values['pitch_trim_available_at_hover_n'] = f'{balance.available_n:.1f}'
+            warning = balance.warning()
+            if warning is not None and level == 'OK':
+                level, message = 'WARN', f'{message}; {warning}'
         if status.foot is not None:
             values['foot_pitch_left_deg'] = f'{math.degrees(status.foot.left):.2f}'
             values['foot_pitch_right_deg'] = f'{math.degrees(status.foot.right):.2f}'

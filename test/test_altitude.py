@@ -632,6 +632,36 @@ def test_balance_warns_standing_when_the_fans_cannot_trim_the_com_for_a_hover(
     assert paper.needed_n - nominal.needed_n == pytest.approx(4 * 0.036 / spacing * hover_n)
 
 
+def test_the_flight_is_weighed_with_the_com_the_ankles_showed_at_the_takeoff_command(
+        postures, robot_model):
+    """In the air the ankle efforts carry the feet's own loads: the balance and the CoM shown
+    stay those the takeoff started with; the paper mission has no balance to weigh."""
+    ahead = GRAVITY * robot_model.total_mass * 0.036  # the paper build's CoM
+    for mission in ('hover', 'paper'):
+        c = TvcController({'joint_states_timeout_s': 0.0, 'takeoff_delay_s': 0.0,
+                           'mission': mission}, postures, robot_model)
+        assert c.com_ahead_of_model_m() is None and c.balance_now() is None
+        c.range_received(0, -c.rangefinder.position[2])
+        half = (c.standing_com.expected_effort(0.0) + ahead) / 2
+        c.update(imu(0), 0)
+        for k in range(5):
+            c.joint_states_received(k * PERIOD_NS, (half, half), k * PERIOD_NS)
+        assert c.com_ahead_of_model_m() == pytest.approx(0.036)
+        if mission == 'paper':
+            assert c.balance_now() is None
+            continue
+        assert c.balance_now() == c.balance(c.com_ahead_of_model_m())
+        assert c.balance_now().warning() is not None
+        assert c.arm(True, 0)[0] and c.takeoff()[0]
+        c.update(imu(6), 6 * PERIOD_NS)  # the takeoff starts here
+        assert c.status.phase == Phase.TAKEOFF
+        pitched = ImuSample(7 * PERIOD_NS, level(pitch=0.1), (0.0, 0.0, 0.0), (0.0, 0.0, GRAVITY))
+        c.update(pitched, 7 * PERIOD_NS)  # what the ankles now show is not a CoM
+        assert c.standing_com.offset_m(0.1) != pytest.approx(0.036, abs=1e-3)
+        assert c.com_ahead_of_model_m() == pytest.approx(0.036)
+        assert c.balance_now().warning() is not None
+
+
 def test_the_measured_com_moves_the_waist_fans_trim_from_the_takeoff_command_on(
         postures, robot_model):
     ahead = GRAVITY * robot_model.total_mass * 0.010  # what 10 mm ahead adds to the efforts
