@@ -62,6 +62,31 @@ def in_common(rows: list[dict], spread: float) -> list[tuple[str, float, float, 
     return sorted(found, key=lambda f: -abs(f[3]))
 
 
+def by_balance(campaign, rows: list[dict]) -> list[tuple[str, int, int]]:
+    """(band, trials, successes) by the hover balance of each flown CoM, as tvc_controller
+    weighs it standing (Balance): the waist-fan trim left at hover thrust once the CoM's
+    is paid, against balance_margin_n. Beyond what the fans have, the feet carry the rest
+    and push the robot forward (README, "Campaigns")."""
+    from jethr2_control.controller import TvcController
+    from jethr2_msgs_py import resources
+    from jethr2_msgs_py.robot_model import RobotModel, load_postures
+    postures, _ = load_postures(resources.config_path('postures.yaml'))
+    controller = TvcController(campaign.controller_parameters(), postures,
+                               RobotModel.from_file(resources.urdf_path()))
+    margin = controller.config['balance_margin_n']
+    bands = [('short: the feet must carry trim', -math.inf, 0.0),
+             (f'0 to {margin:g} N left (a warning standing)', 0.0, margin),
+             (f'{margin:g} N or more left', margin, math.inf)]
+    counts = {label: [0, 0] for label, _, _ in bands}
+    for row in rows:
+        balance = controller.balance(row['com_offset_x_m'] + campaign.com_shift_x_m)
+        left = balance.available_n - balance.needed_n
+        label = next(label for label, low, high in bands if low <= left < high)
+        counts[label][0] += 1
+        counts[label][1] += bool(row['success'])
+    return [(label, *counts[label]) for label, _, _ in bands]
+
+
 def worst_rows(rows: list[dict], count: int) -> list[dict]:
     """The worst trial of each way of failing (the most common way first), then the other
     failures and the successes, each by its worst attitude."""
@@ -114,6 +139,13 @@ def write_report(campaign, rows: list[dict], result: dict, out: Path, worst: int
                   '| error | failures | successes | difference [widths] |', '|---|---|---|---|']
         lines += [f'| {name} | {bad:.4g} | {good:.4g} | {diff:+.2f} |'
                   for name, bad, good, diff in common[:COMMON_SHOWN]]
+        lines.append('')
+    if campaign.mission == 'hover':
+        lines += ['## Hover balance', '',
+                  'Trials by the waist-fan trim their CoM leaves at hover thrust (tvc_controller\'s '
+                  '`Balance`, README "Campaigns"):', '',
+                  '| trim left | trials | successes |', '|---|---|---|']
+        lines += [f'| {label} | {n} | {ok} |' for label, n, ok in by_balance(campaign, rows)]
         lines.append('')
     chosen = worst_rows(rows, worst)
     if chosen:

@@ -19,7 +19,7 @@ from jethr2_msgs_py.params import defaults
 from jethr2_sim.physics import BUILDS, PLANT_PARAMETERS, plant_config
 from jethr2_trials import campaign, offline, uncertainty
 from jethr2_trials.campaign import RULES, Campaign, run, run_one, wilson_interval, write_rows
-from jethr2_trials.campaign_report import worst_rows, write_report
+from jethr2_trials.campaign_report import by_balance, worst_rows, write_report
 
 FAST = Campaign(trials=4, seed=3)
 
@@ -290,6 +290,22 @@ def test_the_report_flies_the_worst_of_each_way_of_failing_first():
                 ('', 3.0), ('|pitch| beyond 5 deg', 9.0), ('below 1.0 m', 2.0), ('', 4.0)])]
     assert [r['index'] for r in worst_rows(rows, 4)] == [0, 4, 5, 1]
     assert [r['index'] for r in worst_rows(rows, 10)] == [0, 4, 5, 1, 2, 6, 3]
+
+
+def test_the_hover_report_counts_the_trials_by_the_balance_of_their_com(tmp_path):
+    """36 mm ahead is the paper build, short of trim; 0 is the model; 12 mm leaves less than
+    the margin. A what-if shift moves every robot before it is weighed."""
+    hover = Campaign(trials=3, seed=3, mission='hover')
+    rows = [{**{name: 0.0 for name in uncertainty.NAMES}, 'index': i, 'com_offset_x_m': com,
+             'success': ok, 'failure': '' if ok else 'failsafe', 'worst_attitude_deg': 1.0}
+            for i, (com, ok) in enumerate([(0.036, False), (0.0, True), (0.012, True)])]
+    short, warned, fine = (r[1:] for r in by_balance(hover, rows))
+    assert (short, warned, fine) == ((1, 0), (1, 1), (1, 1))
+    shifted = Campaign(trials=3, seed=3, mission='hover', com_shift_x_m=-0.030)
+    assert [r[1] for r in by_balance(shifted, rows)] == [0, 0, 3]
+    write_report(hover, rows, campaign.summary(hover, rows, 1.0, True), tmp_path, worst=0)
+    report = (tmp_path / 'report.md').read_text()
+    assert '## Hover balance' in report and '| short: the feet must carry trim | 1 | 0 |' in report
 
 
 @pytest.mark.slow
