@@ -87,3 +87,23 @@ def test_the_feet_do_not_chatter_in_a_hover_with_slow_sensors_and_joints():
         hover = (trial.t > trial.liftoff_t + 3.0) & (trial.t < trial.liftoff_t + 5.0)
         steps[hz] = np.percentile(np.abs(np.diff(trial.foot_left[hover])), 95)
     assert steps[15.0] > 2.0 and steps[None] < 1.0
+
+
+@pytest.mark.slow
+def test_the_paper_build_re_balanced_20_mm_back_meets_issue_11():
+    """As shipped, its CoM 36 mm ahead is more than the fans can trim at hover thrust
+    (tvc_controller's balance warning): it drifts and tips over on touchdown. With the CoM
+    20 mm further back, seed 7 meets every hover criterion (README, "The paper build")."""
+    from jethr2_sim.physics import BUILDS
+    from jethr2_trials.analysis import compute_metrics, standing_time_s
+    from jethr2_trials.campaign import RULES
+    shipped = BUILDS['paper']['com_offset_m']
+    assert shipped == [0.036, 0.0, 0.0]
+    control = {'mission': 'hover', 'hover_height_m': 1.0, 'hover_time_s': 3.0}
+    trial = fly('pitch_yaw', standing_time_s(control) + 12.0, seed=7, control=control,
+                plant={'build': 'paper', 'com_offset_m': [shipped[0] - 0.020, 0.0, 0.0]},
+                standing_s=0.0)
+    metrics = compute_metrics(trial.recording(), 12.0, 1.0, 3.0)
+    metrics['failsafes'] = trial.controller.status.counters['failsafes']
+    assert RULES['hover'].check(metrics) is None, metrics
+    assert trial.controller.balance(shipped[0]).warning() is not None
