@@ -858,11 +858,6 @@ class TvcController:
             self._touchdown_since_ns = now_ns
         return now_ns - self._touchdown_since_ns >= cfg['touchdown_time_s'] * 1e9
 
-    def _lift_per_newton(self, sample: ImuSample) -> float:
-        """World-vertical force per newton of collective thrust, all four fans equal."""
-        lift = self._lift_per_fan_newton(sample)
-        return sum(lift.values()) / len(lift)
-
     def _lift_per_fan_newton(self, sample: ImuSample) -> dict[str, float]:
         """World-vertical force per newton of each fan: the waist fans along the body z
         axis, the foot fans pitched by the last foot angles."""

@@ -123,6 +123,12 @@ def test_the_bias_read_standing_is_taken_out_in_the_air():
     assert damper.velocity == pytest.approx((0.0, 0.0), abs=1e-6)
 
 
+def mean_lift(controller, sample):
+    """World-vertical force per newton of collective thrust, all four fans equal."""
+    lift = controller._lift_per_fan_newton(sample)
+    return sum(lift.values()) / len(lift)
+
+
 def imu(k, accel_z=GRAVITY):
     return ImuSample(k * PERIOD_NS, level(), (0.0, 0.0, 0.0), (0.0, 0.0, accel_z))
 
@@ -336,7 +342,7 @@ class PointMass:
 
     def step(self, thrust_n):
         dt = PERIOD_NS * 1e-9
-        lift = sum(thrust_n.values()) * self.controller._lift_per_newton(imu(self.k))
+        lift = sum(thrust_n.values()) * mean_lift(self.controller, imu(self.k))
         specific = lift / self.mass
         arriving = self.z > 0.0 and self.v < 0.0
         self.v += (specific - GRAVITY) * dt
@@ -569,10 +575,10 @@ def test_a_steady_hover_is_not_saturated_and_the_lift_follows_tilt_and_feet(post
     pitch = 0.2
     sample = ImuSample(0, level(pitch=pitch), (0.0, 0.0, 0.0), (0.0, 0.0, GRAVITY))
     expected = (2 * math.cos(pitch) + math.cos(pitch + 0.3) + math.cos(pitch - 0.1)) / 4
-    assert controller._lift_per_newton(sample) == pytest.approx(expected)
+    assert mean_lift(controller, sample) == pytest.approx(expected)
     sample = ImuSample(0, level(roll=0.2), (0.0, 0.0, 0.0), (0.0, 0.0, GRAVITY))
     expected = math.cos(0.2) * (2 + math.cos(0.3) + math.cos(0.1)) / 4
-    assert controller._lift_per_newton(sample) == pytest.approx(expected)
+    assert mean_lift(controller, sample) == pytest.approx(expected)
 
 
 def test_range_readings_repeat_and_overflow(postures, robot_model):
