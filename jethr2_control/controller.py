@@ -272,8 +272,13 @@ class Balance:
     margin_n: float
     move_m: float  # how far forward (negative: back) the CoM must move to keep the margin
 
+    @property
+    def left_n(self) -> float:
+        """What the trim leaves of what the fans and the lean give (negative: short)."""
+        return self.available_n - self.needed_n
+
     def warning(self) -> Optional[str]:
-        left = self.available_n - self.needed_n
+        left = self.left_n
         if left >= self.margin_n:
             return None
         way = 'back' if self.move_m < 0 else 'forward'
@@ -370,9 +375,7 @@ class TvcController:
         air the efforts carry the feet's own loads). None before it is known or measured."""
         if self.status.phase not in (Phase.DISARMED, Phase.ARMED):
             return self.status.com_offset_m
-        if self.last_sample is None:
-            return None
-        return self.standing_com.offset_m(euler_from_quaternion(self.last_sample.orientation)[1])
+        return None if self.last_sample is None else self._standing_com_offset(self.last_sample)
 
     def balance_now(self) -> Optional[Balance]:
         """The hover mission's Balance at com_ahead_of_model_m(); None in the paper mission
@@ -380,12 +383,21 @@ class TvcController:
         com = self.com_ahead_of_model_m()
         return self.balance(com) if self._hovering_mission() and com is not None else None
 
+    def _trim_per_newton_at(self, com_ahead_of_model_m: float) -> float:
+        """Waist-fan trim per newton of each fan that holds four equal fans' pitch torque
+        about a CoM this far ahead of the model's (eq. 3)."""
+        return self._trim_per_newton + self._trim_per_newton_per_m * com_ahead_of_model_m
+
+    def _standing_com_offset(self, sample: ImuSample) -> Optional[float]:
+        """What the ankle efforts show standing, at this sample's pitch."""
+        return self.standing_com.offset_m(euler_from_quaternion(sample.orientation)[1])
+
     def balance(self, com_ahead_of_model_m: float) -> Balance:
         """The hover-thrust pitch budget of a robot whose CoM sits this far ahead of the
         model (Balance), at the model's weight shared by the four fans."""
         cfg = self.config
         hover_n = self.model.total_mass * GRAVITY / len(contract.FAN_NAMES)
-        trim_per_newton = self._trim_per_newton + self._trim_per_newton_per_m * com_ahead_of_model_m
+        trim_per_newton = self._trim_per_newton_at(com_ahead_of_model_m)
         room = max(0.0, min(cfg['max_pitch_trim_n'], 2 * (cfg['max_fan_thrust_n'] - hover_n)))
         lean_share = 2 * math.radians(cfg['max_lean_deg']) / self._foot_pitch_per_trim * hover_n
         needed, available = abs(trim_per_newton) * hover_n, room + lean_share
@@ -441,11 +453,9 @@ class TvcController:
         self.height_loop.reset()
         self.lift.reset()
         self._trim_learned_n = 0.0
-        self.status.com_offset_m = (
-            self.standing_com.offset_m(euler_from_quaternion(sample.orientation)[1])
-            if self.config['com_from_ankle_efforts'] else None)
-        self._flight_trim_per_newton = self._trim_per_newton + self._trim_per_newton_per_m * (
-            self.status.com_offset_m or 0.0)
+        self.status.com_offset_m = (self._standing_com_offset(sample)
+                                    if self.config['com_from_ankle_efforts'] else None)
+        self._flight_trim_per_newton = self._trim_per_newton_at(self.status.com_offset_m or 0.0)
         self.height.set_reference_here()
         self.status.height_setpoint_m = None
         self.status.touchdown_stamp_ns = None

@@ -251,10 +251,11 @@ class TvcControllerNode(LeanNode):
             self.get_logger().warn(text)
         else:
             self.get_logger().info(text)
-        balance = self.controller.balance_now()
-        warning = balance.warning() if balance is not None else None
-        if status.phase == Phase.TAKEOFF and not status.airborne and warning is not None:
-            self.get_logger().warn(warning)  # once a flight: the diagnostics repeat it
+        if status.phase == Phase.TAKEOFF and not status.airborne:  # once a flight
+            balance = self.controller.balance_now()
+            warning = balance.warning() if balance is not None else None
+            if warning is not None:
+                self.get_logger().warn(warning)  # the diagnostics repeat it
 
     def publish_diagnostics(self):
         self.take_sensors()  # counted, and their queues kept short, while no IMU flows

@@ -79,8 +79,7 @@ def by_balance(campaign, rows: list[dict]) -> list[tuple[str, int, int]]:
              (f'{margin:g} N or more left', margin, math.inf)]
     counts = {label: [0, 0] for label, _, _ in bands}
     for row in rows:
-        balance = controller.balance(row['com_offset_x_m'] + campaign.com_shift_x_m)
-        left = balance.available_n - balance.needed_n
+        left = controller.balance(row['com_offset_x_m'] + campaign.com_shift_x_m).left_n
         label = next(label for label, low, high in bands if low <= left < high)
         counts[label][0] += 1
         counts[label][1] += bool(row['success'])
