@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from jethr2_control.altitude import (
@@ -198,6 +198,9 @@ class ReferenceFilter:
 
 
 @settings(max_examples=60, deadline=None)
+# failed an element-wise rtol of 1e-9 by round-off alone (1.95e-9 on the climb rate)
+@example(steps=[(0.0, 0.015625, 0.25), (0.0, 0.015625, 0.0), (0.0, 0.015625, 0.25)],
+         accel_sigma=0.5, range_sigma=0.0078125, walk=0.0625)
 @given(st.lists(st.tuples(st.floats(-5.0, 5.0), st.floats(0.001, 0.02),
                           st.one_of(st.none(), st.floats(-0.25, 0.25))),
                 min_size=1, max_size=40),
@@ -217,8 +220,16 @@ def test_the_estimate_is_the_textbook_kalman_filter(steps, accel_sigma, range_si
             assert estimator.correct(0.7 + reading, stamp)
             reference.correct(reading)
             assert estimator.last_fused_ns == stamp
-        np.testing.assert_allclose(estimator.x, reference.x, rtol=1e-9, atol=1e-12)
-        np.testing.assert_allclose(estimator.p, reference.p, rtol=1e-9, atol=1e-12)
+        assert_close_to_its_scale(estimator.x, reference.x)
+        assert_close_to_its_scale(estimator.p, reference.p)
+
+
+def assert_close_to_its_scale(actual, desired):
+    """Equal to 1e-9 of the array's largest element: a small element that comes out of a
+    cancellation (a climb rate corrected by a range sigma of 8 mm) carries the round-off of
+    the large ones, so an element-wise relative tolerance would fail on the last bits."""
+    np.testing.assert_allclose(actual, desired, rtol=0,
+                               atol=1e-12 + 1e-9 * float(np.max(np.abs(desired))))
 
 
 def test_the_estimator_s_bookkeeping():
