@@ -38,13 +38,13 @@ class DeviceLink:
         self._thread.join(timeout=5)
         self._close()
 
-    def write(self, item):
-        """True if it went out; False while the device is away or refused it."""
+    def write(self, *items):
+        """True if every item went out; False while the device is away or refused one."""
         with self._write_lock:
             if self._device is None:
                 return False
             try:
-                self._write(self._device, item)
+                self._write_all(self._device, items)
                 return True
             except self.errors as error:
                 failure = error
@@ -78,6 +78,10 @@ class DeviceLink:
                 return
             if data:
                 self.on_data(data)
+
+    def _write_all(self, device, items):
+        for item in items:
+            self._write(device, item)
 
     def _write_failed(self, error):
         self._lost(error)
@@ -157,6 +161,12 @@ class CanLink(DeviceLink):
 
     def _write(self, bus, msg):
         bus.send(msg)
+
+    def _write_all(self, bus, msgs):
+        if isinstance(bus, BufferedSlcanBus):
+            bus.send_all(msgs)
+        else:
+            super()._write_all(bus, msgs)
 
     def _write_failed(self, error):
         self.send_failures += 1

@@ -3,10 +3,14 @@
 python-can 4.6's slcanBus takes one byte per read call (about 22 system calls for one
 8-byte frame): at ten ODrive axes x 250 Hz that was most of odrive_bridge's CPU
 (bench/README.md). BufferedSlcanBus reads what the port holds at once and hands out one
-line at a time, the same lines the original returns; everything else is python-can's.
+line at a time, the same lines the original returns. It also sends several frames in one
+write (send_all): python-can writes and drains the port for every frame. Everything else,
+the lines themselves included, is python-can's.
 """
-from typing import Optional
+from collections.abc import Iterable
+from typing import Any, Optional
 
+import can
 import serial
 from can.exceptions import error_check
 from can.interfaces.slcan import slcanBus
@@ -15,6 +19,28 @@ TERMINATORS = (slcanBus._OK[0], slcanBus._ERROR[0])  # a line ends in CR, or BEL
 
 
 class BufferedSlcanBus(slcanBus):
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        self._held: Optional[list[str]] = None  # the lines of a send_all, not yet written
+        super().__init__(*args, **kwargs)
+
+    def send_all(self, msgs: Iterable[can.Message]) -> None:
+        """The frames' lines, as send formats them, in one write and one drain."""
+        self._held = []
+        try:
+            for msg in msgs:
+                self.send(msg)
+            lines = self._held
+        finally:
+            self._held = None
+        if lines:  # _write ends the last line, as it ends every line it writes
+            super()._write(self.LINE_TERMINATOR.decode().join(lines))
+
+    def _write(self, string: str) -> None:
+        if self._held is None:
+            super()._write(string)
+        else:
+            self._held.append(string)
+
     def _read(self, timeout: Optional[float]) -> Optional[str]:
         deadline = serial.Timeout(timeout)
         with error_check('Could not read from serial device'):

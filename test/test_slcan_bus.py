@@ -5,6 +5,7 @@ import contextlib
 import os
 import tty
 
+import can
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -77,3 +78,29 @@ def test_half_a_line_waits_for_its_end(adapter):
     assert bus.recv(0.05) is None
     os.write(master, frame[6:] + line(0x7FF, b''))
     assert received(bus, 2) == [(0x123, b'\x01\x02\x03'), (0x7FF, b'')]
+
+
+def read_lines(master, count):
+    """What the bus wrote, up to its count-th line end (a pty hands it over in pieces)."""
+    got = b''
+    while got.count(b'\r') < count:
+        got += os.read(master, 4096)
+    return got
+
+
+@settings(max_examples=30, deadline=None)
+@given(frames=st.lists(st.tuples(st.integers(0, 0x7FF), st.binary(min_size=0, max_size=8),
+                                 st.booleans()), min_size=0, max_size=20))
+def test_send_all_writes_the_lines_send_writes_one_by_one(frames):
+    """The same bytes on the wire as python-can's send frame by frame, data and remote
+    frames alike; nothing for no frames."""
+    msgs = [can.Message(arbitration_id=can_id, is_extended_id=False, is_remote_frame=rtr,
+                        data=None if rtr else data, dlc=len(data)) for can_id, data, rtr in frames]
+    with opened_adapter() as (master, bus):
+        for msg in msgs:
+            bus.send(msg)
+        one_by_one = read_lines(master, len(msgs))
+        bus.send_all(msgs)
+        bus.send(can.Message(arbitration_id=0x1, data=b'', is_extended_id=False))
+        # the same lines, then a send after send_all on its own
+        assert read_lines(master, len(msgs) + 1) == one_by_one + b't0010\r'

@@ -112,8 +112,7 @@ class OdriveBridgeNode(LeanNode):
 
     def destroy_node(self):
         """Every axis to IDLE before the bus closes."""
-        for axis in self.axes.values():
-            self._send(cs.set_axis_requested_state(axis.node_id, AxisState.IDLE))
+        self._idle_every_axis()
         self.link.stop()
         self.get_logger().info('every axis set to IDLE')
         super().destroy_node()
@@ -128,23 +127,30 @@ class OdriveBridgeNode(LeanNode):
             self.get_logger().error(f'{message}; retrying every '
                                     f'{self.values["reconnect_period"]} s')
 
-    def _send(self, frame):
-        arbitration, data, rtr = frame
-        msg = can.Message(arbitration_id=arbitration, data=data, is_extended_id=False,
-                          is_remote_frame=rtr)
-        if not self.link.write(msg):
+    def _send(self, *frames):
+        """The frames onto the bus, in one write where the link can (slcan)."""
+        if not frames:
+            return True
+        msgs = [can.Message(arbitration_id=arbitration, data=data, is_extended_id=False,
+                            is_remote_frame=rtr) for arbitration, data, rtr in frames]
+        if not self.link.write(*msgs):
             if self.link.connected:  # a lost bus is reported once, by on_link_state
                 self._send_failed_log.error(f'CAN send failed: {self.link.last_send_error}')
             return False
-        self.book.count_frame(len(data), time.monotonic())
+        now = time.monotonic()
+        for _, data, _ in frames:
+            self.book.count_frame(len(data), now)
         return True
+
+    def _idle_every_axis(self):
+        self._send(*[cs.set_axis_requested_state(axis.node_id, AxisState.IDLE)
+                     for axis in self.axes.values()])
 
     def on_frame(self, msg):
         """The CAN thread: into the book, and the requests it calls for onto the bus."""
-        for request in self.book.receive(msg.arbitration_id, msg.data, time.monotonic(),
-                                         msg.is_extended_id, msg.is_remote_frame,
-                                         msg.is_error_frame):
-            self._send(request)
+        self._send(*self.book.receive(msg.arbitration_id, msg.data, time.monotonic(),
+                                      msg.is_extended_id, msg.is_remote_frame,
+                                      msg.is_error_frame))
 
     # -- ROS inputs --------------------------------------------------------------------------
     def on_joint_commands(self, msg):
@@ -161,16 +167,17 @@ class OdriveBridgeNode(LeanNode):
         if self.emergency_stop:
             return
         now = time.monotonic()
+        frames = []
         for name, angle in targets.items():
             axis = self.axes[name]
             turns = axis.to_motor_turns(angle)
             if self.book.setpoint(name, turns, now):
-                self._send(cs.set_input_pos(axis.node_id, turns))
+                frames.append(cs.set_input_pos(axis.node_id, turns))
+        self._send(*frames)
 
     def on_emergency_stop(self, msg):
         if msg.data and not self.emergency_stop:
-            for axis in self.axes.values():
-                self._send(cs.estop(axis.node_id))
+            self._send(*[cs.estop(axis.node_id) for axis in self.axes.values()])
             self.book.set_enabled(self.axes, False)
             self.get_logger().warn('emergency stop: Estop sent to every axis')
         elif not msg.data and self.emergency_stop:
@@ -180,8 +187,7 @@ class OdriveBridgeNode(LeanNode):
     async def on_enable(self, request, response):
         if not request.data:
             self.book.set_enabled(self.axes, False)
-            for axis in self.axes.values():
-                self._send(cs.set_axis_requested_state(axis.node_id, AxisState.IDLE))
+            self._idle_every_axis()
             response.success, response.message = True, 'every axis set to IDLE'
             return response
         if self.emergency_stop:
@@ -254,17 +260,15 @@ class OdriveBridgeNode(LeanNode):
                                         f'commanded while it lasts')
             else:
                 self.get_logger().info(f'{name} (node {node}) heard again')
-        for name, turns in due:
-            self._send(cs.set_input_pos(self.axes[name].node_id, turns))
+        self._send(*[cs.set_input_pos(self.axes[name].node_id, turns) for name, turns in due])
 
     def poll_iq(self):
-        for name in self.book.live(time.monotonic()):
-            self._send(cs.get_request(self.axes[name].node_id, Cmd.GET_IQ,
-                                      self.values['firmware']))
+        self._send(*[cs.get_request(self.axes[name].node_id, Cmd.GET_IQ, self.values['firmware'])
+                     for name in self.book.live(time.monotonic())])
 
     def poll_positions_before_closed_loop(self):
-        for name in self.book.needs_encoder_count(time.monotonic()):
-            self._send(cs.get_request(self.axes[name].node_id, Cmd.GET_ENCODER_COUNT))
+        self._send(*[cs.get_request(self.axes[name].node_id, Cmd.GET_ENCODER_COUNT)
+                     for name in self.book.needs_encoder_count(time.monotonic())])
 
     def check_urgent(self):
         if self.book.urgent:
