@@ -79,7 +79,7 @@ def by_balance(campaign, rows: list[dict]) -> list[tuple[str, int, int]]:
              (f'{margin:g} N or more left', margin, math.inf)]
     counts = {label: [0, 0] for label, _, _ in bands}
     for row in rows:
-        left = controller.balance(row['com_offset_x_m'] + campaign.com_shift_x_m).left_n
+        left = controller.balance(flown_plant(campaign, row)['com_offset_m'][0]).left_n
         label = next(label for label, low, high in bands if low <= left < high)
         counts[label][0] += 1
         counts[label][1] += bool(row['success'])
@@ -101,9 +101,14 @@ def worst_rows(rows: list[dict], count: int) -> list[dict]:
 def reflow(campaign, row: dict, out: Path) -> tuple[Path, dict]:
     """Trial `row` once more, through the ROS processes in lockstep, into a bag."""
     from jethr2_trials.campaign import fly_ros
-    errors = {name: row[name] for name in uncertainty.NAMES}
-    metrics, bag = fly_ros(campaign, row['trial_seed'], campaign.plant_parameters(errors), out)
+    metrics, bag = fly_ros(campaign, row['trial_seed'], flown_plant(campaign, row), out)
     return bag, metrics
+
+
+def flown_plant(campaign, row: dict) -> dict:
+    """The plant parameters trial `row` flew: its drawn errors, the campaign's what-if
+    added (Campaign.plant_parameters)."""
+    return campaign.plant_parameters({name: row[name] for name in uncertainty.NAMES})
 
 
 def write_report(campaign, rows: list[dict], result: dict, out: Path, worst: int) -> None:

@@ -3,6 +3,8 @@ them: every frame in order whatever the chunks it comes in, an adapter's error (
 between frames costs none, and half a line waits for its end."""
 import contextlib
 import os
+import select
+import time
 import tty
 
 import can
@@ -80,10 +82,13 @@ def test_half_a_line_waits_for_its_end(adapter):
     assert received(bus, 2) == [(0x123, b'\x01\x02\x03'), (0x7FF, b'')]
 
 
-def read_lines(master, count):
+def read_lines(master, count, timeout_s=5.0):
     """What the bus wrote, up to its count-th line end (a pty hands it over in pieces)."""
     got = b''
+    deadline = time.monotonic() + timeout_s
     while got.count(b'\r') < count:
+        ready, _, _ = select.select([master], [], [], max(0.0, deadline - time.monotonic()))
+        assert ready, f'{count} lines never came within {timeout_s} s, only {got!r}'
         got += os.read(master, 4096)
     return got
 
