@@ -67,6 +67,7 @@ tvc_controller:
     imu_period_s: 0.004
     imu_timeout_periods: 3.0
     attitude_limit_deg: 45.0
+    max_standing_tilt_deg: 10.0
     attitude_limit_time_s: 0.1
     liftoff_accel_margin_m_s2: 0.3
     liftoff_confirm_samples: 3

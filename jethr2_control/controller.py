@@ -202,6 +202,11 @@ PARAMETERS = (
               1.0, 100.0),
     ParamSpec('attitude_limit_deg', 45.0, '|roll| or |pitch| beyond this triggers the failsafe '
               '[deg]', 5.0, 90.0),
+    ParamSpec('max_standing_tilt_deg', 10.0, 'arming and takeoff need |roll| and |pitch| '
+              'within this [deg], and the standing CoM estimate is made only within it: what '
+              'the controller calibrates standing (CoM, IMU bias, height reference) assumes '
+              'flat soles on level ground, and a robot that leans on a slope or a stand tips '
+              'or slides as its weight comes off its feet; 0 = off', 0.0, 90.0),
     ParamSpec('attitude_limit_time_s', 0.1, 'how long the attitude must stay beyond the limit [s]',
               0.0, 2.0),
     ParamSpec('liftoff_accel_margin_m_s2', 0.3, 'vertical specific force above g that means '
@@ -389,7 +394,11 @@ class TvcController:
         return self._trim_per_newton + self._trim_per_newton_per_m * com_ahead_of_model_m
 
     def _standing_com_offset(self, sample: ImuSample) -> Optional[float]:
-        """What the ankle efforts show standing, at this sample's pitch."""
+        """What the ankle efforts show standing, at this sample's pitch; None for a robot
+        not standing upright (lying after a fall, say), whose efforts the standing model
+        does not describe."""
+        if self._not_standing_upright(sample):
+            return None
         return self.standing_com.offset_m(euler_from_quaternion(sample.orientation)[1])
 
     def balance(self, com_ahead_of_model_m: float) -> Balance:
@@ -434,6 +443,9 @@ class TvcController:
             return True, 'takeoff already counting down'
         sample = self.last_sample
         assert sample is not None  # arming needs one
+        problem = self._not_standing_upright(sample)
+        if problem:
+            return False, problem
         delay = self.config['takeoff_delay_s']
         if delay <= 0.0:
             self._start_takeoff(sample)
@@ -701,7 +713,17 @@ class TvcController:
         limit = math.radians(self.config['attitude_limit_deg'])
         if abs(roll) > limit or abs(pitch) > limit:
             return f'attitude beyond {self.config["attitude_limit_deg"]} deg'
-        return None
+        return self._not_standing_upright(self.last_sample)
+
+    def _not_standing_upright(self, sample: ImuSample) -> Optional[str]:
+        """Why the robot does not stand within max_standing_tilt_deg of upright; None if it
+        does (or the check is off)."""
+        limit_deg = self.config['max_standing_tilt_deg']
+        roll, pitch, _ = euler_from_quaternion(sample.orientation)
+        if not limit_deg or max(abs(roll), abs(pitch)) <= math.radians(limit_deg):
+            return None
+        return (f'not standing upright: roll {math.degrees(roll):.1f} deg, pitch '
+                f'{math.degrees(pitch):.1f} deg, beyond max_standing_tilt_deg {limit_deg:g}')
 
     def _set_phase(self, phase: Phase, reason: str) -> None:
         self.status.phase = phase

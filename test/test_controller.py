@@ -76,6 +76,36 @@ def test_arming_interlocks(make):
     assert tilted.arm(True, 0) == (False, 'attitude beyond 45.0 deg')
 
 
+@pytest.mark.parametrize('axis', ['roll', 'pitch'])
+def test_a_robot_not_standing_upright_does_not_arm_nor_take_off(make, axis):
+    """Leaning on a slope or a stand, its standing calibrations do not hold and it tips or
+    slides as its weight comes off its feet; lying after a fall, its ankle efforts show no
+    CoM (which the diagnostics would otherwise weigh as one)."""
+    leaning = make()
+    leaning.update(sample(0, **{axis: math.radians(-12.0)}), 0)
+    ok, message = leaning.arm(True, 0)
+    assert not ok and message.startswith('not standing upright') and '-12.0 deg' in message
+    assert 'max_standing_tilt_deg 10' in message
+    assert leaning.status.phase == Phase.DISARMED
+    assert make(max_standing_tilt_deg=15.0).arm(True, 0) == (False, 'no IMU sample received yet')
+    within = make(max_standing_tilt_deg=15.0)
+    within.update(sample(0, **{axis: math.radians(-12.0)}), 0)
+    assert within.arm(True, 0) == (True, 'armed')
+    pushed = armed(make())  # armed upright, then tipped before the takeoff
+    pushed.update(sample(1, **{axis: math.radians(11.0)}), PERIOD_NS)
+    ok, message = pushed.takeoff()
+    assert not ok and message.startswith('not standing upright')
+    assert pushed.status.phase == Phase.ARMED and pushed._takeoff_due_ns is None
+    assert not any(pushed.update(sample(2, **{axis: math.radians(11.0)}),
+                                 2 * PERIOD_NS).fan_thrusts_n.values())
+    lying = make()
+    lying.update(sample(0, **{axis: math.radians(80.0)}), 0)
+    lying.joint_states_received(0, (1.0, 1.0), 0)
+    assert lying.standing_com.samples == 1 and lying.com_ahead_of_model_m() is None
+    lying.update(sample(1), PERIOD_NS)  # set upright again
+    assert lying.com_ahead_of_model_m() is not None
+
+
 def test_thrust_stays_zero_without_arm_and_takeoff(make):
     controller = make()
     for k in range(20):
@@ -585,7 +615,8 @@ def test_attitude_exactly_at_the_limit_is_within_it(make, axis):
     tilt[axis] = math.radians(20.0)
     orientation = tuple(quaternion_from_euler(*tilt))
     limit = exactly_at_the_limit(orientation, axis)
-    controller = make(attitude_limit_deg=limit, attitude_limit_time_s=0.0)
+    controller = make(attitude_limit_deg=limit, attitude_limit_time_s=0.0,
+                      max_standing_tilt_deg=0.0)
     controller.update(ImuSample(0, orientation, (0, 0, 0), (0, 0, GRAVITY)), 0)
     assert controller.arm(True, 0) == (True, 'armed')
     k = airborne(controller, 1)
