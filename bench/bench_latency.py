@@ -40,6 +40,7 @@ from std_srvs.srv import SetBool, Trigger  # noqa: E402
 
 from jethr2_msgs_py import contract, qos  # noqa: E402
 from jethr2_msgs_py.convert import ns_from_time  # noqa: E402
+from jethr2_msgs_py.scheduling import priority_argument, set_realtime_priority  # noqa: E402
 from jethr2_sim.emulators.ins550 import Ins550Emulator, InsState  # noqa: E402
 from jethr2_sim.emulators.maestro import MaestroEmulator  # noqa: E402
 from jethr2_sim.emulators.pty_device import PtyDevice  # noqa: E402
@@ -63,6 +64,26 @@ HARDWARE_CONTROLLER = {'mission': 'paper', 'imu_timeout_periods': 100.0}
 
 PROFILE_DIR = None  # --profile: py-spy samples every node process over the window, here
 PROFILE_RATE_HZ = 250
+PRIORITIES = {}  # --priority: SCHED_FIFO priority by process name ('probe': this one)
+PROBE = 'probe'
+PRIORITISED = ('sim_plant', 'tvc_controller', 'trial_recorder', 'imu_driver', 'odrive_bridge',
+               'fan_bridge', PROBE)
+
+
+def start(processes, name, module, **parameters):
+    """A node process with its parameters, at its --priority (realtime_priority) if given."""
+    if PRIORITIES.get(name):
+        parameters['realtime_priority'] = PRIORITIES[name]
+    processes.start(name, module, ros_args(**parameters))
+
+
+def prioritise_this_process():
+    """This process (the probe, the emulators' threads) at its --priority, before it starts
+    the threads that measure: they inherit it."""
+    if PRIORITIES.get(PROBE):
+        refused = set_realtime_priority(PRIORITIES[PROBE])
+        if refused:
+            raise SystemExit(refused)
 
 
 def profile_processes(processes, seconds, part):
@@ -185,15 +206,16 @@ def print_shares(shares):
 
 def sim_realtime(seconds):
     env = ros_environment()
+    prioritise_this_process()
     with tempfile.TemporaryDirectory() as folder:
         processes = Processes(Path(folder), env)
         probe = None
         try:
-            processes.start('sim_plant', 'jethr2_sim.plant_node', ros_args(pacing='realtime'))
-            processes.start('tvc_controller', 'jethr2_control.tvc_node', ros_args(
-                use_sim_time=True, mission='hover', hover_time_s=0.0))
-            processes.start('trial_recorder', 'jethr2_trials.recorder', ros_args(
-                use_sim_time=True, output=str(Path(folder) / 'bag')))
+            start(processes, 'sim_plant', 'jethr2_sim.plant_node', pacing='realtime')
+            start(processes, 'tvc_controller', 'jethr2_control.tvc_node',
+                  use_sim_time=True, mission='hover', hover_time_s=0.0)
+            start(processes, 'trial_recorder', 'jethr2_trials.recorder',
+                  use_sim_time=True, output=str(Path(folder) / 'bag'))
             probe = Probe(env['ROS_DOMAIN_ID'])
             # arrival = when DDS received the message here, not when this process took it
             imu_at, command_at = {}, {}
@@ -273,6 +295,7 @@ def wire_to_wire(frame_times_ns, rate_hz, history, channel, since_ns):
 
 def hardware_path(seconds):
     env = ros_environment()
+    prioritise_this_process()
     with tempfile.TemporaryDirectory() as folder:
         folder = Path(folder)
         ins_device = PtyDevice(folder / 'ins550')
@@ -290,14 +313,11 @@ def hardware_path(seconds):
                             ['--slcan', str(slcan)])
             probe = Probe(env['ROS_DOMAIN_ID'])
             probe.until(slcan.exists, 30.0, 'the ODrive emulator', processes)
-            processes.start('imu_driver', 'jethr2_hw.ins550.node',
-                            ros_args(port=str(ins_device.link)))
-            processes.start('odrive_bridge', 'jethr2_hw.odrive.node', ros_args(
-                can_interface='slcan', can_channel=str(slcan)))
-            processes.start('fan_bridge', 'jethr2_hw.fans.node',
-                            ros_args(port=str(maestro_device.link)))
-            processes.start('tvc_controller', 'jethr2_control.tvc_node',
-                            ros_args(**HARDWARE_CONTROLLER))
+            start(processes, 'imu_driver', 'jethr2_hw.ins550.node', port=str(ins_device.link))
+            start(processes, 'odrive_bridge', 'jethr2_hw.odrive.node',
+                  can_interface='slcan', can_channel=str(slcan))
+            start(processes, 'fan_bridge', 'jethr2_hw.fans.node', port=str(maestro_device.link))
+            start(processes, 'tvc_controller', 'jethr2_control.tvc_node', **HARDWARE_CONTROLLER)
             for service, request in ((contract.SERVICE_ODRIVE_ENABLE, SetBool.Request(data=True)),
                                      (contract.SERVICE_ARM, SetBool.Request(data=True)),
                                      (FAN_BRIDGE_ARM, SetBool.Request(data=True))):
@@ -334,6 +354,14 @@ def lockstep():
           f'recorder over ROS 2): real-time factor {metrics["real_time_factor"]:.2f}')
 
 
+def named_priority(text):
+    name, _, priority = text.partition('=')
+    if name not in PRIORITISED:
+        raise argparse.ArgumentTypeError(f'{text!r}: NAME=PRIO with NAME one of '
+                                         f'{", ".join(PRIORITISED)}')
+    return name, priority_argument(priority)
+
+
 PARTS = {'sim': sim_realtime, 'hardware': hardware_path, 'lockstep': lambda seconds: lockstep()}
 
 
@@ -342,10 +370,16 @@ def main(argv=None):
     parser.add_argument('--part', choices=tuple(PARTS), action='append',
                         help='one part (repeatable); all by default')
     parser.add_argument('--seconds', type=float, default=60.0, help='measuring window [s]')
+    parser.add_argument('--priority', action='append', default=[], metavar='NAME=PRIO',
+                        type=named_priority, help='sim and hardware parts: run the process NAME '
+                        '(sim_plant, tvc_controller, trial_recorder, imu_driver, odrive_bridge, '
+                        'fan_bridge, or probe: this one) at SCHED_FIFO priority PRIO '
+                        '(repeatable; default: the normal scheduler, as the nodes start)')
     parser.add_argument('--profile', type=Path, metavar='DIR',
                         help='sample every node process with py-spy over the window, keep the '
                         'collapsed stacks in DIR, print the largest own shares')
     args = parser.parse_args(argv)
+    PRIORITIES.update(args.priority)
     global PROFILE_DIR
     if args.profile:
         PROFILE_DIR = args.profile.resolve()

@@ -30,3 +30,23 @@ def test_a_controller_answering_in_2_ms_measures_2_ms_on_every_flip():
     latencies = bench_latency.wire_to_wire(frames_ns, RATE_HZ, history, 2, 0)
     assert len(latencies) == len(frames_ns) // FRAMES_PER_FLIP - 1
     assert latencies == pytest.approx([2.0] * len(latencies), abs=1e-6)
+
+
+def test_priority_goes_to_the_named_process_only(monkeypatch):
+    """--priority NAME=PRIO: that process starts with realtime_priority, the others as the
+    nodes start by default; a name the bench does not start, or a bad priority, is refused."""
+    started = {}
+
+    class Processes:
+        def start(self, name, module, args):
+            started[name] = args
+    monkeypatch.setattr(bench_latency, 'PRIORITIES', dict(
+        [bench_latency.named_priority('tvc_controller=20')]))
+    bench_latency.start(Processes(), 'tvc_controller', 'm', mission='hover')
+    bench_latency.start(Processes(), 'sim_plant', 'm', pacing='realtime')
+    assert started['tvc_controller'] == ['--ros-args', '-p', 'mission:=hover',
+                                         '-p', 'realtime_priority:=20']
+    assert started['sim_plant'] == ['--ros-args', '-p', 'pacing:=realtime']
+    for bad in ('tvc_contoller=20', 'probe=100', 'probe'):
+        with pytest.raises(bench_latency.argparse.ArgumentTypeError):
+            bench_latency.named_priority(bad)
