@@ -130,13 +130,20 @@ class TvcControllerNode(LeanNode):
             subscription.callback(msg)
 
     def on_imu(self, msg):
+        """Steps on this sample and on any queued behind it, in order, and publishes the
+        commands of the newest only: a node that fell behind answers the sample the plant
+        or the robot is at now, instead of working through stale ones, each a publish late
+        (bench/README)."""
         self.imu_gaps.arrived(self._wall.now().nanoseconds)
         self._take(self._range_sub)
-        self._step(msg)
+        queued = [newer for newer, _ in take_pending(self._imu_sub)]
+        for sample in (msg, *queued[:-1]) if queued else ():
+            self._step(sample, publish=False)
+        self._step(queued[-1] if queued else msg)
         self._take(self._joint_states_sub)
         self._log_phase()
 
-    def _step(self, msg):
+    def _step(self, msg, publish=True):
         frame = self.controller.config['imu_frame_id']  # rebuilt on every parameter change
         if frame and msg.header.frame_id != frame:
             self.rejected['imu_wrong_frame'] += 1
@@ -147,7 +154,8 @@ class TvcControllerNode(LeanNode):
         if isinstance(result, Refused):
             self._refusal_loggers[result.kind].warn(f'{result.reason}: dropped')
         else:
-            self.publish(result)
+            if publish:
+                self.publish(result)
             # the watchdog fires only after a period without an accepted sample: ticking
             # beside a flowing IMU it doubled the node's wake-ups
             self._watchdog.reset()

@@ -32,6 +32,7 @@ from jethr2_msgs_py.ros_node import (
     declare_parameters,
     diagnostic_array,
     run_node,
+    take_pending,
 )
 from jethr2_msgs_py.samples import CommandError
 from jethr2_sim.pacing import MODES, Action, Pacer
@@ -103,10 +104,10 @@ class SimPlantNode(LeanNode):
         self._fan_states = JointStateWriter(self.physics.fan_thrusts())
         self.diagnostics_pub = self.create_publisher(
             DiagnosticArray, contract.TOPIC_DIAGNOSTICS, 10)
-        self.create_subscription(JointState, contract.TOPIC_JOINT_COMMANDS,
-                                 self.on_joint_commands, qos.COMMANDS)
-        self.create_subscription(JointState, contract.TOPIC_FAN_COMMANDS,
-                                 self.on_fan_commands, qos.COMMANDS)
+        self.joint_commands_sub = self.create_subscription(
+            JointState, contract.TOPIC_JOINT_COMMANDS, self.on_joint_commands, qos.COMMANDS)
+        self.fan_commands_sub = self.create_subscription(
+            JointState, contract.TOPIC_FAN_COMMANDS, self.on_fan_commands, qos.COMMANDS)
         self.create_subscription(Bool, contract.TOPIC_EMERGENCY_STOP, self.on_emergency_stop,
                                  qos.LATCHED)
         self.create_service(SetBool, contract.SERVICE_PAUSE, self.on_pause)
@@ -123,6 +124,24 @@ class SimPlantNode(LeanNode):
 
     # -- commands ------------------------------------------------------------------
     def on_joint_commands(self, msg):
+        self._take_commands(msg, self.joint_commands_sub, self._apply_joint_commands)
+
+    def on_fan_commands(self, msg):
+        self._take_commands(msg, self.fan_commands_sub, self._apply_fan_commands)
+
+    def _take_commands(self, msg, subscription, apply):
+        """This message and every one queued behind it, in order, each checked and counted,
+        then one pace: the newest command is the one flown. Taken one a wake-up, as the
+        executor hands them out, a queue that formed while the plant ran behind real time
+        never drained, since every message's pace found a step due: a realtime plant flew
+        commands 0.1-1 s old and the hover fell (bench/README)."""
+        answered = apply(msg)
+        for queued, _ in take_pending(subscription):
+            answered = apply(queued) or answered
+        if answered:
+            self.pace()
+
+    def _apply_joint_commands(self, msg):
         try:
             targets = named_values(msg, 'position', contract.JOINT_NAMES)
             tolerance = self.values['joint_limit_tolerance_rad']
@@ -133,11 +152,11 @@ class SimPlantNode(LeanNode):
                         f'{name} = {target:.4f} rad is outside [{low:.4f}, {high:.4f}]')
         except CommandError as error:
             self._reject('rejected_joint_commands', contract.TOPIC_JOINT_COMMANDS, error)
-            return
+            return False
         self.physics.set_joint_targets(targets)
-        self._answer(contract.TOPIC_JOINT_COMMANDS, msg)
+        return self.pacer.answer(contract.TOPIC_JOINT_COMMANDS, ns_from_time(msg.header.stamp))
 
-    def on_fan_commands(self, msg):
+    def _apply_fan_commands(self, msg):
         try:
             thrusts = named_values(msg, 'effort', contract.FAN_NAMES)
             limit = self.physics.config.max_fan_thrust_n
@@ -146,18 +165,14 @@ class SimPlantNode(LeanNode):
                     raise CommandError(f'{name} thrust {thrust:.2f} N is outside [0, {limit}] N')
         except CommandError as error:
             self._reject('rejected_fan_commands', contract.TOPIC_FAN_COMMANDS, error)
-            return
+            return False
         if not self.emergency_stop:
             self.physics.set_fan_commands(thrusts)
-        self._answer(contract.TOPIC_FAN_COMMANDS, msg)
+        return self.pacer.answer(contract.TOPIC_FAN_COMMANDS, ns_from_time(msg.header.stamp))
 
     def _reject(self, counter, topic, error):
         self.counters[counter] += 1
         self._rejected_logs[topic].error(f'{topic} rejected, not applied: {error}')
-
-    def _answer(self, topic, msg):
-        if self.pacer.answer(topic, ns_from_time(msg.header.stamp)):
-            self.pace()
 
     def on_emergency_stop(self, msg):
         self.emergency_stop = bool(msg.data)

@@ -14,6 +14,7 @@ from std_msgs.msg import Bool
 from std_srvs.srv import SetBool, Trigger
 
 import hostile
+from jethr2_control import tvc_node
 from jethr2_control.takeoff import Phase
 from jethr2_control.tvc_node import TvcControllerNode
 from jethr2_msgs_py import contract, qos
@@ -26,6 +27,7 @@ from jethr2_msgs_py.convert import (
 )
 from jethr2_msgs_py.ros_node import StopRequest
 from jethr2_msgs_py.samples import ImuSample
+from jethr2_sim import plant_node
 from jethr2_sim.plant_node import SimPlantNode
 from jethr2_trials.recorder import TrialRecorderNode
 
@@ -114,6 +116,48 @@ def test_plant_rejects_bad_commands_and_applies_good_ones(plant, tester, spinner
                   what='the good fan command')
     spinner.until(lambda: plant.physics.joint_targets['left_knee'] == 1.0,
                   what='the good joint command')
+
+
+def test_a_plant_behind_its_command_queue_flies_the_newest_command_at_once(
+        plant, monkeypatch):
+    """Commands queued behind the one the executor hands out are taken with it, each checked
+    and counted, and one pace follows: taken one a wake-up, a queue formed while a realtime
+    plant ran behind never drained, and it flew commands 0.1-1 s old."""
+    queued = [fan_thrusts_msg(k, {contract.WAIST_FRONT_FAN: float(k)}) for k in range(2, 6)]
+    queued.insert(2, fan_thrusts_msg(0, {contract.WAIST_FRONT_FAN: -1.0}))  # a bad one
+    monkeypatch.setattr(plant_node, 'take_pending', lambda subscription: [
+        (msg, {}) for msg in queued] if subscription is plant.fan_commands_sub else [])
+    paces = []
+    monkeypatch.setattr(plant, 'pace', lambda: paces.append(plant.physics.fan_commands.copy()))
+    plant.pacer.published(10, 0)  # a sample out, whose answers these are
+    plant.on_fan_commands(fan_thrusts_msg(1, {contract.WAIST_FRONT_FAN: 1.0}))
+    assert plant.physics.fan_commands[contract.WAIST_FRONT_FAN] == 5.0
+    assert plant.counters['rejected_fan_commands'] == 1
+    assert len(paces) == 1 and paces[0][contract.WAIST_FRONT_FAN] == 5.0
+    plant.on_joint_commands(joint_state_msg(3, ['left_knee'], position=[1.0]))  # none queued
+    assert plant.physics.joint_targets['left_knee'] == 1.0 and len(paces) == 2
+
+
+def test_a_controller_behind_its_imu_queue_steps_every_sample_and_answers_the_newest(
+        ros_context, spinner, monkeypatch):
+    """Samples queued behind the one the executor hands out: the controller steps on each,
+    in order (its estimates integrate them all), and publishes the commands of the newest
+    only, instead of a publish late on each stale one."""
+    node = spinner.add(TvcControllerNode(context=ros_context))
+    now = node.get_clock().now().nanoseconds
+    msgs = [imu_to_msg(ImuSample(now + k * 4_000_000, (0.0, 0.0, 0.0, 1.0), (0.0, 0.0, 0.0),
+                                 (0.0, 0.0, 9.81))) for k in range(4)]
+    monkeypatch.setattr(tvc_node, 'take_pending', lambda subscription: [
+        (msg, {}) for msg in msgs[1:]] if subscription is node._imu_sub else [])
+    published = []
+    monkeypatch.setattr(node, 'publish', published.append)
+    node.on_imu(msgs[0])
+    assert node.controller.status.counters['imu_samples'] == 4
+    assert [commands.stamp_ns for commands in published] == [now + 3 * 4_000_000]
+    monkeypatch.setattr(tvc_node, 'take_pending', lambda subscription: [])
+    node.on_imu(imu_to_msg(ImuSample(now + 16_000_000, (0.0, 0.0, 0.0, 1.0), (0.0, 0.0, 0.0),
+                                     (0.0, 0.0, 9.81))))
+    assert [commands.stamp_ns for commands in published][1:] == [now + 16_000_000]
 
 
 def test_controller_flies_the_plant_in_process(ros_context, spinner, tester):
