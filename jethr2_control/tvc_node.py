@@ -136,10 +136,10 @@ class TvcControllerNode(LeanNode):
         (bench/README)."""
         self.imu_gaps.arrived(self._wall.now().nanoseconds)
         self._take(self._range_sub)
-        queued = [newer for newer, _ in take_pending(self._imu_sub)]
-        for sample in (msg, *queued[:-1]) if queued else ():
+        samples = [msg, *(newer for newer, _ in take_pending(self._imu_sub))]
+        for sample in samples[:-1]:
             self._step(sample, publish=False)
-        self._step(queued[-1] if queued else msg)
+        self._step(samples[-1])
         self._take(self._joint_states_sub)
         self._log_phase()
 
