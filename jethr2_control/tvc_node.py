@@ -34,6 +34,7 @@ from jethr2_msgs_py.ros_node import (
     diagnostic_array,
     run_node,
     take_pending,
+    with_queued,
 )
 from jethr2_msgs_py.samples import CommandError
 from jethr2_msgs_py.timing import ArrivalGaps
@@ -136,7 +137,7 @@ class TvcControllerNode(LeanNode):
         (bench/README)."""
         self.imu_gaps.arrived(self._wall.now().nanoseconds)
         self._take(self._range_sub)
-        samples = [msg, *(newer for newer, _ in take_pending(self._imu_sub))]
+        samples = with_queued(msg, self._imu_sub)
         for sample in samples[:-1]:
             self._step(sample, publish=False)
         self._step(samples[-1])

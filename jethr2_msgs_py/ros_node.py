@@ -259,6 +259,15 @@ def take_pending(subscription):
     return taken
 
 
+def with_queued(msg, subscription):
+    """[msg, then every message queued behind it on subscription], oldest first. The
+    executor hands a subscription's messages out one a wake-up: a node that acts on each
+    and fell behind acts on stale ones, each a wake-up late, and may never catch up (a
+    realtime sim_plant flew commands 0.1-1 s old; bench/README). Handled together, they
+    are checked and counted each, and the node acts once, on the newest."""
+    return [msg, *(queued for queued, _ in take_pending(subscription))]
+
+
 class StopRequest:
     """The SIGINT/SIGTERM handler of a node process. The first signal asks the spin loop to
     end between two callbacks, so that no callback is cut in half (a bag segment moved but

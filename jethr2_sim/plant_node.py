@@ -32,7 +32,7 @@ from jethr2_msgs_py.ros_node import (
     declare_parameters,
     diagnostic_array,
     run_node,
-    take_pending,
+    with_queued,
 )
 from jethr2_msgs_py.samples import CommandError
 from jethr2_sim.pacing import MODES, Action, Pacer
@@ -130,15 +130,10 @@ class SimPlantNode(LeanNode):
         self._take_commands(msg, self.fan_commands_sub, self._apply_fan_commands)
 
     def _take_commands(self, msg, subscription, apply):
-        """This message and every one queued behind it, in order, each checked and counted,
-        then one pace: the newest command is the one flown. Taken one a wake-up, as the
-        executor hands them out, a queue that formed while the plant ran behind real time
-        never drained, since every message's pace found a step due: a realtime plant flew
-        commands 0.1-1 s old and the hover fell (bench/README)."""
-        answered = apply(msg)
-        for queued, _ in take_pending(subscription):
-            answered = apply(queued) or answered
-        if answered:
+        """This command and those queued behind it, each checked and counted, then one
+        pace: the newest is the one flown. Paced one by one, a realtime plant behind its
+        clock found a step due on every one, and its queue never drained."""
+        if any([apply(command) for command in with_queued(msg, subscription)]):
             self.pace()
 
     def _apply_joint_commands(self, msg):

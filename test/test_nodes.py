@@ -14,10 +14,9 @@ from std_msgs.msg import Bool
 from std_srvs.srv import SetBool, Trigger
 
 import hostile
-from jethr2_control import tvc_node
 from jethr2_control.takeoff import Phase
 from jethr2_control.tvc_node import TvcControllerNode
-from jethr2_msgs_py import contract, qos
+from jethr2_msgs_py import contract, qos, ros_node
 from jethr2_msgs_py.convert import (
     fan_thrusts_msg,
     imu_to_msg,
@@ -27,7 +26,6 @@ from jethr2_msgs_py.convert import (
 )
 from jethr2_msgs_py.ros_node import StopRequest
 from jethr2_msgs_py.samples import ImuSample
-from jethr2_sim import plant_node
 from jethr2_sim.plant_node import SimPlantNode
 from jethr2_trials.recorder import TrialRecorderNode
 
@@ -125,7 +123,7 @@ def test_a_plant_behind_its_command_queue_flies_the_newest_command_at_once(
     plant ran behind never drained, and it flew commands 0.1-1 s old."""
     queued = [fan_thrusts_msg(k, {contract.WAIST_FRONT_FAN: float(k)}) for k in range(2, 6)]
     queued.insert(2, fan_thrusts_msg(0, {contract.WAIST_FRONT_FAN: -1.0}))  # a bad one
-    monkeypatch.setattr(plant_node, 'take_pending', lambda subscription: [
+    monkeypatch.setattr(ros_node, 'take_pending', lambda subscription: [
         (msg, {}) for msg in queued] if subscription is plant.fan_commands_sub else [])
     paces = []
     monkeypatch.setattr(plant, 'pace', lambda: paces.append(plant.physics.fan_commands.copy()))
@@ -147,14 +145,14 @@ def test_a_controller_behind_its_imu_queue_steps_every_sample_and_answers_the_ne
     now = node.get_clock().now().nanoseconds
     msgs = [imu_to_msg(ImuSample(now + k * 4_000_000, (0.0, 0.0, 0.0, 1.0), (0.0, 0.0, 0.0),
                                  (0.0, 0.0, 9.81))) for k in range(4)]
-    monkeypatch.setattr(tvc_node, 'take_pending', lambda subscription: [
+    monkeypatch.setattr(ros_node, 'take_pending', lambda subscription: [
         (msg, {}) for msg in msgs[1:]] if subscription is node._imu_sub else [])
     published = []
     monkeypatch.setattr(node, 'publish', published.append)
     node.on_imu(msgs[0])
     assert node.controller.status.counters['imu_samples'] == 4
     assert [commands.stamp_ns for commands in published] == [now + 3 * 4_000_000]
-    monkeypatch.setattr(tvc_node, 'take_pending', lambda subscription: [])
+    monkeypatch.setattr(ros_node, 'take_pending', lambda subscription: [])
     node.on_imu(imu_to_msg(ImuSample(now + 16_000_000, (0.0, 0.0, 0.0, 1.0), (0.0, 0.0, 0.0),
                                      (0.0, 0.0, 9.81))))
     assert [commands.stamp_ns for commands in published][1:] == [now + 16_000_000]

@@ -34,6 +34,7 @@ from jethr2_msgs_py.ros_node import (
     declare_parameters,
     diagnostic_array,
     run_node,
+    with_queued,
 )
 from jethr2_msgs_py.samples import CommandError
 
@@ -83,8 +84,8 @@ class OdriveBridgeNode(LeanNode):
                                                qos.PUBLISH)
         self.diagnostics_pub = self.create_publisher(
             DiagnosticArray, contract.TOPIC_DIAGNOSTICS, 10)
-        self.create_subscription(JointState, contract.TOPIC_JOINT_COMMANDS,
-                                 self.on_joint_commands, qos.COMMANDS)
+        self.joint_commands_sub = self.create_subscription(
+            JointState, contract.TOPIC_JOINT_COMMANDS, self.on_joint_commands, qos.COMMANDS)
         self.create_subscription(Bool, contract.TOPIC_EMERGENCY_STOP, self.on_emergency_stop,
                                  qos.LATCHED)
         # enable awaits the axes: in a group of its own it holds back no other callback
@@ -154,17 +155,14 @@ class OdriveBridgeNode(LeanNode):
 
     # -- ROS inputs --------------------------------------------------------------------------
     def on_joint_commands(self, msg):
-        try:
-            targets = named_values(msg, 'position', tuple(self.axes))
-            for name, angle in targets.items():
-                if not self.axes[name].within_limits(angle):
-                    low, high = self.axes[name].limits
-                    raise CommandError(f'{name} = {angle:.4f} rad is outside [{low:.4f}, {high:.4f}]')
-        except CommandError as error:
-            self.rejected += 1
-            self._rejected_log.error(f'joint_commands rejected, nothing sent: {error}')
-            return
-        if self.emergency_stop:
+        """This command and those queued behind it (with_queued), each checked whole and
+        counted; each joint goes to the newest angle a good one gave it, in one round of
+        frames. After a stall the axes get the newest setpoints at once, not the stale ones
+        first, a frame each on a bus that carries about eight a millisecond."""
+        targets = {}
+        for command in with_queued(msg, self.joint_commands_sub):
+            targets.update(self._checked_targets(command))
+        if self.emergency_stop or not targets:
             return
         now = time.monotonic()
         frames = []
@@ -174,6 +172,21 @@ class OdriveBridgeNode(LeanNode):
             if self.book.setpoint(name, turns, now):
                 frames.append(cs.set_input_pos(axis.node_id, turns))
         self._send(*frames)
+
+    def _checked_targets(self, msg):
+        """{joint: angle [rad]} of a command within every limit; {} (counted, logged) for
+        any other."""
+        try:
+            targets = named_values(msg, 'position', tuple(self.axes))
+            for name, angle in targets.items():
+                if not self.axes[name].within_limits(angle):
+                    low, high = self.axes[name].limits
+                    raise CommandError(f'{name} = {angle:.4f} rad is outside [{low:.4f}, {high:.4f}]')
+        except CommandError as error:
+            self.rejected += 1
+            self._rejected_log.error(f'joint_commands rejected, nothing sent: {error}')
+            return {}
+        return targets
 
     def on_emergency_stop(self, msg):
         if msg.data and not self.emergency_stop:
