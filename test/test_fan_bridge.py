@@ -18,7 +18,7 @@ import hostile
 from jethr2_hw.fans import maestro
 from jethr2_hw.fans.node import FanBridgeNode
 from jethr2_hw.fans.safety import FanPhase
-from jethr2_msgs_py import contract, qos, ros_node
+from jethr2_msgs_py import contract, qos
 from jethr2_msgs_py.convert import fan_thrusts_msg
 from jethr2_sim.emulators.maestro import MaestroEmulator
 from jethr2_sim.emulators.pty_device import PtyDevice
@@ -115,27 +115,6 @@ def test_a_command_is_written_as_it_arrives_not_one_output_period_later(rig):
         return all(emulator.pulse_us(4 + i) == pytest.approx(CURVES[fan].pulse_for(30.0), abs=1.0)
                    for i, fan in enumerate(FANS))
     spinner.until(at_30_n, 5.0, 'the pulses of 30 N, written by the command callback')
-
-
-def test_a_bridge_behind_its_command_queue_writes_the_newest_thrusts_once(rig, monkeypatch):
-    """Commands queued behind the one the executor hands out (with_queued) are taken with
-    it, each checked and counted, and the pulses are written once, for the newest."""
-    bridge, commands, _, arm = start_bridge(rig, slew_limit_n_per_s=5000.0)
-    arm_and_fly(rig, commands, arm, 10.0)
-    for timer in bridge.timers:  # only the command callback writes now
-        timer.cancel()
-    queued = [fan_thrusts_msg(0, {fan: 20.0 for fan in FANS}),
-              fan_thrusts_msg(0, {FANS[0]: -1.0}),  # rejected
-              fan_thrusts_msg(0, {fan: 30.0 for fan in FANS})]
-    monkeypatch.setattr(ros_node, 'take_pending', lambda subscription: [
-        (msg, {}) for msg in queued] if subscription is bridge.fan_commands_sub else [])
-    written = []
-    monkeypatch.setattr(bridge, 'write_output',
-                        lambda: written.append(dict(bridge.safety.target_n)))
-    rejected = bridge.rejected
-    bridge.on_fan_commands(fan_thrusts_msg(0, {fan: 15.0 for fan in FANS}))
-    assert bridge.rejected == rejected + 1
-    assert written == [{fan: 30.0 for fan in FANS}]
 
 
 def test_arming_interlock_through_the_service(rig):

@@ -16,11 +16,10 @@ from std_msgs.msg import Bool
 from std_srvs.srv import SetBool
 
 import hostile
-from jethr2_hw.odrive import cansimple as cs
 from jethr2_hw.odrive.cansimple import AxisState, Cmd
 from jethr2_hw.odrive.joints import load_joint_axes
 from jethr2_hw.odrive.node import OdriveBridgeNode
-from jethr2_msgs_py import contract, qos, resources, ros_node
+from jethr2_msgs_py import contract, qos, resources
 from jethr2_msgs_py.convert import joint_state_msg
 from jethr2_sim.emulators.odrive import OdriveEmulator
 
@@ -140,31 +139,6 @@ def test_a_held_setpoint_is_not_resent_per_command_yet_feeds_the_watchdog(
         assert len(frames) <= 2 + elapsed / 0.05 < commands, (len(frames), elapsed, commands)
     finally:
         harness.close()
-
-
-def test_a_bridge_behind_its_command_queue_sends_each_joint_its_newest_setpoint_once(
-        harness, monkeypatch):
-    """Commands queued behind the one the executor hands out (with_queued) are taken with
-    it, each checked whole and counted: one round of frames then carries each joint's
-    newest angle, instead of every stale setpoint first."""
-    harness.wait_heartbeats()
-    assert harness.enable().success
-    bridge = harness.bridge
-    queued = [joint_state_msg(0, ['left_knee'], position=[0.5]),
-              joint_state_msg(0, ['right_knee'], position=[math.nan]),  # rejected whole
-              joint_state_msg(0, ['right_knee'], position=[0.4])]
-    monkeypatch.setattr(ros_node, 'take_pending', lambda subscription: [
-        (msg, {}) for msg in queued] if subscription is bridge.joint_commands_sub else [])
-    sent = []
-    monkeypatch.setattr(bridge, '_send', lambda *frames: sent.append(frames))
-    rejected = bridge.rejected
-    bridge.on_joint_commands(joint_state_msg(0, ['left_knee', 'left_hip_roll'],
-                                             position=[0.2, 0.1]))
-    assert bridge.rejected == rejected + 1
-    axes = harness.axes
-    assert sent == [tuple(cs.set_input_pos(axes[name].node_id, axes[name].to_motor_turns(angle))
-                          for name, angle in (('left_knee', 0.5), ('left_hip_roll', 0.1),
-                                              ('right_knee', 0.4)))]
 
 
 def test_effort_is_the_measured_iq_at_the_joint(harness):

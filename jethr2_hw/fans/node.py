@@ -26,7 +26,6 @@ from jethr2_msgs_py.ros_node import (
     declare_parameters,
     diagnostic_array,
     run_node,
-    with_queued,
 )
 from jethr2_msgs_py.samples import CommandError
 
@@ -100,8 +99,8 @@ class FanBridgeNode(LeanNode):
         self._fan_states = JointStateWriter(contract.FAN_NAMES)
         self.diagnostics_pub = self.create_publisher(
             DiagnosticArray, contract.TOPIC_DIAGNOSTICS, 10)
-        self.fan_commands_sub = self.create_subscription(
-            JointState, contract.TOPIC_FAN_COMMANDS, self.on_fan_commands, qos.COMMANDS)
+        self.create_subscription(JointState, contract.TOPIC_FAN_COMMANDS, self.on_fan_commands,
+                                 qos.COMMANDS)
         self.create_subscription(Bool, contract.TOPIC_EMERGENCY_STOP, self.on_emergency_stop,
                                  qos.LATCHED)
         if self.values['voltage_compensation']:
@@ -136,26 +135,18 @@ class FanBridgeNode(LeanNode):
             self.get_logger().error(f'{message}; disarmed')
 
     def on_fan_commands(self, msg):
-        """This command and those queued behind it (with_queued), each checked and counted,
-        then one write: after a stall the ESCs get the newest thrusts at once, not the
-        stale ones first."""
-        accepted = [self._take_command(command)
-                    for command in with_queued(msg, self.fan_commands_sub)]
-        if any(accepted) and self.values['output_on_command']:
-            self.write_output()
-            # the timer writes only after a period without a command: ticking beside the
-            # stream of commands it woke the node 100 times a second for nothing
-            self._output_timer.reset()
-
-    def _take_command(self, msg):
         try:
             with self.lock:
                 self.safety.command(named_values(msg, 'effort', contract.FAN_NAMES), self._now())
         except CommandError as error:
             self.rejected += 1
             self._rejected_log.error(f'fan_commands rejected: {error}')
-            return False
-        return True
+            return
+        if self.values['output_on_command']:
+            self.write_output()
+            # the timer writes only after a period without a command: ticking beside the
+            # stream of commands it woke the node 100 times a second for nothing
+            self._output_timer.reset()
 
     def on_emergency_stop(self, msg):
         with self.lock:

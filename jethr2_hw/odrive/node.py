@@ -34,7 +34,6 @@ from jethr2_msgs_py.ros_node import (
     declare_parameters,
     diagnostic_array,
     run_node,
-    with_queued,
 )
 from jethr2_msgs_py.samples import CommandError
 
@@ -84,8 +83,8 @@ class OdriveBridgeNode(LeanNode):
                                                qos.PUBLISH)
         self.diagnostics_pub = self.create_publisher(
             DiagnosticArray, contract.TOPIC_DIAGNOSTICS, 10)
-        self.joint_commands_sub = self.create_subscription(
-            JointState, contract.TOPIC_JOINT_COMMANDS, self.on_joint_commands, qos.COMMANDS)
+        self.create_subscription(JointState, contract.TOPIC_JOINT_COMMANDS,
+                                 self.on_joint_commands, qos.COMMANDS)
         self.create_subscription(Bool, contract.TOPIC_EMERGENCY_STOP, self.on_emergency_stop,
                                  qos.LATCHED)
         # enable awaits the axes: in a group of its own it holds back no other callback
@@ -155,27 +154,6 @@ class OdriveBridgeNode(LeanNode):
 
     # -- ROS inputs --------------------------------------------------------------------------
     def on_joint_commands(self, msg):
-        """This command and those queued behind it (with_queued), each checked whole and
-        counted; each joint goes to the newest angle a good one gave it, in one round of
-        frames. After a stall the axes get the newest setpoints at once, not the stale ones
-        first, a frame each on a bus that carries about eight a millisecond."""
-        targets = {}
-        for command in with_queued(msg, self.joint_commands_sub):
-            targets.update(self._checked_targets(command))
-        if self.emergency_stop or not targets:
-            return
-        now = time.monotonic()
-        frames = []
-        for name, angle in targets.items():
-            axis = self.axes[name]
-            turns = axis.to_motor_turns(angle)
-            if self.book.setpoint(name, turns, now):
-                frames.append(cs.set_input_pos(axis.node_id, turns))
-        self._send(*frames)
-
-    def _checked_targets(self, msg):
-        """{joint: angle [rad]} of a command within every limit; {} (counted, logged) for
-        any other."""
         try:
             targets = named_values(msg, 'position', tuple(self.axes))
             for name, angle in targets.items():
@@ -185,8 +163,17 @@ class OdriveBridgeNode(LeanNode):
         except CommandError as error:
             self.rejected += 1
             self._rejected_log.error(f'joint_commands rejected, nothing sent: {error}')
-            return {}
-        return targets
+            return
+        if self.emergency_stop:
+            return
+        now = time.monotonic()
+        frames = []
+        for name, angle in targets.items():
+            axis = self.axes[name]
+            turns = axis.to_motor_turns(angle)
+            if self.book.setpoint(name, turns, now):
+                frames.append(cs.set_input_pos(axis.node_id, turns))
+        self._send(*frames)
 
     def on_emergency_stop(self, msg):
         if msg.data and not self.emergency_stop:
