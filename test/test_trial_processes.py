@@ -89,11 +89,32 @@ def test_hover_mission_climbs_holds_and_lands_upright(tmp_path):
     m, bag = run_trial('pitch_yaw', 12.0, tmp_path, seed=7, env=env, mission='hover',
                        hover_height_m=1.0, hover_time_s=3.0)
     assert processes_with(marker) == []
-    failsafes = (tmp_path / 'tvc_controller.log').read_text().count('phase failsafe')
-    assert RULES['hover'].check({**m, 'failsafes': failsafes}) is None, m  # issue 11's criteria
+    log = (tmp_path / 'tvc_controller.log').read_text()
+    failure = RULES['hover'].check({**m, 'failsafes': log.count('phase failsafe')})
+    assert failure is None, hover_failure_report(failure, m, log, bag)  # issue 11's criteria
     with AnyReader([bag]) as reader:  # the height source is in the bag
         counts = {c.topic: c.msgcount for c in reader.connections}
     assert counts[f'/{contract.TOPIC_RANGE}'] >= 12.0 * 100
+
+
+def hover_failure_report(failure, metrics, controller_log, bag):
+    """What a failed hover trial showed, so that a failure in a loaded CI run explains
+    itself: the metrics in full, where the bag's streams end, its last fan command, and the
+    controller's last phases."""
+    with AnyReader([bag]) as reader:
+        ends = {c.topic: c.msgcount for c in reader.connections}
+        last = {}
+        for connection, stamp_ns, raw in reader.messages():
+            last[connection.topic] = (stamp_ns, connection, raw)
+        stamp_ns, connection, raw = last[f'/{contract.TOPIC_FAN_COMMANDS}']
+        fans = reader.deserialize(raw, connection.msgtype)
+        ends = {topic: f'{count} messages, the last at {last[topic][0] * 1e-9:.3f} s'
+                for topic, count in ends.items() if topic in last}
+    phases = [line for line in controller_log.splitlines() if 'phase' in line][-6:]
+    thrusts = {name: float(thrust) for name, thrust in zip(fans.name, fans.effort)}
+    return (f'{failure}\nmetrics: {json.dumps(metrics)}\nbag: {json.dumps(ends)}\nlast fan '
+            f'command, stamped {fans.header.stamp.sec + fans.header.stamp.nanosec * 1e-9:.3f} s: '
+            f'{thrusts}\ncontroller:\n' + '\n'.join(phases))
 
 
 def test_a_failing_node_ends_the_trial_cleanly(tmp_path):
