@@ -397,9 +397,10 @@ class TvcController:
         """What the ankle efforts show standing, at this sample's pitch; None for a robot
         not standing upright (lying after a fall, say), whose efforts the standing model
         does not describe."""
-        if self._not_standing_upright(sample):
+        roll, pitch, _ = euler_from_quaternion(sample.orientation)
+        if self._not_standing_upright(roll, pitch):
             return None
-        return self.standing_com.offset_m(euler_from_quaternion(sample.orientation)[1])
+        return self.standing_com.offset_m(pitch)
 
     def balance(self, com_ahead_of_model_m: float) -> Balance:
         """The hover-thrust pitch budget of a robot whose CoM sits this far ahead of the
@@ -443,7 +444,7 @@ class TvcController:
             return True, 'takeoff already counting down'
         sample = self.last_sample
         assert sample is not None  # arming needs one
-        problem = self._not_standing_upright(sample)
+        problem = self._not_standing_upright(*euler_from_quaternion(sample.orientation)[:2])
         if problem:
             return False, problem
         delay = self.config['takeoff_delay_s']
@@ -713,13 +714,12 @@ class TvcController:
         limit = math.radians(self.config['attitude_limit_deg'])
         if abs(roll) > limit or abs(pitch) > limit:
             return f'attitude beyond {self.config["attitude_limit_deg"]} deg'
-        return self._not_standing_upright(self.last_sample)
+        return self._not_standing_upright(roll, pitch)
 
-    def _not_standing_upright(self, sample: ImuSample) -> Optional[str]:
-        """Why the robot does not stand within max_standing_tilt_deg of upright; None if it
-        does (or the check is off)."""
+    def _not_standing_upright(self, roll: float, pitch: float) -> Optional[str]:
+        """Why a robot at this roll and pitch [rad] does not stand within
+        max_standing_tilt_deg of upright; None if it does (or the check is off)."""
         limit_deg = self.config['max_standing_tilt_deg']
-        roll, pitch, _ = euler_from_quaternion(sample.orientation)
         if not limit_deg or max(abs(roll), abs(pitch)) <= math.radians(limit_deg):
             return None
         return (f'not standing upright: roll {math.degrees(roll):.1f} deg, pitch '

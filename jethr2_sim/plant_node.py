@@ -133,6 +133,7 @@ class SimPlantNode(LeanNode):
         """This command and those queued behind it, each checked and counted, then one
         pace: the newest is the one flown. Paced one by one, a realtime plant behind its
         clock found a step due on every one, and its queue never drained."""
+        # a list, not a generator: any() would stop applying at the first answer
         if any([apply(command) for command in with_queued(msg, subscription)]):
             self.pace()
 

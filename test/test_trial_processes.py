@@ -102,14 +102,13 @@ def hover_failure_report(failure, metrics, controller_log, bag):
     itself: the metrics in full, where the bag's streams end, its last fan command, and the
     controller's last phases."""
     with AnyReader([bag]) as reader:
-        ends = {c.topic: c.msgcount for c in reader.connections}
-        last = {}
+        last = {}  # topic: (bag time [ns], connection, raw) of its last message
         for connection, stamp_ns, raw in reader.messages():
             last[connection.topic] = (stamp_ns, connection, raw)
-        stamp_ns, connection, raw = last[f'/{contract.TOPIC_FAN_COMMANDS}']
+        ends = {c.topic: f'{c.msgcount} messages, the last at {last[c.topic][0] * 1e-9:.3f} s'
+                for c in reader.connections if c.topic in last}
+        _, connection, raw = last[f'/{contract.TOPIC_FAN_COMMANDS}']
         fans = reader.deserialize(raw, connection.msgtype)
-        ends = {topic: f'{count} messages, the last at {last[topic][0] * 1e-9:.3f} s'
-                for topic, count in ends.items() if topic in last}
     phases = [line for line in controller_log.splitlines() if 'phase' in line][-6:]
     thrusts = {name: float(thrust) for name, thrust in zip(fans.name, fans.effort)}
     return (f'{failure}\nmetrics: {json.dumps(metrics)}\nbag: {json.dumps(ends)}\nlast fan '
