@@ -336,6 +336,8 @@ class TvcController:
         self.standing_com = StandingCom(model, self.posture.joint_positions)
         self._flight_trim_per_newton = self._trim_per_newton
         self._trim_learned_n = 0.0
+        self._trim_feedforward_n = 0.0  # the last step's, for _learn_trim
+        self._trim_limit_n = math.inf
         self.pitch_dt = Pid(cfg['pitch_dt_kp'], 0.0, cfg['pitch_dt_kd'], 0.0)
         self.pitch_dt_rate = LowPass(cfg['rate_filter_hz'])
         self.drift = DriftDamper(cfg['drift_gain'], math.radians(cfg['max_lean_deg']))
@@ -588,10 +590,7 @@ class TvcController:
                 self._foot_feedforward(waist_share))
             if self._hovering_mission():
                 # what the feet's common pitch still holds, the waist fans slowly learn
-                limit = self.config['max_pitch_trim_n']
-                self._trim_learned_n = clamp(
-                    self._trim_learned_n + self.config['pitch_trim_rate'] * foot.common * dt,
-                    -limit, limit)
+                self._learn_trim(self.config['pitch_trim_rate'] * foot.common * dt)
             self.status.foot = foot
             self._laws_run.add('attitude')
             self._feet_wanted = (foot.common + foot.differential, foot.common - foot.differential)
@@ -611,6 +610,19 @@ class TvcController:
         self._commands = self._make_commands(sample.stamp_ns, feet)
         return self._commands
 
+    def _learn_trim(self, step_n: float) -> None:
+        """Adds step_n to the learnt trim unless the fans could not give it: while the
+        trim the learnt part asks for, with the feed-forward, stood beyond the last step's
+        limit, learning further out would only wind up, and the surplus would kick the
+        robot in pitch as soon as the limit widens (the thrust dropping into the descent)."""
+        learned = self._trim_learned_n + step_n
+        asked = abs(self._trim_feedforward_n + learned)
+        if asked > self._trim_limit_n and asked > abs(self._trim_feedforward_n
+                                                       + self._trim_learned_n):
+            return
+        limit = self.config['max_pitch_trim_n']
+        self._trim_learned_n = clamp(learned, -limit, limit)
+
     def _pitch_trim(self, pitch_error: float, pitch_rate: float, dt: float,
                     waist_share: float) -> float:
         """Waist-fan thrust difference (front - rear) / 2 [N]. It carries the pitch torque
@@ -623,6 +635,7 @@ class TvcController:
         trim = 0.0
         if self.config['pitch_feedforward']:
             trim = self._flight_trim_per_newton * self.thrust_n
+        self._trim_feedforward_n = trim
         rate = self.pitch_dt_rate.update(pitch_rate, dt)
         if self.config['enable_pitch_control']:
             trim += self.pitch_dt.update(pitch_error, rate, dt)
@@ -640,6 +653,7 @@ class TvcController:
         if not self.status.airborne:
             spare = 0.0  # a robot heavier than its model must still leave the ground
         limit = min(self.config['max_pitch_trim_n'], max(0.0, free + max(0.0, spare) / 2))
+        self._trim_limit_n = limit
         self._trim_saturated = abs(trim) > limit
         return clamp(trim, -limit, limit)
 

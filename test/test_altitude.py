@@ -535,6 +535,36 @@ def test_the_pitch_trim_starts_from_the_model_and_never_costs_lift(postures, rob
     assert controller._pitch_trim(*level) == -18.0
 
 
+def test_the_learnt_pitch_trim_stops_where_the_fans_stop(postures, robot_model):
+    """Hover mission: what the feet hold, the waist fans learn, but not beyond the trim the
+    fans can give. Seed 3's hover campaign, 2026-12-17: a trim wound up at hover thrust came
+    free at once when the descent's lower thrust widened the limit, and kicked 11 robots
+    past 2 deg of pitch there."""
+    controller = hover_controller(postures, robot_model)
+    controller.thrust_n, controller.status.roll_differential_n = 44.0, 0.0
+    controller.status.airborne = True
+    level = (0.0, 0.0, 0.004, 1.0)  # pitch error, rate, dt, waist share: no PD part
+    weight = robot_model.total_mass * GRAVITY
+    limit = 2 * (50.0 - 44.0) + (4 * 44.0 - 1.05 * weight) / 2  # the front fan's room, spare lift
+    feedforward = controller._flight_trim_per_newton * 44.0
+    assert 0.0 < feedforward < limit
+    for _ in range(1000):  # the feet hold a pitch the whole time: learning goes on
+        assert controller._pitch_trim(*level) <= limit
+        controller._learn_trim(0.1)
+    assert controller._trim_learned_n == pytest.approx(limit - feedforward, abs=0.1)
+    assert controller._pitch_trim(*level) == pytest.approx(limit, abs=0.1)
+    controller._learn_trim(-0.1)  # back inside: taken at once
+    assert controller._trim_learned_n == pytest.approx(limit - feedforward - 0.1, abs=0.1)
+    controller.thrust_n = 40.0  # into the descent: the limit widens, the trim stays
+    assert controller._pitch_trim(*level) == pytest.approx(
+        limit - feedforward + controller._flight_trim_per_newton * 40.0, abs=0.2)
+    for _ in range(1000):  # with room, it learns on to max_pitch_trim_n
+        controller._pitch_trim(*level)
+        controller._learn_trim(0.1)
+    assert controller._trim_learned_n == pytest.approx(
+        20.0 - controller._flight_trim_per_newton * 40.0, abs=0.1)
+
+
 def test_the_feet_striking_the_floor_end_the_flight_at_once(postures, robot_model):
     controller = hover_controller(postures, robot_model, touchdown_time_s=5.0)
     robot = PointMass(controller)
