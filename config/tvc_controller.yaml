@@ -26,6 +26,7 @@ tvc_controller:
     roll_kp: 120.0
     roll_kd: 25.0
     roll_ki: 40.0
+    roll_lead_s: 0.05
     max_roll_differential_n: 14.0
     pitch_feedforward: true
     com_from_ankle_efforts: true

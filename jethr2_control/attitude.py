@@ -126,20 +126,29 @@ class RollLaw:
     (left - right) / 2, so that the roll torque is L_f times it."""
 
     def __init__(self, gains: tuple[float, float, float], integral_limit_n: float,
-                 max_differential_n: float, rate_filter_hz: float = 0.0):
+                 max_differential_n: float, rate_filter_hz: float = 0.0, lead_s: float = 0.0):
         self.pid = Pid(*gains, integral_limit_n)
         self.rate = LowPass(rate_filter_hz)
         self.max_differential_n = max_differential_n
+        self.lead_s = lead_s
         self.saturated = False  # the last update asked for more than max_differential_n
+        self._last_pid: Optional[float] = None
 
     def reset(self) -> None:
         self.pid.reset()
         self.rate.reset()
         self.saturated = False
+        self._last_pid = None
 
     def update(self, roll_error: float, roll_rate: float, dt: float) -> float:
+        """The difference [N]. With lead_s, the PID's output plus lead_s times its rate of
+        change: the fans spool up with a lag, and the thrust they give trails what is asked
+        by about their time constant; the lead asks ahead by that much."""
         rate = self.rate.update(roll_rate, dt)
-        wanted = self.pid.update(roll_error, rate, dt)
+        wanted = pid = self.pid.update(roll_error, rate, dt)
+        if self.lead_s and self._last_pid is not None and dt > 0.0:
+            wanted += self.lead_s * (pid - self._last_pid) / dt
+        self._last_pid = pid
         self.saturated = abs(wanted) > self.max_differential_n
         return -clamp(wanted, -self.max_differential_n, self.max_differential_n)
 

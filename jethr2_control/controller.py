@@ -101,6 +101,10 @@ PARAMETERS = (
     ParamSpec('roll_kd', 25.0, 'thrust difference per roll rate [N/(rad/s)]', 0.0, 100.0),
     ParamSpec('roll_ki', 40.0, 'thrust difference per integrated roll error [N/(rad s)]',
               0.0, 500.0),
+    ParamSpec('roll_lead_s', 0.05, 'hover mission: lead on the roll difference against the '
+              'fans\' spool-up lag, the law\'s output plus this times its rate of change [s]; 0 '
+              '= off. Off in the paper mission: at its 48 N a fan what the lead asks of the foot '
+              'fans\' difference comes out of their lift (README, "Campaigns")', 0.0, 0.5),
     ParamSpec('max_roll_differential_n', 14.0, 'limit of the foot-fan thrust difference / 2 '
               '[N]: 14 N hold a CoM 12 mm to the side (3 sigma of the campaigns\' spread) at '
               'hover thrust; 8 N let such robots roll away', 0.0, 25.0),
@@ -315,7 +319,8 @@ class TvcController:
             rad(cfg['max_differential_foot_pitch_deg']), foot_range, cfg['rate_filter_hz'])
         self.roll_law = RollLaw((cfg['roll_kp'], cfg['roll_ki'], cfg['roll_kd']),
                                 cfg['max_roll_differential_n'], cfg['max_roll_differential_n'],
-                                cfg['rate_filter_hz'])
+                                cfg['rate_filter_hz'],
+                                cfg['roll_lead_s'] if cfg['mission'] == 'hover' else 0.0)
         self.height = HeightEstimator(cfg['height_accel_noise_m_s2'], cfg['range_noise_m'],
                                       cfg['range_outlier_m'], cfg['range_timeout_s'])
         self.height_loop = HeightLoop(cfg['height_kp'], cfg['height_ki'], cfg['height_kd'],

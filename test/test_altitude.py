@@ -89,6 +89,35 @@ def test_a_roll_to_the_left_side_up_takes_thrust_from_the_left_foot():
     assert law.update(1.0, 0.0, 0.004) == -4.0  # clamped
 
 
+def test_the_roll_lead_asks_ahead_of_the_fans_lag_by_its_time():
+    """u + T du/dt: a steady error asks the same as without the lead, a growing one asks
+    more by T times the rate its P part grows; after a reset the first step has no rate."""
+    plain, lead = RollLaw((10.0, 0.0, 0.0), 5.0, 100.0), RollLaw((10.0, 0.0, 0.0), 5.0, 100.0,
+                                                                 lead_s=0.05)
+    assert lead.update(0.1, 0.0, 0.004) == plain.update(0.1, 0.0, 0.004) == pytest.approx(-1.0)
+    assert lead.update(0.1, 0.0, 0.004) == pytest.approx(-1.0)  # steady: no lead
+    ramp = 0.5  # rad/s of roll error: the P part grows 5 N/s
+    plain.update(0.1, 0.0, 0.004)
+    for k in range(1, 4):
+        error = 0.1 + ramp * 0.004 * k
+        assert lead.update(error, 0.0, 0.004) == pytest.approx(
+            plain.update(error, 0.0, 0.004) - 0.05 * 10.0 * ramp)
+    lead.reset()
+    assert lead.update(0.3, 0.0, 0.004) == pytest.approx(-3.0)
+    lead.max_differential_n = 3.05  # the lead is clamped with the rest
+    assert lead.update(0.31, 0.0, 0.004) == -3.05 and lead.saturated
+
+
+def test_the_roll_lead_is_the_hover_missions_only(postures, robot_model):
+    """In the paper mission, at 48 N a fan, what the lead asks of the foot fans' difference
+    comes out of their lift: seed 3's paper campaign fell from 0.69 to 0.65 with it."""
+    def lead(**config):
+        return TvcController({'joint_states_timeout_s': 0.0, **config}, postures,
+                             robot_model).roll_law.lead_s
+    assert lead() == 0.05 and lead(roll_lead_s=0.1) == 0.1
+    assert lead(mission='paper') == 0.0 and lead(mission='paper', roll_lead_s=0.1) == 0.0
+
+
 def test_drift_leans_against_the_velocity_along_the_heading():
     damper = DriftDamper(0.1, math.radians(3), leak_time_s=1e9)
     for k in range(750):  # 1 s at 0.5 m/s^2 forward, then 2 s coasting at 0.5 m/s
