@@ -320,7 +320,7 @@ class TvcController:
         self.roll_law = RollLaw((cfg['roll_kp'], cfg['roll_ki'], cfg['roll_kd']),
                                 cfg['max_roll_differential_n'], cfg['max_roll_differential_n'],
                                 cfg['rate_filter_hz'],
-                                cfg['roll_lead_s'] if cfg['mission'] == 'hover' else 0.0)
+                                cfg['roll_lead_s'] if self._hovering_mission() else 0.0)
         self.height = HeightEstimator(cfg['height_accel_noise_m_s2'], cfg['range_noise_m'],
                                       cfg['range_outlier_m'], cfg['range_timeout_s'])
         self.height_loop = HeightLoop(cfg['height_kp'], cfg['height_ki'], cfg['height_kd'],
