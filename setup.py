@@ -13,6 +13,7 @@ EXECUTABLES = {
     'range_driver': 'jethr2_hw.tfmini.node:main',
     'odrive_bridge': 'jethr2_hw.odrive.node:main',
     'fan_bridge': 'jethr2_hw.fans.node:main',
+    'hardware_stack': 'jethr2_trials.hardware_stack:main',
     'trial_recorder': 'jethr2_trials.recorder:main',
     'takeoff_trial': 'jethr2_trials.takeoff_trial:main',
     'torque_bounds': 'jethr2_control.torque_bounds:main',

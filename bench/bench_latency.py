@@ -6,7 +6,8 @@
             largest gap between IMU samples as the controller receives them (its diagnostics).
   hardware  the INS550 and Maestro emulators in this process, the ODrive emulator behind
             slcan as a process; imu_driver, odrive_bridge, fan_bridge and tvc_controller as
-            processes with their defaults (the paper mission, standing, mid-takeoff). The INS
+            processes with their defaults (the paper mission, standing, mid-takeoff), or with
+            --composed all four in hardware_stack's one process. The INS
             reports a roll that flips sign every FLIP_PERIOD_S; wire to wire is from the
             emulator's write of the first frame of a flip to the first Maestro command that
             moves the left foot fan's pulse the new way (the roll law's answer). Both
@@ -65,6 +66,7 @@ HARDWARE_CONTROLLER = {'mission': 'paper', 'imu_timeout_periods': 100.0}
 PROFILE_DIR = None  # --profile: py-spy samples every node process over the window, here
 PROFILE_RATE_HZ = 250
 PRIORITIES = {}  # --priority: SCHED_FIFO priority by process name ('probe': this one)
+COMPOSED = False  # --composed: the hardware part's nodes in hardware_stack's one process
 PROBE = 'probe'
 PRIORITISED = ('sim_plant', 'tvc_controller', 'trial_recorder', 'imu_driver', 'odrive_bridge',
                'fan_bridge', PROBE)
@@ -313,11 +315,25 @@ def hardware_path(seconds):
                             ['--slcan', str(slcan)])
             probe = Probe(env['ROS_DOMAIN_ID'])
             probe.until(slcan.exists, 30.0, 'the ODrive emulator', processes)
-            start(processes, 'imu_driver', 'jethr2_hw.ins550.node', port=str(ins_device.link))
-            start(processes, 'odrive_bridge', 'jethr2_hw.odrive.node',
-                  can_interface='slcan', can_channel=str(slcan))
-            start(processes, 'fan_bridge', 'jethr2_hw.fans.node', port=str(maestro_device.link))
-            start(processes, 'tvc_controller', 'jethr2_control.tvc_node', **HARDWARE_CONTROLLER)
+            nodes = {
+                'imu_driver': ('jethr2_hw.ins550.node', {'port': str(ins_device.link)}),
+                'odrive_bridge': ('jethr2_hw.odrive.node', {'can_interface': 'slcan',
+                                                            'can_channel': str(slcan)}),
+                'fan_bridge': ('jethr2_hw.fans.node', {'port': str(maestro_device.link)}),
+                'tvc_controller': ('jethr2_control.tvc_node', HARDWARE_CONTROLLER)}
+            if COMPOSED:
+                # one process: each parameter named for its node; --priority's, the
+                # highest of the four, goes to it
+                parameters = {f'{node}:{name}': value for node, (_, values) in nodes.items()
+                              for name, value in values.items()}
+                priority = max((PRIORITIES.get(node, 0) for node in nodes), default=0)
+                if priority:
+                    parameters['realtime_priority'] = priority
+                processes.start('hardware_stack', 'jethr2_trials.hardware_stack',
+                                ['--nodes', ','.join(nodes), *ros_args(**parameters)])
+            else:
+                for node, (module, values) in nodes.items():
+                    start(processes, node, module, **values)
             for service, request in ((contract.SERVICE_ODRIVE_ENABLE, SetBool.Request(data=True)),
                                      (contract.SERVICE_ARM, SetBool.Request(data=True)),
                                      (FAN_BRIDGE_ARM, SetBool.Request(data=True))):
@@ -339,8 +355,8 @@ def hardware_path(seconds):
     channel = contract.FAN_NAMES.index(contract.LEFT_FOOT_FAN)  # fan_bridge's default channels
     latency = wire_to_wire(timed.times_ns, ins.rate_hz, maestro.history, channel, start_ns)
     flips = round(seconds / FLIP_PERIOD_S)
-    print(f'hardware path, {seconds:.0f} s, tvc_controller with {HARDWARE_CONTROLLER} '
-          f'(the controller at the end: {phase}):')
+    print(f'hardware path{", composed (hardware_stack)" if COMPOSED else ""}, {seconds:.0f} s, '
+          f'tvc_controller with {HARDWARE_CONTROLLER} (the controller at the end: {phase}):')
     print('  ' + summary('wire to wire, INS550 frame -> Maestro command', latency)
           + f'; {len(latency)} of ~{flips} roll flips answered')
     print(f'  largest IMU gap at the controller: {max(gaps, default=math.nan):.1f} ms')
@@ -375,12 +391,16 @@ def main(argv=None):
                         '(sim_plant, tvc_controller, trial_recorder, imu_driver, odrive_bridge, '
                         'fan_bridge, or probe: this one) at SCHED_FIFO priority PRIO '
                         '(repeatable; default: the normal scheduler, as the nodes start)')
+    parser.add_argument('--composed', action='store_true',
+                        help='hardware part: the four nodes in one process (hardware_stack) '
+                        'instead of a process each')
     parser.add_argument('--profile', type=Path, metavar='DIR',
                         help='sample every node process with py-spy over the window, keep the '
                         'collapsed stacks in DIR, print the largest own shares')
     args = parser.parse_args(argv)
     PRIORITIES.update(args.priority)
-    global PROFILE_DIR
+    global PROFILE_DIR, COMPOSED
+    COMPOSED = args.composed
     if args.profile:
         PROFILE_DIR = args.profile.resolve()
         PROFILE_DIR.mkdir(parents=True, exist_ok=True)

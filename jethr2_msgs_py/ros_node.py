@@ -112,14 +112,19 @@ class Throttled:
         return message
 
 
-def apply_scheduling(node):
-    """node's SCHEDULING_PARAMETERS for its process. A refusal is a warning: the process
-    runs on as the system scheduled it."""
-    mask = node.get_parameter('cpu_affinity_mask').value
-    priority = node.get_parameter('realtime_priority').value
-    for refused in (mask and set_cpu_affinity(mask), priority and set_realtime_priority(priority)):
+def apply_scheduling(nodes):
+    """The nodes' SCHEDULING_PARAMETERS for their one process: the highest
+    realtime_priority any of them asks, and the first cpu_affinity_mask set. A refusal is a
+    warning: the process runs on as the system scheduled it."""
+    masks = [m for m in (n.get_parameter('cpu_affinity_mask').value for n in nodes) if m]
+    priority = max(n.get_parameter('realtime_priority').value for n in nodes)
+    for refused in (masks and set_cpu_affinity(masks[0]),
+                    priority and set_realtime_priority(priority)):
         if refused:
-            node.get_logger().warn(f'{refused}; running on without it')
+            nodes[0].get_logger().warn(f'{refused}; running on without it')
+    if len(set(masks)) > 1:
+        nodes[0].get_logger().warn(f'the nodes of this process ask for the CPU masks {masks}; '
+                                   f'it runs on {masks[0]}')
 
 
 def diagnostic_array(stamp, statuses):
@@ -297,38 +302,51 @@ def run_node(node_factory, args=None, drain_progress=None):
     shutdown destroy the node (its destroy_node puts devices in their safe state) and
     try_shutdown. drain_progress(node): a node that must not lose what has already reached
     its process (the recorder) takes it first, for as long as that count grows."""
+    run_nodes((node_factory,), args,
+              None if drain_progress is None else lambda nodes: drain_progress(nodes[0]))
+
+
+def run_nodes(node_factories, args=None, drain_progress=None):
+    """run_node for several nodes in one process and one executor (a composition: the
+    messages between them cross no process boundary). They are made in the order given and
+    destroyed in the reverse one, so that a controller made last stops commanding before
+    the bridges made before it put their devices in the safe state."""
     # rclpy's own SIGINT handler would invalidate the context before destroy_node runs;
-    # with ours the node still logs and reaches its devices there.
+    # with ours the nodes still log and reach their devices there.
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     # Explicit, since a process started in the background inherits SIGINT ignored.
     stop = StopRequest()
     signal.signal(signal.SIGINT, stop)
     signal.signal(signal.SIGTERM, stop)
-    node = None
+    nodes = []
+    spinning = False
     try:
-        node = node_factory()
-        apply_scheduling(node)
+        for factory in node_factories:
+            nodes.append(factory())
+        apply_scheduling(nodes)
         executor = LeanExecutor()
-        executor.add_node(node)
+        for node in nodes:
+            executor.add_node(node)
         # What start-up built (robot model, tables, PyBullet's world) lives as long as the
         # process: out of the collector's generations, a full collection no longer walks it
         # in the middle of the control loop.
         gc.freeze()
+        spinning = True
         # A bounded wait: with rclpy's handler off nothing else wakes the executor for a
         # signal (a node on sim time without /clock has no timer firing).
         while rclpy.ok() and not stop.requested:
             executor.spin_once(timeout_sec=SIGNAL_POLL_S)
         if drain_progress is not None and rclpy.ok():
-            drain(executor, lambda: drain_progress(node))
+            drain(executor, lambda: drain_progress(nodes))
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (ValueError, OSError, ParameterException) as error:
-        if node is not None:
+        if spinning:
             raise
         # Bad parameters or configuration: say so plainly instead of a traceback.
         print(f'error: {error}', file=sys.stderr)
         sys.exit(2)
     finally:
-        if node is not None:
+        for node in reversed(nodes):
             node.destroy_node()
         rclpy.try_shutdown()

@@ -20,7 +20,10 @@ NODES = {'tvc_controller': [], 'sim_plant': [], 'trial_recorder': ['-p', 'output
          'odrive_bridge': ['-p', 'can_interface:=virtual', '-p', 'can_channel:=colcon-test'],
          'fan_bridge': ['-p', 'port:={tmp}/no-such-port'],
          'hil_plant': ['-p', 'ins550_link:={tmp}/ins550', '-p', 'maestro_link:={tmp}/maestro',
-                       '-p', 'tfmini_link:={tmp}/tfmini', '-p', 'slcan_link:={tmp}/can0']}
+                       '-p', 'tfmini_link:={tmp}/tfmini', '-p', 'slcan_link:={tmp}/can0'],
+         'hardware_stack': ['-p', 'port:={tmp}/no-such-port', '-p', 'can_interface:=virtual',
+                            '-p', 'odrive_bridge:can_channel:=colcon-test-stack']}
+IN_GRAPH_AS = {'hardware_stack': 'tvc_controller'}  # the graph names a composition's nodes
 TOOLS = {name: ['--help'] for name in (
     'takeoff_trial', 'torque_bounds', 'bag_recover', 'analyze_trial', 'review_trial', 'paper_experiment',
     'trial_campaign')}
@@ -88,8 +91,9 @@ def test_nodes_resolve_start_and_stop(install, node, ros_context, spinner, tmp_p
                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         probe = spinner.add(rclpy.create_node('probe', context=ros_context))
-        spinner.until(lambda: node in probe.get_node_names() or process.poll() is not None,
-                      60.0, f'{node} in the graph')
+        name = IN_GRAPH_AS.get(node, node)
+        spinner.until(lambda: name in probe.get_node_names() or process.poll() is not None,
+                      60.0, f'{name} in the graph')
         assert process.poll() is None, process.stdout.read()
     finally:
         output = stop(process)

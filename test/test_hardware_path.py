@@ -1,24 +1,28 @@
 """The unchanged tvc_controller on the hardware path: INS550 emulator -> imu_driver ->
 tvc_controller -> fan_bridge -> Maestro emulator, TFmini-S emulator -> range_driver (the
 hover mission, the controller's default, arms only with a height), and ODrive emulator ->
-slcan -> odrive_bridge for joint_states and joint_commands. Every node and every emulator
-but the Maestro's, which the test reads, is a process of its own, as users start them.
+slcan -> odrive_bridge for joint_states and joint_commands. Every emulator but the
+Maestro's, which the test reads, is a process of its own; the nodes are too, as users start
+them, or all five in hardware_stack's one process (the test runs both ways).
 
 The emulators, which stand for devices keeping their own time, run at SCHED_FIFO (refused,
-each warns and runs on); the nodes on the normal scheduler. One controller parameter
-differs from the defaults: imu_timeout_periods, 100 (400 ms, its maximum) instead of 3
-(12 ms). Beside two busy loops on this 2-core machine, 2026-12-17:
-- on the normal scheduler, with the default watchdog, this test failed 1 run of 3 (IMU gaps
-  of 56-202 ms at the controller);
-- with the nodes at SCHED_FIFO too (`realtime_priority`), it failed 9 runs of 274 (3 %),
-  each on a gap of 13 ms or more: a pty's bytes reach their reader through a kernel worker
-  on the normal scheduler, which the busy loops delayed by up to 26 ms, and once every
-  thread of imu_driver stood still for 314 ms. And one run hung: Fast DDS's asynchronous
-  writer thread (`dds.asyn`) of odrive_bridge and of fan_bridge spun at 90 % of a core each
-  while a reader lagged, and at SCHED_FIFO that starves every process below it (README).
+each warns and runs on); the nodes on the normal scheduler. In hardware_stack every node
+runs with its defaults. With a process each, two differ, because there this 2-core
+machine's scheduling, not the stack, ends the flight:
+- tvc_controller's imu_timeout_periods is 100 (400 ms, its maximum) instead of 3 (12 ms);
+- fan_bridge's command timeout is 2 s instead of 0.2 s, for the same reason.
+What this test did with the defaults, beside two busy loops:
+- a process each: it failed 1 run of 3 on 2026-12-17 (IMU gaps of 56-202 ms at the
+  controller), and 3 of 12 on 2026-12-18, each on a gap of 12.5-13.6 ms. With the nodes at
+  SCHED_FIFO too (`realtime_priority`) it failed 9 runs of 274, each on a gap of 13 ms or
+  more, and one run hung: Fast DDS's asynchronous writer thread (`dds.asyn`) of
+  odrive_bridge and of fan_bridge spun at 90 % of a core each while a reader lagged, and at
+  SCHED_FIFO that starves every process below it (README);
+- hardware_stack: it passed 83 runs of 84 on 2026-12-18, 12 of them interleaved with the
+  12 above (the first 24 with the 2 s fan timeout, the rest as here); the one failure was
+  an IMU gap of 13.9 ms.
 The watchdog then rightly ends the flight in its failsafe; it has tests of its own. The
-test asserts that no failsafe came between arming and the e-stop. fan_bridge keeps a 2 s
-command timeout instead of 0.2 s for the same reason."""
+test asserts that no failsafe came between arming and the e-stop."""
 import math
 import os
 import subprocess
@@ -44,28 +48,42 @@ P1_KNEE_RAD = math.radians(75.266)  # config/postures.yaml
 DEVICE_PRIORITY = 30  # the emulated INS550, TFmini-S and ODrive: devices keep their own time
 
 
-def test_controller_drives_the_hardware_bridges(spinner, ros_context, tmp_path):
+NODES = {'imu_driver': 'jethr2_hw.ins550.node', 'range_driver': 'jethr2_hw.tfmini.node',
+         'odrive_bridge': 'jethr2_hw.odrive.node', 'fan_bridge': 'jethr2_hw.fans.node',
+         'tvc_controller': 'jethr2_control.tvc_node'}
+
+
+@pytest.mark.parametrize('composed', [False, True], ids=['processes', 'hardware_stack'])
+def test_controller_drives_the_hardware_bridges(spinner, ros_context, tmp_path, composed):
+    """The nodes as processes of their own, or together in hardware_stack's one process
+    (each parameter then named for its node) with the controller's and the fan bridge's
+    default timeouts."""
     maestro_device = PtyDevice(tmp_path / 'maestro')
     maestro = MaestroEmulator(maestro_device)
     maestro.start()
     device = ('--realtime-priority', str(DEVICE_PRIORITY))  # refused, each warns and runs on
     ins_link, range_link, can_link = tmp_path / 'ins550', tmp_path / 'tfmini', tmp_path / 'can0'
+    parameters = {
+        'imu_driver': {'port': ins_link, 'reconnect_period': 0.1},
+        'range_driver': {'port': range_link, 'reconnect_period': 0.1},
+        'tvc_controller': {} if composed else {'imu_timeout_periods': 100.0},
+        'odrive_bridge': {'can_interface': 'slcan', 'can_channel': can_link,
+                          'publish_rate_hz': 100.0},
+        'fan_bridge': {'port': maestro_device.link,
+                       **({} if composed else {'command_timeout': 2.0})}}
     commands = {
         'odrive_emulator': ('jethr2_sim.emulators.odrive', '--slcan', str(can_link), *device),
         'ins550_emulator': ('jethr2_sim.emulators.ins550', '--link', str(ins_link), *device),
-        'imu_driver': ('jethr2_hw.ins550.node', '--ros-args', '-p', f'port:={ins_link}',
-                       '-p', 'reconnect_period:=0.1'),
         'tfmini_emulator': ('jethr2_sim.emulators.tfmini', '--link', str(range_link),
-                            '--distance-cm', '60', *device),
-        'range_driver': ('jethr2_hw.tfmini.node', '--ros-args', '-p', f'port:={range_link}',
-                         '-p', 'reconnect_period:=0.1'),
-        'tvc_controller': ('jethr2_control.tvc_node', '--ros-args',
-                           '-p', 'imu_timeout_periods:=100.0'),
-        'odrive_bridge': ('jethr2_hw.odrive.node', '--ros-args', '-p', 'can_interface:=slcan',
-                          '-p', f'can_channel:={can_link}',
-                          '-p', 'publish_rate_hz:=100.0'),
-        'fan_bridge': ('jethr2_hw.fans.node', '--ros-args', '-p', f'port:={maestro_device.link}',
-                       '-p', 'command_timeout:=2.0')}
+                            '--distance-cm', '60', *device)}
+    if composed:
+        commands['hardware_stack'] = ('jethr2_trials.hardware_stack', '--ros-args', *(
+            arg for node, values in parameters.items() for name, value in values.items()
+            for arg in ('-p', f'{node}:{name}:={value}')))
+    else:
+        commands.update({node: (NODES[node], '--ros-args', *(
+            arg for name, value in values.items() for arg in ('-p', f'{name}:={value}')))
+            for node, values in parameters.items()})
     processes = []
     for name, command in commands.items():
         with open(tmp_path / f'{name}.log', 'wb') as log:  # a pipe nobody reads would block it

@@ -15,12 +15,14 @@ from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.context import Context
 from rclpy.duration import Duration
 from rclpy.event_handler import EventHandler
+from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 from sensor_msgs.msg import Imu
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 
+from jethr2_msgs_py import ros_node
 from jethr2_msgs_py.ros_node import LeanNode, Throttled, endpoint_problems
 
 RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -191,3 +193,24 @@ def test_a_throttled_logger_says_a_thing_once_a_period_and_how_often_it_kept_qui
     log.warn('bad sample')
     assert said[1:] == [('error', 'bad sample (3 more like it in the last 1 s)'),
                         ('warn', 'bad sample')]
+
+
+def test_a_composition_takes_the_highest_priority_and_the_first_mask(ros_context, monkeypatch):
+    """hardware_stack's nodes share one process: it runs at the highest realtime_priority
+    any of them asks, on the first cpu_affinity_mask set, and says so when masks differ."""
+    asked = []
+    monkeypatch.setattr(ros_node, 'set_realtime_priority', lambda p: asked.append(('prio', p)))
+    monkeypatch.setattr(ros_node, 'set_cpu_affinity', lambda m: asked.append(('mask', m)))
+    nodes = [LeanNode(name, context=ros_context, parameter_overrides=[
+        Parameter('realtime_priority', value=priority), Parameter('cpu_affinity_mask', value=mask)])
+        for name, priority, mask in (('a', 10, 0), ('b', 30, 2), ('c', 20, 1))]
+    warnings = []
+    monkeypatch.setattr(type(nodes[0].get_logger()), 'warn',
+                        lambda self, message, **kwargs: warnings.append(message))
+    ros_node.apply_scheduling(nodes)
+    assert asked == [('mask', 2), ('prio', 30)]
+    assert warnings and '[2, 1]' in warnings[0]
+    ros_node.apply_scheduling(nodes[:1])
+    assert asked[2:] == [('prio', 10)]  # no mask asked, none set
+    for node in nodes:
+        node.destroy_node()
