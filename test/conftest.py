@@ -64,6 +64,29 @@ class Spinner:
         self.until(future.done, timeout_s, f'answer of {client.srv_name}')
         return future.result()
 
+    def ask_until_success(self, client, request, timeout_s=10.0, what='success',
+                          answer_s=2.0):
+        """The first successful answer to request, asked again after a refusal and after
+        answer_s without an answer: under load DDS can match a service's request path
+        before its response path, and the answer to a request sent then is lost (rmw's
+        service discovery race). For requests that may be repeated (arm, enable, pause)."""
+        deadline = time.monotonic() + timeout_s
+        self.until(client.service_is_ready, timeout_s, f'service {client.srv_name}')
+        answer = None
+        while time.monotonic() < deadline:
+            future = client.call_async(request)
+            asked = time.monotonic()
+            while not future.done() and time.monotonic() - asked < answer_s:
+                self.executor.spin_once(timeout_sec=0.01)
+            if future.done():
+                answer = future.result()
+                if answer.success:
+                    return answer
+            else:
+                client.remove_pending_request(future)
+        last = f'the last answer: {answer.message!r}' if answer else 'no answer'
+        raise AssertionError(f'timed out after {timeout_s} s waiting for {what} ({last})')
+
     def close(self):
         self.executor.shutdown()
         for node in self.nodes:

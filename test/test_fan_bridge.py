@@ -77,7 +77,7 @@ def send(commands, thrust):
 def arm_and_fly(rig, commands, arm, thrust, first_channel=4):
     _, emulator, spinner, _ = rig
     send(commands, 0.0)
-    spinner.until(lambda: spinner.call(arm, SetBool.Request(data=True)).success, 5.0, 'arming')
+    spinner.ask_until_success(arm, SetBool.Request(data=True), 5.0, 'arming')
 
     def at_thrust():
         send(commands, thrust)
@@ -169,7 +169,7 @@ def test_emergency_stop_cuts_at_once_and_latches(rig):
     send(commands, 0.0)
     assert 'disarm first' in spinner.call(arm, SetBool.Request(data=True)).message
     assert spinner.call(arm, SetBool.Request(data=False)).success
-    spinner.until(lambda: spinner.call(arm, SetBool.Request(data=True)).success, 5.0, 're-arming')
+    spinner.ask_until_success(arm, SetBool.Request(data=True), 5.0, 're-arming')
 
 
 def fly_a_bridge_process(rig, thrust):

@@ -112,14 +112,15 @@ def test_controller_drives_the_hardware_bridges(spinner, ros_context, tmp_path, 
                                                    qos.LATCHED)
 
         spinner.until(enable.service_is_ready, 30.0, 'the ODrive bridge')
-        spinner.until(lambda: spinner.call(enable, SetBool.Request(data=True)).success, 30.0,
-                      'the joints in closed loop')  # once the bridge has the bus open
+        # once the bridge has the bus open; enabling answers within its enable_timeout (1 s)
+        spinner.ask_until_success(enable, SetBool.Request(data=True), 30.0,
+                                  'the joints in closed loop', answer_s=10.0)
         # the controller arms once the IMU and the joints are fresh; it then commands zero
         # thrust, which is what the fan bridge needs to arm
-        spinner.until(lambda: spinner.call(arm_controller, SetBool.Request(data=True)).success,
-                      30.0, 'the controller to arm')
-        spinner.until(lambda: spinner.call(arm_fans, SetBool.Request(data=True)).success,
-                      5.0, 'the fan bridge to arm')
+        spinner.ask_until_success(arm_controller, SetBool.Request(data=True), 30.0,
+                                  'the controller to arm')
+        spinner.ask_until_success(arm_fans, SetBool.Request(data=True), 5.0,
+                                  'the fan bridge to arm')
         assert spinner.call(takeoff, Trigger.Request()).success
         curve = load_curves(resources.config_path('fans.yaml'), contract.FAN_NAMES)[
             contract.WAIST_FRONT_FAN]

@@ -43,7 +43,7 @@ def test_fan_bridge_flies_the_hil_plant_and_an_e_stop_idles_every_channel(
     spinner.until(lambda: all(maestro.pulse_us(c) == IDLE_US for c in channels), 20.0,
                   'the idle pulse on every channel')
     send(0.0)
-    spinner.until(lambda: spinner.call(arm, SetBool.Request(data=True)).success, 10.0, 'arming')
+    spinner.ask_until_success(arm, SetBool.Request(data=True), 10.0, 'arming')
 
     def flying():
         send(20.0)

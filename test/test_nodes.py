@@ -169,8 +169,7 @@ def test_controller_flies_the_plant_in_process(ros_context, spinner, tester):
     takeoff = tester.create_client(Trigger, contract.SERVICE_TAKEOFF)
     land = tester.create_client(Trigger, contract.SERVICE_LAND)
     assert spinner.call(takeoff, Trigger.Request()).success is False  # not armed
-    spinner.until(lambda: spinner.call(arm, SetBool.Request(data=True)).success,
-                  what='arming to be accepted')
+    spinner.ask_until_success(arm, SetBool.Request(data=True), what='arming to be accepted')
     assert controller.controller.status.phase == Phase.ARMED
     assert spinner.call(takeoff, Trigger.Request()).success
     spinner.until(lambda: controller.controller.status.airborne, 60.0, 'liftoff')
@@ -185,8 +184,7 @@ def test_emergency_stop_reaches_controller_and_plant(ros_context, spinner, teste
     controller = spinner.add(TvcControllerNode(
         context=ros_context, parameter_overrides=parameters(use_sim_time=True)))
     arm = tester.create_client(SetBool, contract.SERVICE_ARM)
-    spinner.until(lambda: spinner.call(arm, SetBool.Request(data=True)).success,
-                  what='arming to be accepted')
+    spinner.ask_until_success(arm, SetBool.Request(data=True), what='arming to be accepted')
     zero_thrust = []
     tester.create_subscription(
         JointState, contract.TOPIC_FAN_COMMANDS,
@@ -212,8 +210,7 @@ def test_controller_parameters_have_ranges_and_lock_while_armed(ros_context, spi
     assert controller.set_parameters(parameters(pitch_kp=4.0))[0].successful
     assert controller.controller.config['pitch_kp'] == 4.0  # rebuilt with the new gain
     arm = tester.create_client(SetBool, contract.SERVICE_ARM)
-    spinner.until(lambda: spinner.call(arm, SetBool.Request(data=True)).success,
-                  what='arming to be accepted')
+    spinner.ask_until_success(arm, SetBool.Request(data=True), what='arming to be accepted')
     locked = controller.set_parameters(parameters(pitch_kp=6.0))[0]
     assert not locked.successful and 'disarmed' in locked.reason
     assert plant.counters['steps'] > 0

@@ -187,8 +187,8 @@ def test_a_vanished_adapter_is_reported_and_reopened(tmp_path, spinner, ros_cont
         # python-can's slcan waits 2 s after opening the port
         spinner.until(lambda: bridge.link.connected, 10.0, 'the bridge to open the adapter')
         # enabling needs every axis's heartbeat fresh: a starved machine can stale one
-        spinner.until(lambda: spinner.call(enable, SetBool.Request(data=True)).success, 30.0,
-                      'the axes to enable')
+        spinner.ask_until_success(enable, SetBool.Request(data=True), 30.0,
+                                  'the axes to enable', answer_s=25.0)  # enable_timeout 20 s
 
         # a line the adapter garbled is counted; it is no reason to drop the bus
         device.inject_line(b't06C8ZZ00a03ff4019cff\r')
