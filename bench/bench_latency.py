@@ -322,13 +322,12 @@ def hardware_path(seconds):
                 'fan_bridge': ('jethr2_hw.fans.node', {'port': str(maestro_device.link)}),
                 'tvc_controller': ('jethr2_control.tvc_node', HARDWARE_CONTROLLER)}
             if COMPOSED:
-                # one process: each parameter named for its node; --priority's, the
-                # highest of the four, goes to it
+                # one process: each parameter named for its node, --priority's too (the
+                # process takes the highest, apply_scheduling)
                 parameters = {f'{node}:{name}': value for node, (_, values) in nodes.items()
                               for name, value in values.items()}
-                priority = max((PRIORITIES.get(node, 0) for node in nodes), default=0)
-                if priority:
-                    parameters['realtime_priority'] = priority
+                parameters.update({f'{node}:realtime_priority': PRIORITIES[node]
+                                   for node in nodes if PRIORITIES.get(node)})
                 processes.start('hardware_stack', 'jethr2_trials.hardware_stack',
                                 ['--nodes', ','.join(nodes), *ros_args(**parameters)])
             else:

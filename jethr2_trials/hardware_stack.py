@@ -5,8 +5,8 @@
 
 The same nodes as their own executables, with the same parameters; a parameter goes to one
 node with its name in front (`-p NODE:NAME:=VALUE`, rcl's syntax), without it to every node
-that has it. The messages between them then cross no process boundary, and the process
-wakes once for what would have woken four. Whether that pays, measured:
+that has it. The messages between them then cross no process boundary, and one executor
+serves them all. Whether that pays, measured:
 `bench/bench_latency.py --part hardware --composed` (bench/README.md). Here, above
 jethr2_hw and jethr2_control, because those two never import each other.
 """

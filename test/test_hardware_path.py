@@ -40,6 +40,7 @@ from jethr2_msgs_py import contract, qos, resources
 from jethr2_msgs_py.convert import named_values
 from jethr2_sim.emulators.maestro import MaestroEmulator
 from jethr2_sim.emulators.pty_device import PtyDevice
+from jethr2_trials import hardware_stack
 from processes import stop
 
 pytestmark = pytest.mark.slow  # processes of many seconds: `pytest -m "not slow"` skips them
@@ -48,9 +49,8 @@ P1_KNEE_RAD = math.radians(75.266)  # config/postures.yaml
 DEVICE_PRIORITY = 30  # the emulated INS550, TFmini-S and ODrive: devices keep their own time
 
 
-NODES = {'imu_driver': 'jethr2_hw.ins550.node', 'range_driver': 'jethr2_hw.tfmini.node',
-         'odrive_bridge': 'jethr2_hw.odrive.node', 'fan_bridge': 'jethr2_hw.fans.node',
-         'tvc_controller': 'jethr2_control.tvc_node'}
+# each node's own executable, as its module: the nodes hardware_stack composes
+NODE_MODULES = {name: node.__module__ for name, node in hardware_stack.NODES.items()}
 
 
 @pytest.mark.parametrize('composed', [False, True], ids=['processes', 'hardware_stack'])
@@ -81,7 +81,7 @@ def test_controller_drives_the_hardware_bridges(spinner, ros_context, tmp_path, 
             arg for node, values in parameters.items() for name, value in values.items()
             for arg in ('-p', f'{node}:{name}:={value}')))
     else:
-        commands.update({node: (NODES[node], '--ros-args', *(
+        commands.update({node: (NODE_MODULES[node], '--ros-args', *(
             arg for name, value in values.items() for arg in ('-p', f'{name}:={value}')))
             for node, values in parameters.items()})
     processes = []
