@@ -12,7 +12,7 @@ hil_plant:
     maestro_channels: [0, 1, 2, 3]
     joints_file: joints.yaml
     calibration_file: fans.yaml
-    posture: P1
+    posture: P0
     postures_file: postures.yaml
     seed: 0
     build: nominal

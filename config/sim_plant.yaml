@@ -5,7 +5,7 @@
 # a range stop the node with one error line.
 sim_plant:
   ros__parameters:
-    posture: P1
+    posture: P0
     postures_file: postures.yaml
     seed: 0
     pacing: lockstep

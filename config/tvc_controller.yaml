@@ -12,7 +12,7 @@ tvc_controller:
     descent_rate_m_s: 0.3
     flare_height_m: 0.3
     touchdown_rate_m_s: 0.15
-    posture: P1
+    posture: P0
     postures_file: postures.yaml
     enable_pitch_control: true
     enable_yaw_control: true

@@ -43,7 +43,13 @@ from jethr2_control.takeoff import (
 )
 from jethr2_msgs_py import contract
 from jethr2_msgs_py.params import ParamSpec, defaults
-from jethr2_msgs_py.robot_model import Posture, RobotModel, foot_pitch
+from jethr2_msgs_py.robot_model import (
+    DEFAULT_POSTURE,
+    POSTURES,
+    Posture,
+    RobotModel,
+    foot_pitch,
+)
 from jethr2_msgs_py.rotations import euler_from_quaternion, rotation_matrix, wrap_angle
 from jethr2_msgs_py.samples import ImuSample
 
@@ -80,8 +86,9 @@ PARAMETERS = (
               'touchdown_rate_m_s [m]', 0.0, 2.0),
     ParamSpec('touchdown_rate_m_s', 0.15, 'descent rate of the last flare_height_m [m/s]: a foot '
               'pitched for balance strikes the ground toe or heel first', 0.02, 1.0),
-    ParamSpec('posture', 'P1', 'takeoff posture held by the posture joints (config/postures.yaml)',
-              choices=('P1', 'P2', 'P3')),
+    ParamSpec('posture', DEFAULT_POSTURE, 'takeoff posture held by the posture joints '
+              '(config/postures.yaml): P0 balanced (README), P1-P3 the paper\'s',
+              choices=POSTURES),
     ParamSpec('postures_file', 'postures.yaml', 'posture table: a path or a name in config/'),
     ParamSpec('enable_pitch_control', True, 'pitch loop on: common-mode foot pitch'),
     ParamSpec('enable_yaw_control', True, 'yaw loop on: differential foot pitch'),

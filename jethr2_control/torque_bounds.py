@@ -23,9 +23,14 @@ from jethr2_control.model import (
     roll_torque_bounds,
 )
 from jethr2_msgs_py import resources
-from jethr2_msgs_py.robot_model import RobotModel, load_postures
+from jethr2_msgs_py.robot_model import (
+    PAPER_POSTURE,
+    PAPER_POSTURES,
+    POSTURES,
+    RobotModel,
+    load_postures,
+)
 
-POSTURES = ('P1', 'P2', 'P3')
 PLOT_PITCH_DEG = np.arange(-30, 31, 2.5)
 
 
@@ -46,13 +51,13 @@ def roll_table():
     return {posture: {method: [(deg, *roll_torque_bounds(model, postures[posture], method,
                                                          math.radians(deg)))
                                for deg in PLOT_PITCH_DEG] for method in ROLL_METHODS}
-            for posture in POSTURES}
+            for posture in PAPER_POSTURES}
 
 
 def bounds_table(waist_fan_spacing=None):
     """{posture: {method: [(pitch_deg, tau_min, tau_max), ...]}} over the plot's pitches."""
     table = {}
-    for posture in POSTURES:
+    for posture in PAPER_POSTURES:
         params = parameters(posture, waist_fan_spacing)
         table[posture] = {method: [(deg, *pitch_torque_bounds(params, method, math.radians(deg)))
                                    for deg in PLOT_PITCH_DEG] for method in METHODS}
@@ -111,7 +116,7 @@ def roll_lines(table):
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--axis', choices=('pitch', 'roll'), default='pitch')
-    parser.add_argument('--posture', choices=POSTURES, default='P1')
+    parser.add_argument('--posture', choices=POSTURES, default=PAPER_POSTURE)
     parser.add_argument('--method', choices=METHODS + ROLL_METHODS,
                         help='pitch: dt or tvc (default tvc); roll: dt or hip_roll (default dt)')
     parser.add_argument('--pitch-deg', type=float, default=0.0)

@@ -14,6 +14,12 @@ import yaml
 
 from jethr2_msgs_py import contract
 
+# config/postures.yaml's postures: P1-P3 are the paper's (Table 3), P0 our balanced one
+PAPER_POSTURES = ('P1', 'P2', 'P3')
+POSTURES = ('P0', *PAPER_POSTURES)
+DEFAULT_POSTURE = 'P0'
+PAPER_POSTURE = 'P1'  # what our reproduction of the paper's takeoffs stands in
+
 
 @dataclass
 class Joint:
@@ -146,10 +152,13 @@ def load_postures(path):
     postures = {}
     for name, spec in data['postures'].items():
         angles = {j: math.radians(spec['joints_deg'][j]) for j in contract.LEG_JOINTS}
+        # the paper's postures take it from Table 3; ours gives its own
+        foot_range_deg = (spec['foot_pitch_range_deg'] if 'foot_pitch_range_deg' in spec
+                          else spec['table3']['foot_pitch_range_deg'])
         postures[name] = Posture(
             name=name,
             joint_positions={f'{leg}_{j}': a for leg in contract.LEGS for j, a in angles.items()},
-            foot_pitch_range=tuple(math.radians(v) for v in spec['table3']['foot_pitch_range_deg']),
+            foot_pitch_range=tuple(math.radians(v) for v in foot_range_deg),
         )
     return postures, data['default_posture']
 

@@ -19,7 +19,7 @@ from rclpy.clock import Clock, ClockType
 from jethr2_msgs_py import contract, qos, resources
 from jethr2_msgs_py.convert import odometry_msg
 from jethr2_msgs_py.params import ParamSpec
-from jethr2_msgs_py.robot_model import load_postures
+from jethr2_msgs_py.robot_model import DEFAULT_POSTURE, POSTURES, load_postures
 from jethr2_msgs_py.ros_node import LeanNode, declare_parameters, diagnostic_array, run_node
 from jethr2_sim.emulators.hil import HilDevices, load_calibrations
 from jethr2_sim.emulators.ins550 import Ins550Emulator
@@ -45,7 +45,8 @@ NODE_PARAMETERS = (
               f'Maestro channel of each fan, in the order {", ".join(contract.FAN_NAMES)}'),
     ParamSpec('joints_file', 'joints.yaml', 'ODrive axes of the joints: a path or a name in config/'),
     ParamSpec('calibration_file', 'fans.yaml', 'thrust vs pulse tables: a path or a name in config/'),
-    ParamSpec('posture', 'P1', 'posture the robot starts standing in', choices=('P1', 'P2', 'P3')),
+    ParamSpec('posture', DEFAULT_POSTURE, 'posture the robot starts standing in',
+              choices=POSTURES),
     ParamSpec('postures_file', 'postures.yaml', 'posture table: a path or a name in config/'),
     ParamSpec('seed', 0, 'seed of every random draw (noise, biases)', 0, 2**31 - 1),
 )

@@ -25,7 +25,7 @@ from jethr2_msgs_py.convert import (
     time_from_ns,
 )
 from jethr2_msgs_py.params import ParamSpec
-from jethr2_msgs_py.robot_model import load_postures
+from jethr2_msgs_py.robot_model import DEFAULT_POSTURE, POSTURES, load_postures
 from jethr2_msgs_py.ros_node import (
     LeanNode,
     Throttled,
@@ -39,7 +39,8 @@ from jethr2_sim.pacing import MODES, Action, Pacer
 from jethr2_sim.physics import PLANT_PARAMETERS, JetHR2Physics, plant_config
 
 NODE_PARAMETERS = (
-    ParamSpec('posture', 'P1', 'posture the robot starts standing in', choices=('P1', 'P2', 'P3')),
+    ParamSpec('posture', DEFAULT_POSTURE, 'posture the robot starts standing in',
+              choices=POSTURES),
     ParamSpec('postures_file', 'postures.yaml', 'posture table: a path or a name in config/'),
     ParamSpec('seed', 0, 'seed of every random draw (noise, biases)', 0, 2**31 - 1),
     ParamSpec('pacing', 'lockstep', 'how simulation time advances',

@@ -22,6 +22,9 @@ from jethr2_msgs_py.rotations import euler_from_quaternion, rotation_matrix, wra
 LIFTOFF_HEIGHT_M = 0.01  # ground-truth climb that counts as liftoff
 PHENOMENA_WINDOW_S = 1.5  # the paper's dive and spin show within this after liftoff
 CLIMB_WINDOW_S = 2.0  # the paper mission's climb, as trial_campaign judges it
+# A window's end includes a sample this close to it: the same instant reads 2.74 s from a
+# bag's nanosecond stamps and 2.7400000000000002 s from the offline loop's sums.
+WINDOW_END_TOLERANCE_S = 1e-6
 # the soles touch a little above the standing height: in the air the legs' position loops
 # carry no weight, standing they give under it by about 1-2 cm
 TOUCHDOWN_HEIGHT_M = 0.03
@@ -31,6 +34,11 @@ PAPER_PITCH_WINDOW_S = (1.5, 2.2)
 PAPER_FOOT_WINDOW_S = (1.3, 2.2)
 PAPER_YAW_WINDOW_S = (0.5, 2.2)  # "within 5 cm of the hover height"
 ANGLES = ('roll', 'pitch', 'yaw')
+
+
+class TakeoffRefused(RuntimeError):
+    """The controller would not arm or take off, and said why (a robot standing tilted
+    beyond max_standing_tilt_deg, say): an outcome of the trial, not a fault."""
 
 
 @dataclass
@@ -175,14 +183,15 @@ def compute_metrics(trial, duration_s=None, hover_height_m=None, hover_time_s=No
         metrics[f'{name}_min_deg'] = float(values.min())
         metrics[f'{name}_max_deg'] = float(values.max())
         metrics[f'{name}_final_deg'] = float(values[-1])
-    window = t <= PHENOMENA_WINDOW_S
+    window = t <= PHENOMENA_WINDOW_S + WINDOW_END_TOLERANCE_S
     metrics['pitch_max_within_1_5s_deg'] = float(degrees[1][window].max())
     metrics['yaw_abs_max_within_1_5s_deg'] = float(np.abs(degrees[2][window]).max())
-    climb = t <= CLIMB_WINDOW_S
+    climb = t <= CLIMB_WINDOW_S + WINDOW_END_TOLERANCE_S
     for name, values in zip(ANGLES, degrees):
         metrics[f'{name}_abs_max_within_2s_deg'] = float(np.abs(values[climb]).max())
     if ground is not None:
-        climbing = (trial.height.t >= lift_t) & (trial.height.t <= lift_t + CLIMB_WINDOW_S)
+        climbing = (trial.height.t >= lift_t) & (
+            trial.height.t <= lift_t + CLIMB_WINDOW_S + WINDOW_END_TOLERANCE_S)
         metrics['max_height_within_2s_m'] = float(trial.height.values[climbing].max() - ground)
     metrics.update(paper_numbers(trial, lift_t, t, degrees))
     if hover_height_m is not None and ground is not None:

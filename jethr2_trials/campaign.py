@@ -39,7 +39,7 @@ from typing import Any, Optional
 
 from jethr2_control.controller import CONDITIONS, MISSIONS
 from jethr2_trials import uncertainty
-from jethr2_trials.analysis import compute_metrics, standing_time_s
+from jethr2_trials.analysis import TakeoffRefused, compute_metrics, standing_time_s
 
 HOVER_HEIGHT_M = 1.0
 HOVER_TIME_S = 3.0
@@ -148,26 +148,36 @@ def run_one(campaign: Campaign, index: int, work_dir: Optional[str] = None) -> d
     errors = uncertainty.draw(campaign.seed, index, campaign.spread)
     seed = uncertainty.trial_seed(campaign.seed, index)
     plant = campaign.plant_parameters(errors)
-    duration_s = DURATION_S[campaign.mission]
-    hover = campaign.mission == 'hover'
-    if campaign.transport == 'ros':
-        metrics, failsafes = _fly_ros(campaign, index, seed, plant, work_dir)
-    else:
-        from jethr2_trials.offline import fly
-        control = campaign.controller_parameters()
-        trial = fly(campaign.condition, standing_time_s(control) + duration_s, seed=seed,
-                    plant=plant, control=control, standing_s=0.0)
-        metrics = compute_metrics(trial.recording(), duration_s,
-                                  HOVER_HEIGHT_M if hover else None, HOVER_TIME_S)
-        failsafes = trial.controller.status.counters['failsafes']
-    metrics['failsafes'] = failsafes
     rule = RULES[campaign.mission]
-    failure = rule.check(metrics)
+    failure: Optional[str]
+    try:
+        if campaign.transport == 'ros':
+            metrics, failsafes = _fly_ros(campaign, index, seed, plant, work_dir)
+        else:
+            metrics, failsafes = _fly_offline(campaign, seed, plant)
+    except TakeoffRefused as refusal:  # the robot never flew: the row says why
+        metrics, failure = {}, str(refusal)
+    else:
+        metrics['failsafes'] = failsafes
+        failure = rule.check(metrics)
     attitude = [abs(metrics[key]) for key in rule.attitude if metrics.get(key) is not None]
     return {'index': index, 'trial_seed': seed, **errors, 'success': failure is None,
             'failure': failure or '', **{key: metrics.get(key) for key in rule.metrics},
             'worst_attitude_deg': max(attitude) if attitude else math.inf,
             WALL_TIME_COLUMN: round(time.monotonic() - started, 3)}
+
+
+def _fly_offline(campaign: Campaign, seed: int, plant: dict) -> tuple[dict, int]:
+    """The trial through the offline loop; raises TakeoffRefused."""
+    from jethr2_trials.offline import fly
+    control = campaign.controller_parameters()
+    duration_s = DURATION_S[campaign.mission]
+    trial = fly(campaign.condition, standing_time_s(control) + duration_s, seed=seed,
+                plant=plant, control=control, standing_s=0.0)
+    metrics = compute_metrics(trial.recording(), duration_s,
+                              HOVER_HEIGHT_M if campaign.mission == 'hover' else None,
+                              HOVER_TIME_S)
+    return metrics, trial.controller.status.counters['failsafes']
 
 
 def _fly_ros(campaign: Campaign, index: int, seed: int, plant: dict,
@@ -344,8 +354,9 @@ def summary(campaign: Campaign, rows: list[dict], wall_time_s: float, finished: 
     low, high = wilson_interval(successes, len(rows))
     reasons: dict[str, int] = {}
     for row in rows:
-        if not row['success']:
-            reasons[row['failure']] = reasons.get(row['failure'], 0) + 1
+        if not row['success']:  # a refusal counts by its kind; its row has the details
+            reason = row['failure'].split(':')[0]
+            reasons[reason] = reasons.get(reason, 0) + 1
     return {'trials': len(rows), 'successes': successes,
             'success_rate': successes / len(rows) if rows else None,
             'wilson_95': [low, high], 'finished': finished, 'wall_time_s': round(wall_time_s, 1),

@@ -8,10 +8,10 @@ import numpy as np
 
 from jethr2_control.controller import CONDITIONS, Commands, TvcController
 from jethr2_msgs_py import contract, resources
-from jethr2_msgs_py.robot_model import RobotModel, foot_pitch, load_postures
+from jethr2_msgs_py.robot_model import DEFAULT_POSTURE, RobotModel, foot_pitch, load_postures
 from jethr2_msgs_py.rotations import euler_from_quaternion, wrap_angle
 from jethr2_sim.physics import JetHR2Physics, PlantConfig
-from jethr2_trials.analysis import Series, Trial
+from jethr2_trials.analysis import Series, TakeoffRefused, Trial
 
 
 @dataclass
@@ -46,7 +46,7 @@ class OfflineTrial:
             imu_vertical_force=Series(np.zeros(0), np.zeros(0)))
 
 
-def fly(condition='pitch_yaw', duration_s=3.0, seed=0, posture='P1', plant=None, control=None,
+def fly(condition='pitch_yaw', duration_s=3.0, seed=0, posture=DEFAULT_POSTURE, plant=None, control=None,
         standing_s=0.5, imu_path=None, fan_path=None):
     """Stand standing_s (the controller sees the sensors, as before a real takeoff), arm,
     take off, fly duration_s; plant and control are parameter overrides. imu_path(sample)
@@ -82,9 +82,11 @@ def fly(condition='pitch_yaw', duration_s=3.0, seed=0, posture='P1', plant=None,
             sample = advance()
             if sample is not None:
                 controller.update(sample, sample.stamp_ns)
-        for ok, message in (controller.arm(True, sample.stamp_ns), controller.takeoff()):
+        for what, request in (('arm', lambda: controller.arm(True, sample.stamp_ns)),
+                              ('takeoff', controller.takeoff)):
+            ok, message = request()
             if not ok:
-                raise RuntimeError(message)
+                raise TakeoffRefused(f'{what} refused: {message}')
         start = physics.body_state()
         t0, z0 = start.stamp_ns, start.position[2]
         yaw0 = euler_from_quaternion(start.orientation)[2]

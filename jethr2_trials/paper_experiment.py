@@ -13,6 +13,7 @@ import sys
 from pathlib import Path
 
 from jethr2_control.controller import CONDITIONS
+from jethr2_msgs_py.robot_model import PAPER_POSTURE
 from jethr2_sim.physics import BUILDS
 from jethr2_trials.analysis import compute_metrics, load_trial
 from jethr2_trials.figures import attitude_figure, feet_figure
@@ -65,7 +66,7 @@ def run(out, repetitions, duration_s, seed, build='paper'):
     for repetition in range(repetitions):
         for condition in CONDITIONS:
             run_trial(condition, duration_s, trial_dir(out, condition, repetition),
-                      seed=seed + repetition, mission='paper',
+                      seed=seed + repetition, mission='paper', posture=PAPER_POSTURE,
                       controller_parameters=PAPER_CONTROLLER, build=build)
             print(f'{condition} #{repetition + 1} done', file=sys.stderr)
 

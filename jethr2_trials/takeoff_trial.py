@@ -34,12 +34,13 @@ from jethr2_control.controller import CONDITIONS, MISSIONS, PARAMETERS
 from jethr2_msgs_py import contract, qos
 from jethr2_msgs_py.convert import ns_from_time
 from jethr2_msgs_py.params import SCHEDULING_PARAMETERS
+from jethr2_msgs_py.robot_model import DEFAULT_POSTURE, POSTURES
 from jethr2_msgs_py.ros_node import StopRequest
 from jethr2_msgs_py.scheduling import priority_argument
 from jethr2_sim import hil_node, plant_node
 from jethr2_sim.pacing import MODES
 from jethr2_sim.physics import BUILDS, PLANT_PARAMETERS
-from jethr2_trials.analysis import compute_metrics, load_trial, standing_time_s
+from jethr2_trials.analysis import TakeoffRefused, compute_metrics, load_trial, standing_time_s
 
 STARTUP_TIMEOUT_S = 60.0
 BACKENDS = ('sim', 'hil')
@@ -55,6 +56,10 @@ STOP_TIMEOUT_S = 10.0
 
 class TrialError(RuntimeError):
     pass
+
+
+class TrialRefused(TrialError, TakeoffRefused):
+    """The controller refused the arm or the takeoff."""
 
 
 def ros_environment(environ=None):
@@ -234,17 +239,17 @@ def start_hil_stack(processes, client, out, plant_args, controller_args, stack_p
         **{**scheduling, **controller_args}))
 
 
-def call_until_success(client, service, request, processes, what):
+def call_until_success(client, service, request, processes, what, error=TrialError):
     """A device that is still opening (the slcan adapter: about 2 s) refuses at first."""
     deadline = time.monotonic() + STARTUP_TIMEOUT_S
     while not (answer := client.call(service, request, processes)).success:
         if time.monotonic() > deadline:
-            raise TrialError(f'{what} refused: {answer.message}')
+            raise error(f'{what} refused: {answer.message}')
         client.executor.spin_once(timeout_sec=0.2)
 
 
 def run_trial(condition='pitch_yaw', duration_s=3.0, out_dir=None, seed=0, pacing='lockstep',
-              posture='P1', plant_parameters=None, controller_parameters=None, env=None,
+              posture=DEFAULT_POSTURE, plant_parameters=None, controller_parameters=None, env=None,
               mission='paper', hover_height_m=1.0, hover_time_s=3.0, build='nominal',
               backend='sim', stack_priority=0):
     """Run one trial; returns (metrics dict, bag path). Raises TrialError on failure.
@@ -296,12 +301,12 @@ def run_trial(condition='pitch_yaw', duration_s=3.0, out_dir=None, seed=0, pacin
         else:
             client.wait_for(lambda: client.sim_time_ns is not None, STARTUP_TIMEOUT_S,
                             '/clock', processes)
-        call_until_success(client, client.arm, on, processes, 'arm')
+        call_until_success(client, client.arm, on, processes, 'arm', TrialRefused)
         if hil:  # the controller commands zero thrust once armed: what the bridge arms on
             call_until_success(client, client.fan_bridge_arm, on, processes, 'fan_bridge arm')
         answer = client.call(client.takeoff, Trigger.Request(), processes)
         if not answer.success:
-            raise TrialError(f'takeoff refused: {answer.message}')
+            raise TrialRefused(f'takeoff refused: {answer.message}')
         if hil:
             end = time.monotonic() + flight_s
             client.wait_for(lambda: time.monotonic() >= end, flight_s + 10.0,
@@ -390,7 +395,7 @@ def main(argv=None):
                         help='sim: sim_plant and the controller over ROS topics (default); hil: '
                         'hil_plant behind the devices\' wire protocols, flown by imu_driver, '
                         'range_driver, odrive_bridge, fan_bridge and the controller, in real time')
-    parser.add_argument('--posture', choices=('P1', 'P2', 'P3'), default='P1')
+    parser.add_argument('--posture', choices=POSTURES, default=DEFAULT_POSTURE)
     parser.add_argument('--mission', choices=MISSIONS, default='paper',
                         help="paper: the paper's open-loop thrust (default); hover: climb to "
                         '--hover-height, hold it --hover-time, land and disarm')

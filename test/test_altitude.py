@@ -536,12 +536,12 @@ def test_the_pitch_trim_starts_from_the_model_and_never_costs_lift(postures, rob
     """Feed-forward: the pitch torque of four equal fans on flat feet over the waist fans'
     spacing, (4 x_c - 2 p_fx) / L by eq. (3); beyond the fans' room only while 5 % of the
     weight is spare."""
-    joints = postures['P1'].joint_positions
+    joints = postures['P1'].joint_positions  # crouched: the CoM 17 mm ahead of the thrust
     com = robot_model.center_of_mass(joints)
     fan_x = robot_model.position(contract.LEFT_FOOT_FAN, joints)[0]
     spacing = (robot_model.position(contract.WAIST_FRONT_FAN, joints)
                - robot_model.position(contract.WAIST_REAR_FAN, joints))[0]
-    controller = hover_controller(postures, robot_model)
+    controller = hover_controller(postures, robot_model, posture='P1')
     assert controller._trim_per_newton == pytest.approx((4 * com[0] - 2 * fan_x) / spacing)
     PointMass(controller).fly(0.1)  # the ramp: 9.6 N a fan, plenty of room
     assert controller.status.pitch_trim_n == pytest.approx(
@@ -691,12 +691,13 @@ def test_balance_warns_standing_when_the_fans_cannot_trim_the_com_for_a_hover(
     c = controller()
     nominal = c.balance(0.0)
     assert nominal.warning() is None and nominal.move_m == 0.0
-    paper = c.balance(0.036)  # the paper build's CoM: it drifts and tips over on touchdown
+    ahead = 0.045  # beyond the campaigns' 3 sigma: it drifts and tips over on touchdown
+    paper = c.balance(ahead)
     assert paper.needed_n > paper.available_n
     assert 'further back' in paper.warning() and paper.move_m < -0.010
-    moved = c.balance(0.036 + paper.move_m)  # the move it asks for gives the margin, no more
+    moved = c.balance(ahead + paper.move_m)  # the move it asks for gives the margin, no more
     assert moved.available_n - moved.needed_n == pytest.approx(c.config['balance_margin_n'])
-    assert c.balance(0.036 + paper.move_m - 1e-4).warning() is None  # 0.1 mm more
+    assert c.balance(ahead + paper.move_m - 1e-4).warning() is None  # 0.1 mm more
     assert 'further forward' in c.balance(-0.080).warning()
     # what the fans have: their room under the top at hover thrust, plus the lean's share
     assert controller(max_lean_deg=0.0).balance(0.0).available_n < nominal.available_n
@@ -705,7 +706,7 @@ def test_balance_warns_standing_when_the_fans_cannot_trim_the_com_for_a_hover(
     hover_n = robot_model.total_mass * GRAVITY / 4
     spacing = (robot_model.position(contract.WAIST_FRONT_FAN, {})
                - robot_model.position(contract.WAIST_REAR_FAN, {}))[0]
-    assert paper.needed_n - nominal.needed_n == pytest.approx(4 * 0.036 / spacing * hover_n)
+    assert paper.needed_n - nominal.needed_n == pytest.approx(4 * ahead / spacing * hover_n)
 
 
 def test_the_flight_is_weighed_with_the_com_the_ankles_showed_at_the_takeoff_command(

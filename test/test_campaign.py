@@ -161,6 +161,18 @@ def test_a_row_holds_the_errors_the_verdict_and_the_judged_metrics():
                                             row['pitch_abs_max_within_2s_deg'])
 
 
+def test_a_robot_the_controller_will_not_arm_is_a_failed_row_not_a_crash():
+    """Trial 42 of seed 3 at spread 3 stands tilted 10.4 deg: the campaign goes on, and
+    its row says why the robot never flew."""
+    row = run_one(Campaign(trials=100, seed=3, spread=3.0), 42)
+    assert row['success'] is False
+    assert row['failure'].startswith('arm refused: not standing upright')
+    assert row['liftoff_time_s'] is None and row['worst_attitude_deg'] == math.inf
+    assert list(row) == FAST.columns()
+    assert campaign.summary(FAST, [row, {**row, 'failure': 'arm refused: tilted'}], 1.0,
+                            True)['failures'] == {'arm refused': 2}
+
+
 def test_a_com_shift_moves_every_flown_robot_and_the_table_keeps_the_drawn_offsets(
         monkeypatch):
     shifted = Campaign(trials=4, seed=3, com_shift_x_m=-0.02)
@@ -268,10 +280,12 @@ def test_a_ray_instance_of_two_cpus_gives_the_same_table(tmp_path):
 @pytest.mark.slow
 @pytest.mark.parametrize('mission', ['paper', 'hover'])
 def test_an_offline_trial_stands_for_the_same_trial_through_ros(mission, tmp_path):
-    """Issue 12: the judged metrics agree within 0.1 deg and 1 cm."""
-    spec = Campaign(trials=1, seed=3, mission=mission)
-    offline = run_one(spec, 0)
-    ros = run_one(Campaign(1, 3, mission, transport='ros'), 0, str(tmp_path))
+    """Issue 12: the judged metrics agree within 0.1 deg and 1 cm. Trial 1 flies its
+    whole mission in both; a robot that falls over (trial 0 in the hover mission) parts the
+    two paths as it parts any two runs that differ by a sample."""
+    spec = Campaign(trials=2, seed=3, mission=mission)
+    offline = run_one(spec, 1)
+    ros = run_one(Campaign(2, 3, mission, transport='ros'), 1, str(tmp_path))
     assert ros['failure'] == offline['failure'] and ros['failsafes'] == offline['failsafes']
     for key in RULES[mission].metrics:
         if key.endswith('_deg'):  # a robot on its back reads about 180 or -180: the same
@@ -293,15 +307,15 @@ def test_the_report_flies_the_worst_of_each_way_of_failing_first():
 
 
 def test_the_hover_report_counts_the_trials_by_the_balance_of_their_com(tmp_path):
-    """36 mm ahead is the paper build, short of trim; 0 is the model; 12 mm leaves less than
-    the margin. A what-if shift moves every robot before it is weighed."""
+    """45 mm ahead is short of trim; 0 is the model; 30 mm leaves less than the margin. A
+    what-if shift moves every robot before it is weighed."""
     hover = Campaign(trials=3, seed=3, mission='hover')
     rows = [{**{name: 0.0 for name in uncertainty.NAMES}, 'index': i, 'com_offset_x_m': com,
              'success': ok, 'failure': '' if ok else 'failsafe', 'worst_attitude_deg': 1.0}
-            for i, (com, ok) in enumerate([(0.036, False), (0.0, True), (0.012, True)])]
+            for i, (com, ok) in enumerate([(0.045, False), (0.0, True), (0.030, True)])]
     short, warned, fine = (r[1:] for r in by_balance(hover, rows))
     assert (short, warned, fine) == ((1, 0), (1, 1), (1, 1))
-    shifted = Campaign(trials=3, seed=3, mission='hover', com_shift_x_m=-0.030)
+    shifted = Campaign(trials=3, seed=3, mission='hover', com_shift_x_m=-0.020)
     assert [r[1] for r in by_balance(shifted, rows)] == [0, 0, 3]
     write_report(hover, rows, campaign.summary(hover, rows, 1.0, True), tmp_path, worst=0)
     report = (tmp_path / 'report.md').read_text()

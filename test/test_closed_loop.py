@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from jethr2_control.takeoff import Phase
+from jethr2_msgs_py.robot_model import PAPER_POSTURE
 from jethr2_trials.offline import fly
 from jethr2_trials.paper_experiment import PAPER_CONTROLLER
 
@@ -71,9 +72,9 @@ def test_the_hover_mission_offline_climbs_holds_lands_and_disarms():
 
 @pytest.mark.slow
 def test_the_feet_do_not_chatter_in_a_hover_with_slow_sensors_and_joints():
-    """A robot with 7 ms of IMU and 8 ms of joint latency, flown as issue 12's campaign flies
-    its trial 6: at the old 15 Hz rate filter the pitch loop swung its feet +-10 deg at about
-    23 Hz; at the default it does not."""
+    """A robot with 7 ms of IMU and 8 ms of joint latency, flown as issue 12's campaign flew
+    its trial 6 in P1: at the old 15 Hz rate filter the pitch loop swung its feet +-10 deg at
+    about 23 Hz; at the default it does not. (In P0 neither filter makes it chatter.)"""
     from jethr2_trials import campaign, uncertainty
     plant = uncertainty.plant_parameters(uncertainty.draw(3, 6, 1.0))
     assert plant['imu_latency_s'] > 0.006 and plant['joint_latency_s'] > 0.008
@@ -82,8 +83,8 @@ def test_the_feet_do_not_chatter_in_a_hover_with_slow_sensors_and_joints():
         control = {**campaign.Campaign(1, 3, 'hover').controller_parameters(),
                    **({'rate_filter_hz': hz} if hz else {})}
         trial = fly('pitch_yaw', campaign.standing_time_s(control) + 6.0,
-                    seed=uncertainty.trial_seed(3, 6), plant=plant, control=control,
-                    standing_s=0.0)
+                    seed=uncertainty.trial_seed(3, 6), posture=PAPER_POSTURE, plant=plant,
+                    control=control, standing_s=0.0)
         hover = (trial.t > trial.liftoff_t + 3.0) & (trial.t < trial.liftoff_t + 5.0)
         steps[hz] = np.percentile(np.abs(np.diff(trial.foot_left[hover])), 95)
     assert steps[15.0] > 2.0 and steps[None] < 1.0

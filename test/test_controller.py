@@ -7,7 +7,7 @@ from jethr2_control.attitude import LowPass, Pid, TvcAttitudeLaw, euler_rates
 from jethr2_control.controller import Commands, Refusal, Refused, TvcController
 from jethr2_control.takeoff import GRAVITY, GroundClearance, LiftoffDetector, Phase, ThrustProfile
 from jethr2_msgs_py import contract
-from jethr2_msgs_py.robot_model import foot_pitch
+from jethr2_msgs_py.robot_model import PAPER_POSTURE, foot_pitch
 from jethr2_msgs_py.rotations import euler_from_quaternion, quaternion_from_euler
 from jethr2_msgs_py.samples import ImuSample
 from jethr2_trials.paper_experiment import PAPER_CONTROLLER
@@ -669,7 +669,7 @@ def test_the_paper_mission_hands_the_pitch_trim_from_the_waist_to_the_feet(make)
     """At the paper's 48 N a fan each newton of waist trim costs lift: after liftoff the
     feet take the feed-forward over, in pitch_dt_fade_s."""
     controller = armed(make(pitch_feedforward=True, pitch_dt_kp=0.0, pitch_dt_kd=0.0,
-                            pitch_dt_fade_s=0.4))
+                            pitch_dt_fade_s=0.4, posture=PAPER_POSTURE))
     controller.takeoff()
     shares, commons = {}, {}
     for k in range(1, 300):

@@ -23,7 +23,6 @@ What this test did with the defaults, beside two busy loops:
   an IMU gap of 13.9 ms.
 The watchdog then rightly ends the flight in its failsafe; it has tests of its own. The
 test asserts that no failsafe came between arming and the e-stop."""
-import math
 import os
 import subprocess
 import sys
@@ -38,6 +37,7 @@ from std_srvs.srv import SetBool, Trigger
 from jethr2_hw.fans.thrust_curve import load_curves
 from jethr2_msgs_py import contract, qos, resources
 from jethr2_msgs_py.convert import named_values
+from jethr2_msgs_py.robot_model import DEFAULT_POSTURE, load_postures
 from jethr2_sim.emulators.maestro import MaestroEmulator
 from jethr2_sim.emulators.pty_device import PtyDevice
 from jethr2_trials import hardware_stack
@@ -45,7 +45,9 @@ from processes import stop
 
 pytestmark = pytest.mark.slow  # processes of many seconds: `pytest -m "not slow"` skips them
 
-P1_KNEE_RAD = math.radians(75.266)  # config/postures.yaml
+# the default posture's knee (config/postures.yaml), which the controller commands
+KNEE_RAD = load_postures(resources.config_path('postures.yaml'))[0][DEFAULT_POSTURE].joint_positions[
+    'left_knee']
 DEVICE_PRIORITY = 30  # the emulated INS550, TFmini-S and ODrive: devices keep their own time
 
 
@@ -129,7 +131,7 @@ def test_controller_drives_the_hardware_bridges(spinner, ros_context, tmp_path, 
         # the posture on the knee, as its axis's encoder reports it over the bus
         spinner.until(lambda: joint_states and abs(
             named_values(joint_states[-1], 'position', contract.JOINT_NAMES)['left_knee']
-            - P1_KNEE_RAD) < 1e-3, 5.0, 'the posture on the knee axis')
+            - KNEE_RAD) < 1e-3, 5.0, 'the posture on the knee axis')
         emergency_stop.publish(Bool(data=True))
         spinner.until(lambda: all(maestro.pulse_us(c) == 1000.0 for c in range(4)), 10.0,
                       'idle pulses after the e-stop')

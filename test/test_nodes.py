@@ -228,11 +228,11 @@ def test_controller_publishes_diagnostics(ros_context, spinner, tester):
 
 def test_controller_warns_standing_when_its_com_is_too_far_ahead_for_a_hover(
         ros_context, spinner, tester, robot_model):
-    """The ankles show the paper build's CoM, 36 mm ahead: diagnostics warn before arming
-    and say which way to move mass."""
+    """The ankles show a CoM 45 mm ahead, beyond the campaigns' 3 sigma: diagnostics warn
+    before arming and say which way to move mass."""
     node = TvcControllerNode(context=ros_context)
     controller = node.controller
-    ahead = 9.81 * robot_model.total_mass * 0.036
+    ahead = 9.81 * robot_model.total_mass * 0.045
     half = (controller.standing_com.expected_effort(0.0) + ahead) / 2
     controller.update(ImuSample(0, (0.0, 0.0, 0.0, 1.0), (0.0, 0.0, 0.0), (0.0, 0.0, 9.81)), 0)
     for k in range(5):
@@ -244,7 +244,7 @@ def test_controller_warns_standing_when_its_com_is_too_far_ahead_for_a_hover(
     spinner.until(lambda: reports, 5.0, 'diagnostics')
     values = {kv.key: kv.value for kv in reports[0].values}
     assert reports[0].level == DiagnosticStatus.WARN
-    assert 'further back' in reports[0].message and values['com_ahead_of_model_mm'] == '36.0'
+    assert 'further back' in reports[0].message and values['com_ahead_of_model_mm'] == '45.0'
     assert float(values['pitch_trim_needed_at_hover_n']) > float(
         values['pitch_trim_available_at_hover_n'])
 

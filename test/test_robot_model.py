@@ -8,6 +8,7 @@ import pytest
 import yaml
 
 from jethr2_msgs_py import contract, resources
+from jethr2_msgs_py.robot_model import DEFAULT_POSTURE, PAPER_POSTURES, POSTURES, load_postures
 
 TOLERANCE_MM = 10.0
 
@@ -17,7 +18,7 @@ def table3(name):
     return data['postures'][name]['table3']
 
 
-@pytest.mark.parametrize('name', ['P1', 'P2', 'P3'])
+@pytest.mark.parametrize('name', PAPER_POSTURES)
 def test_posture_reproduces_table3(name, robot_model, postures):
     joints = postures[name].joint_positions
     expected = table3(name)
@@ -32,7 +33,7 @@ def test_posture_reproduces_table3(name, robot_model, postures):
     assert np.allclose(axis, [0, 0, 1], atol=1e-4)  # postures are given to 0.001 deg
 
 
-@pytest.mark.parametrize('name', ['P1', 'P2', 'P3'])
+@pytest.mark.parametrize('name', POSTURES)
 def test_pybullet_reads_the_same_centre_of_mass(name, robot_model, postures):
     joints = postures[name].joint_positions
     client = pybullet.connect(pybullet.DIRECT)
@@ -84,13 +85,35 @@ def test_robot_as_built(robot_model):
     assert np.allclose(front + rear, 0) and front[0] > 0
 
 
-@pytest.mark.parametrize('name', ['P1', 'P2', 'P3'])
-def test_ankle_reaches_the_foot_range_of_table3(name, robot_model, postures):
+@pytest.mark.parametrize('name', POSTURES)
+def test_ankle_reaches_the_posture_s_foot_range(name, robot_model, postures):
     posture = postures[name]
     leg_sum = sum(posture.joint_positions[f'left_{j}'] for j in ('hip_pitch', 'knee'))
     low, high = robot_model.limits('left_ankle_pitch')
     foot_low, foot_high = posture.foot_pitch_range
     assert leg_sum + low <= foot_low + 1e-6 and leg_sum + high >= foot_high - 1e-6
+
+
+def thrust_centre_behind_com_mm(robot_model, joints):
+    """How far the CoM sits ahead of where four equal fans on flat feet push [mm]."""
+    fans = [robot_model.position(fan, joints)[0] for fan in contract.FAN_NAMES]
+    return 1000 * (robot_model.center_of_mass(joints)[0] - np.mean(fans))
+
+
+def test_the_balanced_posture_stands_over_its_feet_and_needs_no_trim(robot_model, postures):
+    """P0: four equal fans push through the model's CoM, and the CoM stands over the
+    soles; the paper's crouched postures put it 14-17 mm ahead of that push."""
+    joints = postures['P0'].joint_positions
+    assert abs(thrust_centre_behind_com_mm(robot_model, joints)) < 1.0
+    com = robot_model.center_of_mass(joints)
+    for leg in contract.LEGS:
+        sole = robot_model.position(f'{leg}_foot', joints)
+        assert abs(com[0] - sole[0]) < 0.005
+        assert np.allclose(robot_model.link_transform(f'{leg}_foot', joints)[:3, 2], [0, 0, 1])
+    for name in PAPER_POSTURES:
+        ahead = thrust_centre_behind_com_mm(robot_model, postures[name].joint_positions)
+        assert 14.0 < ahead < 17.5
+    assert load_postures(resources.config_path('postures.yaml'))[1] == DEFAULT_POSTURE == 'P0'
 
 
 def test_standing_straight_the_robot_is_830_mm_tall_with_480_mm_legs(robot_model):
