@@ -23,8 +23,8 @@ tvc_controller:
     yaw_kd: 0.3
     yaw_ki: 0.5
     enable_roll_control: true
-    roll_kp: 120.0
-    roll_kd: 25.0
+    roll_kp: 160.0
+    roll_kd: 30.0
     roll_ki: 40.0
     roll_lead_s: 0.05
     max_roll_differential_n: 14.0

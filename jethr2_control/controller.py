@@ -103,9 +103,10 @@ PARAMETERS = (
               0.0, 20.0),
     ParamSpec('enable_roll_control', True, 'roll loop on: thrust difference of the foot fans '
               '(chosen by torque_bounds --axis roll; README)'),
-    ParamSpec('roll_kp', 120.0, 'foot-fan thrust difference (left - right) / 2 per roll error '
-              '[N/rad]', 0.0, 500.0),
-    ParamSpec('roll_kd', 25.0, 'thrust difference per roll rate [N/(rad/s)]', 0.0, 100.0),
+    ParamSpec('roll_kp', 160.0, 'foot-fan thrust difference (left - right) / 2 per roll error '
+              '[N/rad]; at 120 (kd 25) 5 of seed 3\'s 100 campaign hovers rolled past 2 deg, at '
+              '200 (kd 35) 3 more pitched past 2 deg (README)', 0.0, 500.0),
+    ParamSpec('roll_kd', 30.0, 'thrust difference per roll rate [N/(rad/s)]', 0.0, 100.0),
     ParamSpec('roll_ki', 40.0, 'thrust difference per integrated roll error [N/(rad s)]',
               0.0, 500.0),
     ParamSpec('roll_lead_s', 0.05, 'hover mission: lead on the roll difference against the '
@@ -658,10 +659,13 @@ class TvcController:
         # Free up to what the front fan and the foot fans have left (what the waist pair
         # cannot carry goes to the feet, _fan_thrusts); beyond, each newton of trim costs two
         # of lift, allowed only while the fans still make 5 % more than the weight (weak
-        # fans at the takeoff thrust would otherwise never leave the ground).
+        # fans at the takeoff thrust would otherwise never leave the ground). The weight is
+        # the model's over the lift learnt in the air: on the model's, a robot 5 % heavier
+        # spent its whole margin on the trim and could not climb.
         room = self.config['max_fan_thrust_n'] - self.thrust_n
         free = 2 * room - abs(self.status.roll_differential_n)
-        spare = len(contract.FAN_NAMES) * self.thrust_n - TRIM_LIFT_MARGIN * self.model.total_mass * GRAVITY
+        weight = self.model.total_mass / self.lift.gain * GRAVITY
+        spare = len(contract.FAN_NAMES) * self.thrust_n - TRIM_LIFT_MARGIN * weight
         if not self.status.airborne:
             spare = 0.0  # a robot heavier than its model must still leave the ground
         limit = min(self.config['max_pitch_trim_n'], max(0.0, free + max(0.0, spare) / 2))

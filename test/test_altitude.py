@@ -564,6 +564,29 @@ def test_the_pitch_trim_starts_from_the_model_and_never_costs_lift(postures, rob
     assert controller._pitch_trim(*level) == -18.0
 
 
+def test_the_pitch_trim_costs_lift_only_down_to_the_weight_learnt_in_the_air(
+        postures, robot_model):
+    """The lift margin is kept against the weight the robot shows in the air, the model's
+    over the lift learnt there. On the model's weight alone, seed 3's hover trials 49 and
+    92 (5 and 8.5 % heavy, 2026-12-20) spent their margin on the trim and could not climb
+    to the height in time."""
+    controller = hover_controller(postures, robot_model)
+    controller.thrust_n, controller.status.roll_differential_n = 49.0, 1.0
+    controller.status.airborne = True
+    controller._trim_learned_n = 20.0  # asks for more than the lift margin allows
+    level = (0.0, 0.0, 0.004, 1.0)  # pitch error, rate, dt, waist share: no PD part
+    weight = robot_model.total_mass * GRAVITY
+    assert controller._pitch_trim(*level) == pytest.approx(
+        2 * 1.0 - 1.0 + (4 * 49.0 - 1.05 * weight) / 2)
+    lift = 4 * 49.0
+    for _ in range(5000):  # 20 s of a robot 6 % heavier than its model (or its fans weaker)
+        controller.lift.update(lift, 0.94 * lift / robot_model.total_mass,
+                               robot_model.total_mass, 0.004)
+    assert controller.lift.gain == pytest.approx(0.94, abs=1e-3)
+    assert controller._pitch_trim(*level) == pytest.approx(
+        2 * 1.0 - 1.0 + (4 * 49.0 - 1.05 * weight / controller.lift.gain) / 2)
+
+
 def test_the_learnt_pitch_trim_stops_where_the_fans_stop(postures, robot_model):
     """Hover mission: what the feet hold, the waist fans learn, but not beyond the trim the
     fans can give. Seed 3's hover campaign, 2026-12-17: a trim wound up at hover thrust came

@@ -742,7 +742,7 @@ def test_telemetry_gives_the_laws_contributions_setpoints_and_saturation(make):
     assert values['foot_common_deg'] == pytest.approx(pitch_sum)  # within its limit
     roll_sum = values['roll_p_n'] + values['roll_i_n'] + values['roll_d_n']
     assert values['roll_differential_n'] == pytest.approx(roll_sum)
-    assert values['roll_p_n'] == pytest.approx(-120.0 * math.radians(1.0))
+    assert values['roll_p_n'] == pytest.approx(-controller.config['roll_kp'] * math.radians(1.0))
     assert values['roll_law_saturated'] is False
     assert values['left_foot_fan_saturated'] is (
         commands.fan_thrusts_n[contract.LEFT_FOOT_FAN] >= 50.0)
