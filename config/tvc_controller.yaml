@@ -30,7 +30,7 @@ tvc_controller:
     max_roll_differential_n: 14.0
     pitch_feedforward: true
     com_from_ankle_efforts: true
-    pitch_dt_kp: 300.0
+    pitch_dt_kp: 200.0
     pitch_dt_kd: 30.0
     pitch_trim_rate: 40.0
     pitch_dt_fade_s: 0.5

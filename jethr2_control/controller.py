@@ -126,10 +126,12 @@ PARAMETERS = (
               'paper'),
     ParamSpec('com_from_ankle_efforts', True, 'standing, estimate how far the CoM sits ahead '
               'of the model from the ankle pitch efforts in joint_states (README)'),
-    ParamSpec('pitch_dt_kp', 300.0, 'waist-fan thrust difference (front - rear) / 2 per '
+    ParamSpec('pitch_dt_kp', 200.0, 'waist-fan thrust difference (front - rear) / 2 per '
               'pitch error [N/rad], from the takeoff command on: it acts while the feet still '
               'stand flat, when a CoM off the model tips the robot onto its toes at liftoff; '
-              '0 = off (the paper: the feet alone)', 0.0, 5000.0),
+              '0 = off (the paper: the feet alone). At 300 the robots with slow fans (0.14 s) '
+              'swung +-2.5 deg at about 2 Hz in the hover, the fans\' lag against the feet\'s '
+              'loop (README, "Campaigns")', 0.0, 5000.0),
     ParamSpec('pitch_dt_kd', 30.0, 'waist-fan thrust difference per pitch rate [N/(rad/s)]',
               0.0, 500.0),
     ParamSpec('pitch_dt_fade_s', 0.5, 'paper mission: after liftoff the feed-forward and PD '
