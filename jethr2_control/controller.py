@@ -938,9 +938,10 @@ class TvcController:
             top = self.config['max_fan_thrust_n']
             difference, trim = self.status.roll_differential_n, self.status.pitch_trim_n
             # Attitude before thrust: each pair's common part leaves room for its difference;
-            # what the waist pair cannot carry, the foot pair takes while it has room.
+            # what one pair cannot carry, the other takes while it has room.
             waist = min(self.thrust_n, top - abs(trim))
             common = min(2 * self.thrust_n - waist, top - abs(difference))
+            waist = min(2 * self.thrust_n - common, top - abs(trim))
             thrusts[contract.LEFT_FOOT_FAN] = clamp(common + difference, 0.0, top)
             thrusts[contract.RIGHT_FOOT_FAN] = clamp(common - difference, 0.0, top)
             thrusts[contract.WAIST_FRONT_FAN] = clamp(waist + trim, 0.0, top)

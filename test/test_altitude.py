@@ -203,6 +203,27 @@ def test_thrust_allocation_keeps_the_differences_under_the_fans_limit(hover):
     assert set(hover._fan_thrusts().values()) == {0.0}
 
 
+def test_what_one_fan_pair_cannot_carry_the_other_takes_while_it_has_room(hover):
+    """Seed 3's paper mission, 2026-12-20: robots with the CoM 10 mm aside held their roll
+    with the left foot fan at 33 N under a right one at 50 N, and the 13 N lost kept them
+    below 1 m; the waist pair, at 48 N, had 2 N a fan of room to give back."""
+    hover.thrust_n = 48.0
+    hover.status.roll_differential_n, hover.status.pitch_trim_n = -8.0, 0.0
+    thrusts = hover._fan_thrusts()
+    left, right = thrusts[contract.LEFT_FOOT_FAN], thrusts[contract.RIGHT_FOOT_FAN]
+    front, rear = thrusts[contract.WAIST_FRONT_FAN], thrusts[contract.WAIST_REAR_FAN]
+    assert (left, right) == (pytest.approx(34.0), pytest.approx(50.0))
+    assert front == rear == pytest.approx(50.0)  # the waist pair at its top
+    hover.status.roll_differential_n = -2.0  # within the foot pair's room: nothing to take
+    assert set(hover._fan_thrusts().values()) == {46.0, 50.0, 48.0}
+    assert hover._fan_thrusts()[contract.WAIST_FRONT_FAN] == 48.0
+    hover.status.roll_differential_n, hover.status.pitch_trim_n = -4.0, 1.5
+    thrusts = hover._fan_thrusts()  # the waist pair keeps its trim's room
+    assert thrusts[contract.WAIST_FRONT_FAN] == pytest.approx(50.0)
+    assert thrusts[contract.WAIST_REAR_FAN] == pytest.approx(47.0)
+    assert sum(thrusts.values()) == pytest.approx(4 * 48.0 - 2 * 1.5)
+
+
 class ReferenceFilter:
     """The textbook Kalman filter, matrices written out, for the estimator to agree with."""
 
