@@ -74,7 +74,7 @@ def test_controller_drives_the_hardware_bridges(spinner, ros_context, tmp_path, 
     maestro_device = PtyDevice(tmp_path / 'maestro')
     maestro = MaestroEmulator(maestro_device)
     maestro.start()
-    device = ('--realtime-priority', str(DEVICE_PRIORITY))  # refused, each warns and runs on
+    device = ('--realtime-priority', str(DEVICE_PRIORITY))  # where refused, each warns and runs on
     ins_link, range_link, can_link = tmp_path / 'ins550', tmp_path / 'tfmini', tmp_path / 'can0'
     parameters = {
         'imu_driver': {'port': ins_link, 'reconnect_period': 0.1},
