@@ -135,9 +135,13 @@ def test_a_node_process_takes_its_scheduling_parameters(tmp_path, mask, cpus):
              '-p', f'port:={tmp_path / "no_such_port"}', '-p', f'cpu_affinity_mask:={mask}',
              '-p', 'realtime_priority:=3'], stdout=out, stderr=subprocess.STDOUT)
     want_policy = os.SCHED_FIFO if fifo_allowed() else os.SCHED_OTHER
+    # the warnings come after the scheduling they are about (CI 106 read the log between)
+    warnings = (['CPU affinity [30] refused'] if cpus is None else []) + (
+        ['SCHED_FIFO 3 refused'] if want_policy == os.SCHED_OTHER else [])
     try:
         deadline = time.monotonic() + 30
         while not ('cannot open' in log.read_text()
+                   and all(warning in log.read_text() for warning in warnings)
                    and all(policy == want_policy for policy, _ in scheduling_of(node.pid).values())):
             assert node.poll() is None and time.monotonic() < deadline, log.read_text()
             time.sleep(0.05)
@@ -145,10 +149,6 @@ def test_a_node_process_takes_its_scheduling_parameters(tmp_path, mask, cpus):
         assert len(threads) > 3  # the link's thread and the middleware's took it too
         if cpus is not None:
             assert {allowed for _, allowed in threads.values()} == {cpus}
-        else:
-            assert 'CPU affinity [30] refused' in log.read_text()
-        if want_policy == os.SCHED_OTHER:
-            assert 'SCHED_FIFO 3 refused' in log.read_text()
     finally:
         node.send_signal(signal.SIGINT)
         assert node.wait(timeout=30) == 0
