@@ -666,14 +666,19 @@ class TvcController:
         # spent its whole margin on the trim and could not climb.
         room = self.config['max_fan_thrust_n'] - self.thrust_n
         free = 2 * room - abs(self.status.roll_differential_n)
-        weight = self.model.total_mass / self.lift.gain * GRAVITY
-        spare = len(contract.FAN_NAMES) * self.thrust_n - TRIM_LIFT_MARGIN * weight
+        spare = (len(contract.FAN_NAMES) * self.thrust_n
+                 - TRIM_LIFT_MARGIN * (self._flying_mass_kg() * GRAVITY))
         if not self.status.airborne:
             spare = 0.0  # a robot heavier than its model must still leave the ground
         limit = min(self.config['max_pitch_trim_n'], max(0.0, free + max(0.0, spare) / 2))
         self._trim_limit_n = limit
         self._trim_saturated = abs(trim) > limit
         return clamp(trim, -limit, limit)
+
+    def _flying_mass_kg(self) -> float:
+        """The mass the fans carry as the robot shows it in the air: the model's over the
+        lift learnt there (a robot heavier, or with weaker fans, than its model)."""
+        return self.model.total_mass / self.lift.gain
 
     def _waist_share(self, stamp_ns: int) -> float:
         """Paper mission: the share of the pitch trim the waist fans carry, 1 until liftoff,
@@ -893,7 +898,7 @@ class TvcController:
         accel = self._accel_asked = loop.acceleration(
             status.height_setpoint_m - self.height.height, climb - self.height.climb_rate, dt,
             integrate=status.phase != Phase.TAKEOFF)
-        per_fan = collective_thrust(self.model.total_mass / self.lift.gain, accel,
+        per_fan = collective_thrust(self._flying_mass_kg(), accel,
                                     sum(lift.values()) / len(lift)) / len(contract.FAN_NAMES)
         # attitude first: the foot fans keep the roll difference's headroom (_fan_thrusts)
         top = cfg['max_fan_thrust_n']

@@ -5,8 +5,8 @@ slcan -> odrive_bridge for joint_states and joint_commands. Every emulator but t
 Maestro's, which the test reads, is a process of its own; the nodes are too, as users start
 them, or all five in hardware_stack's one process (the test runs both ways).
 
-The emulators, which stand for devices keeping their own time, run at SCHED_FIFO (refused,
-each warns and runs on); the nodes on the normal scheduler. In hardware_stack every node
+The emulators, which stand for devices keeping their own time, run at SCHED_FIFO (where
+refused, each warns and runs on); the nodes on the normal scheduler. In hardware_stack every node
 runs with its defaults. With a process each, two differ, because there this 2-core
 machine's scheduling, not the stack, ends the flight:
 - tvc_controller's imu_timeout_periods is 100 (400 ms, its maximum) instead of 3 (12 ms);
@@ -21,8 +21,10 @@ What this test did with the defaults, beside two busy loops:
 - hardware_stack: it passed 83 runs of 84 on 2026-12-18, 12 of them interleaved with the
   12 above (the first 24 with the 2 s fan timeout, the rest as here); the one failure was
   an IMU gap of 13.9 ms.
-The watchdog then rightly ends the flight in its failsafe; it has tests of its own. The
-test asserts that no failsafe came between arming and the e-stop."""
+- hardware_stack on 2026-12-20: 1 takeoff of 7-16 ended on a gap of 13.4-16.7 ms.
+The watchdog then rightly ends the flight in its failsafe; it has tests of its own. So a
+takeoff that ends in the watchdog's failsafe is flown again (FLIGHT_ATTEMPTS), and the test
+asserts that no other failsafe came between arming and the e-stop."""
 import functools
 import os
 import subprocess
@@ -61,9 +63,12 @@ FLIGHT_ATTEMPTS = 3
 NODE_MODULES = {name: node.__module__ for name, node in hardware_stack.NODES.items()}
 
 
+WATCHDOG_FAILSAFE = 'failsafe: no IMU sample'  # how the controller words the watchdog's
+
+
 def watchdog_failsafe_since(reasons, seen):
     """Whether the controller has reported the IMU watchdog's failsafe since reasons[seen]."""
-    return any('failsafe: no IMU sample' in r for r in reasons[seen:])
+    return any(WATCHDOG_FAILSAFE in r for r in reasons[seen:])
 
 
 @pytest.mark.parametrize('composed', [False, True], ids=['processes', 'hardware_stack'])
@@ -171,4 +176,4 @@ def test_controller_drives_the_hardware_bridges(spinner, ros_context, tmp_path, 
     log = (tmp_path / ('hardware_stack.log' if composed else 'tvc_controller.log')).read_text(
         errors='replace')
     entered = [line for line in log.splitlines() if 'phase failsafe:' in line]
-    assert all('failsafe: no IMU sample' in line for line in entered), entered
+    assert all(WATCHDOG_FAILSAFE in line for line in entered), entered
