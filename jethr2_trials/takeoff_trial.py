@@ -52,6 +52,11 @@ HIL_DEVICES = ('ins550', 'maestro', 'tfmini', 'slcan')
 # stack at its defaults. --plant-param realtime_priority=0 turns it off.
 HIL_PLANT_REALTIME_PRIORITY = 10
 STOP_TIMEOUT_S = 10.0
+# A reliable reader holds the samples that follow a lost one until the writer's periodic
+# heartbeat lets it ask for the repair: every 3 s in Fast DDS by default. Recorder counts
+# that stand still for longer than that are final; two reports 0.5 s apart were not (a CI
+# bag kept 225 of some 370 range readings, this way or by a publisher's late match).
+RECORDER_SETTLE_S = 3.5
 
 
 class TrialError(RuntimeError):
@@ -136,6 +141,21 @@ def stop_on_signals():
             signal.signal(number, handler)
 
 
+def unchanged_for_s(reports):
+    """How long the last of reports, [(arrival_s, counts)] in arrival order, has stood
+    unchanged: from the first report of the run of equal ones that ends them to the last
+    [s]; 0 for none."""
+    if not reports:
+        return 0.0
+    last_arrival_s, last = reports[-1]
+    since_s = last_arrival_s
+    for arrival_s, counts in reversed(reports):
+        if counts != last:
+            break
+        since_s = arrival_s
+    return last_arrival_s - since_s
+
+
 class TrialClient:
     """The runner's own ROS node: service calls and sim time, all waits with deadlines."""
 
@@ -165,11 +185,11 @@ class TrialClient:
         counts = sorted((s.name, tuple((kv.key, kv.value) for kv in s.values))
                         for s in msg.status if s.name.startswith('trial_recorder'))
         if counts:
-            self.recorder_reports.append(counts)
+            self.recorder_reports.append((time.monotonic(), counts))
 
     def recorder_caught_up(self):
-        """A condition: with the plant paused, the recorder has everything once two of its
-        reports after now show the same counts."""
+        """A condition: with the streams stopped, the recorder has everything once its counts,
+        in its reports after now, have stood still for RECORDER_SETTLE_S."""
         start = len(self.recorder_reports)
         # but for the diagnostics themselves: reports on the wall clock (the recorder's own
         # among them) never stop, paused or not
@@ -179,8 +199,8 @@ class TrialClient:
             return [status for status in report if not status[0].endswith(reports_topic)]
 
         def condition():
-            reports = self.recorder_reports[start:]
-            return len(reports) >= 2 and streams(reports[-1]) == streams(reports[-2])
+            reports = [(arrival_s, streams(r)) for arrival_s, r in self.recorder_reports[start:]]
+            return unchanged_for_s(reports) >= RECORDER_SETTLE_S
         return condition
 
     def wait_for(self, condition, timeout_s, what, processes):
@@ -198,15 +218,18 @@ class TrialClient:
         self.wait_for(future.done, 10.0, f'{client.srv_name}', processes)
         return future.result()
 
-    def recorder_matched(self, topics):
-        """True once the recorder reports a matched publisher on every topic: the graph
-        showing its subscriptions is not enough, the publishers must have matched them."""
+    def recorder_matched(self, topics, receiving=()):
+        """True once the recorder reports a matched publisher on every topic, and a received
+        message on each of receiving: its subscription matching a publisher does not tell
+        that the publisher has matched it, a message does."""
         if not self.recorder_reports:
             return False
-        report = dict(self.recorder_reports[-1])
+        report = dict(self.recorder_reports[-1][1])
         for topic in topics:
             values = dict(report.get(f'trial_recorder: {self.node.resolve_topic_name(topic)}', ()))
             if int(values.get('publishers', 0)) < 1:
+                return False
+            if topic in receiving and int(values.get('received', 0)) < 1:
                 return False
         return True
 
@@ -293,8 +316,9 @@ def run_trial(condition='pitch_yaw', duration_s=3.0, out_dir=None, seed=0, pacin
             client.wait_for(service.service_is_ready, STARTUP_TIMEOUT_S,
                             f'service {service.srv_name}', processes)
         published = [t for t in contract.RECORDED_TOPICS if t not in contract.LATCHED_TOPICS]
-        client.wait_for(lambda: client.recorder_matched(published), STARTUP_TIMEOUT_S,
-                        'the recorder to match every publisher', processes)
+        # the rangefinder reads on while paused (sim_plant repeats it for late joiners)
+        client.wait_for(lambda: client.recorder_matched(published, (contract.TOPIC_RANGE,)),
+                        STARTUP_TIMEOUT_S, 'the recorder to match every publisher', processes)
         on = SetBool.Request(data=True)
         if hil:  # the joints hold the posture in closed loop before the controller arms
             call_until_success(client, client.odrive_enable, on, processes, 'ODrive enable')

@@ -57,6 +57,12 @@ def log_tails(folder, lines=15):
                      for log in sorted(folder.glob('*.log')))
 
 
+def recorder_summary(folder):
+    """The recorder's closing line: what each topic received and wrote."""
+    lines = (folder / 'trial_recorder.log').read_text().splitlines()
+    return next((line for line in reversed(lines) if 'bag closed' in line), lines[-5:])
+
+
 def test_pitch_yaw_trial_flies_records_and_reproduces(tmp_path):
     marker, env = marked_env()
     metrics, bag = run_trial('pitch_yaw', 3.0, tmp_path / 'a', seed=0, env=env)
@@ -76,7 +82,7 @@ def test_pitch_yaw_trial_flies_records_and_reproduces(tmp_path):
     for topic in contract.RECORDED_TOPICS:
         if topic not in contract.LATCHED_TOPICS | contract.REPORT_TOPICS:  # 3 s of samples
             rate_hz = range_rate_hz if topic == contract.TOPIC_RANGE else 250
-            assert counts[f'/{topic}'] >= 3.0 * rate_hz, topic
+            assert counts[f'/{topic}'] >= 3.0 * rate_hz, (topic, recorder_summary(tmp_path / 'a'))
     again, _ = run_trial('pitch_yaw', 3.0, tmp_path / 'b', seed=0, env=env)
     for run in (again, metrics):
         del run['real_time_factor']  # wall-clock speed, the one thing that may differ
