@@ -173,6 +173,17 @@ def test_a_robot_the_controller_will_not_arm_is_a_failed_row_not_a_crash():
                             True)['failures'] == {'arm refused': 2}
 
 
+@pytest.mark.slow
+def test_through_ros_too_a_robot_the_controller_will_not_arm_is_a_failed_row(tmp_path):
+    """The same robot through the ROS processes: the runner's refused arm is the row's
+    failure, and the trial's processes are gone."""
+    row = run_one(Campaign(trials=100, seed=3, spread=3.0, transport='ros'), 42, str(tmp_path))
+    assert row['success'] is False
+    assert row['failure'].startswith('arm refused: not standing upright'), row['failure']
+    assert row['liftoff_time_s'] is None and row['worst_attitude_deg'] == math.inf
+    assert list(tmp_path.iterdir()) == []  # the scratch directory of the trial, removed
+
+
 def test_a_com_shift_moves_every_flown_robot_and_the_table_keeps_the_drawn_offsets(
         monkeypatch):
     shifted = Campaign(trials=4, seed=3, com_shift_x_m=-0.02)
