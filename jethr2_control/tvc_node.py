@@ -135,9 +135,13 @@ class TvcControllerNode(LeanNode):
         commands of the newest only: a node that fell behind answers the sample the plant
         or the robot is at now, instead of working through stale ones, each a publish late
         (bench/README)."""
+        self._step_all(with_queued(msg, self._imu_sub))
+
+    def _step_all(self, samples):
+        """on_imu's work on samples, in arrival order: taken as one batch, so that none
+        taken later steps before them."""
         self.imu_gaps.arrived(self._wall.now().nanoseconds)
         self._take(self._range_sub)
-        samples = with_queued(msg, self._imu_sub)
         for sample in samples[:-1]:
             self._step(sample, publish=False)
         self._step(samples[-1])
@@ -189,8 +193,10 @@ class TvcControllerNode(LeanNode):
     def on_watchdog(self):
         # rclpy runs a due timer before a ready subscription: after this process was kept
         # off the CPU, a sample may wait behind this tick. It is the silence of the IMU that
-        # counts, not this node's.
-        self._take(self._imu_sub)
+        # counts, not this node's. Taken here, they are stepped as one batch: each passed
+        # to on_imu, which takes what queued since, the later would step before the rest.
+        if samples := [msg for msg, _ in take_pending(self._imu_sub)]:
+            self._step_all(samples)
         self.take_sensors()  # it ticks only while no IMU sample comes
         commands = self.controller.check_watchdog(self._now_ns())
         if commands is not None:

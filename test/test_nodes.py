@@ -14,6 +14,7 @@ from std_msgs.msg import Bool
 from std_srvs.srv import SetBool, Trigger
 
 import hostile
+from jethr2_control import tvc_node
 from jethr2_control.takeoff import Phase
 from jethr2_control.tvc_node import TvcControllerNode
 from jethr2_msgs_py import contract, qos, ros_node
@@ -156,6 +157,37 @@ def test_a_controller_behind_its_imu_queue_steps_every_sample_and_answers_the_ne
     node.on_imu(imu_to_msg(ImuSample(now + 16_000_000, (0.0, 0.0, 0.0, 1.0), (0.0, 0.0, 0.0),
                                      (0.0, 0.0, 9.81))))
     assert [commands.stamp_ns for commands in published][1:] == [now + 16_000_000]
+
+
+def test_the_watchdog_steps_the_samples_it_finds_queued_in_order_with_those_behind_them(
+        ros_context, spinner, monkeypatch):
+    """The watchdog's tick takes the IMU samples that waited behind it (the process was
+    off the CPU), and a third arrives while it steps them: all three are stepped in their
+    order, none refused as older than the last."""
+    node = spinner.add(TvcControllerNode(context=ros_context))
+    now = node.get_clock().now().nanoseconds
+    msgs = [imu_to_msg(ImuSample(now + k * 4_000_000, (0.0, 0.0, 0.0, 1.0), (0.0, 0.0, 0.0),
+                                 (0.0, 0.0, 9.81))) for k in range(3)]
+    queue, arriving = msgs[:2], msgs[2:]  # the IMU subscription's queue, and what comes
+
+    def take_pending(subscription):
+        if subscription is not node._imu_sub:
+            return []
+        taken = [(msg, {}) for msg in queue]
+        queue[:] = arriving
+        arriving.clear()
+        return taken
+    monkeypatch.setattr(ros_node, 'take_pending', take_pending)
+    monkeypatch.setattr(tvc_node, 'take_pending', take_pending)
+    published = []
+    monkeypatch.setattr(node, 'publish', published.append)
+    node.on_watchdog()
+    for msg in queue:  # the executor hands out what came meanwhile
+        node.on_imu(msg)
+    counters = node.controller.status.counters
+    assert counters['imu_out_of_order'] == 0
+    assert counters['imu_samples'] == 3
+    assert [commands.stamp_ns for commands in published] == [now + 4_000_000, now + 8_000_000]
 
 
 def test_controller_flies_the_plant_in_process(ros_context, spinner, tester):
