@@ -57,6 +57,10 @@ STOP_TIMEOUT_S = 10.0
 # that stand still for longer than that are final; two reports 0.5 s apart were not (a CI
 # bag kept 225 of some 370 range readings, this way or by a publisher's late match).
 RECORDER_SETTLE_S = 3.5
+# how long a recorder that fell behind on a loaded machine may take to catch up, the settle
+# included (10 s ran out in a CI of 2026-12-21, four processes on two cores beside two busy
+# loops)
+CATCH_UP_TIMEOUT_S = 60.0
 
 
 class TrialError(RuntimeError):
@@ -341,8 +345,8 @@ def run_trial(condition='pitch_yaw', duration_s=3.0, out_dir=None, seed=0, pacin
             # fan_bridge reports fan_states on its own output timer, plant or not
             processes.stop('hil_plant')
             processes.stop('fan_bridge')
-            client.wait_for(client.recorder_caught_up(), 60.0, 'the recorder to catch up',
-                            processes)
+            client.wait_for(client.recorder_caught_up(), CATCH_UP_TIMEOUT_S,
+                            'the recorder to catch up', processes)
         else:
             end_ns = client.sim_time_ns + int(flight_s * 1e9)
             client.call(client.pause, SetBool.Request(data=False), processes)
@@ -351,8 +355,8 @@ def run_trial(condition='pitch_yaw', duration_s=3.0, out_dir=None, seed=0, pacin
                             f'{duration_s} s of sim time', processes)
             real_time_factor = duration_s / (time.monotonic() - flight_start)
             client.call(client.pause, SetBool.Request(data=True), processes)
-            client.wait_for(client.recorder_caught_up(), 10.0, 'the recorder to catch up',
-                            processes)
+            client.wait_for(client.recorder_caught_up(), CATCH_UP_TIMEOUT_S,
+                            'the recorder to catch up', processes)
     finally:
         processes.stop('trial_recorder')
         processes.stop_all()
