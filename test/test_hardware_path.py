@@ -21,7 +21,8 @@ What this test did with the defaults, beside two busy loops:
 - hardware_stack: it passed 83 runs of 84 on 2026-12-18, 12 of them interleaved with the
   12 above (the first 24 with the 2 s fan timeout, the rest as here); the one failure was
   an IMU gap of 13.9 ms.
-- hardware_stack on 2026-12-20: 1 takeoff of 7-16 ended on a gap of 13.4-16.7 ms.
+- hardware_stack on 2026-12-20: 1 takeoff of 7-16 ended on a gap of 13.4-16.7 ms; on
+  2026-12-21, after the processes case, up to four in a row did (12.8-19.4 ms).
 The watchdog then rightly ends the flight in its failsafe; it has tests of its own. So a
 takeoff that ends in the watchdog's failsafe is flown again (FLIGHT_ATTEMPTS), and the test
 asserts that no other failsafe came between arming and the e-stop."""
@@ -55,8 +56,10 @@ DEVICE_PRIORITY = 30  # the emulated INS550, TFmini-S and ODrive: devices keep t
 # A host too loaded to run the stack within the controller's 12 ms IMU watchdog ends the
 # takeoff in its failsafe, as it should: that attempt is flown again. Beside two busy loops
 # hardware_stack's process missed the watchdog in 1 takeoff of 7-16 on 2026-12-20 (1 of 84 on
-# 2026-12-18); any other failsafe, or the watchdog's in every attempt, fails the test.
-FLIGHT_ATTEMPTS = 3
+# 2026-12-18); on 2026-12-21 in up to four in a row after the processes case (README), when
+# 3 attempts failed 2 runs of 13. Any other failsafe, or the watchdog's in every attempt,
+# fails the test.
+FLIGHT_ATTEMPTS = 8
 
 
 # each node's own executable, as its module: the nodes hardware_stack composes
