@@ -35,4 +35,3 @@ def test_the_climb_window_ends_at_its_last_sample_and_not_after(spike, counted):
     assert metrics['liftoff_time_s'] == pytest.approx(CLOCK_S[LIFTOFF])
     assert metrics['yaw_abs_max_within_2s_deg'] == pytest.approx(20.0 if counted else 0.0)
     assert metrics['yaw_max_deg'] == pytest.approx(20.0)  # the whole flight sees it either way
-

@@ -16,4 +16,3 @@ def test_counts_that_move_again_start_their_stillness_over():
     repaired = still + [(3.0, {'range': 372}), (3.5, {'range': 372})]
     assert unchanged_for_s(still) == 2.5
     assert unchanged_for_s(repaired) == 0.5
-
