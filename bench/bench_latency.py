@@ -39,8 +39,10 @@ from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from sensor_msgs.msg import Imu, JointState  # noqa: E402
 from std_srvs.srv import SetBool, Trigger  # noqa: E402
 
+from jethr2_control.controller import PARAMETERS as CONTROLLER_PARAMETERS  # noqa: E402
 from jethr2_msgs_py import contract, qos  # noqa: E402
 from jethr2_msgs_py.convert import ns_from_time  # noqa: E402
+from jethr2_msgs_py.params import defaults  # noqa: E402
 from jethr2_msgs_py.scheduling import priority_argument, set_realtime_priority  # noqa: E402
 from jethr2_sim.emulators.ins550 import Ins550Emulator, InsState  # noqa: E402
 from jethr2_sim.emulators.maestro import MaestroEmulator  # noqa: E402
@@ -61,6 +63,9 @@ LOCKSTEP_TRIAL_S = 3.0
 # flight at the first long gap: with it, a loaded minute measures no flip at all. The gaps
 # are reported; the watchdog is the test's 100 periods (test/test_hardware_path.py).
 HARDWARE_CONTROLLER = {'mission': 'paper', 'imu_timeout_periods': 100.0}
+_CONTROLLER_DEFAULTS = defaults(CONTROLLER_PARAMETERS)
+DEFAULT_WATCHDOG_MS = (_CONTROLLER_DEFAULTS['imu_timeout_periods']
+                       * _CONTROLLER_DEFAULTS['imu_period_s'] * 1e3)
 
 
 PROFILE_DIR = None  # --profile: py-spy samples every node process over the window, here
@@ -245,8 +250,7 @@ def sim_realtime(seconds):
     latency = [(command_at[s] - imu_at[s]) * 1e-6 for s in imu_at if s in command_at]
     print(f'sim realtime path, {seconds:.0f} s hovering (the controller at the end: {phase}):')
     print('  ' + summary('IMU->command at the probe', latency))
-    print(f'  largest IMU gap at the controller: {max(gaps, default=math.nan):.1f} ms; '
-          f'IMU samples answered {len(latency)} of {len(imu_at)}')
+    print(f'  {gap_summary(gaps)}; IMU samples answered {len(latency)} of {len(imu_at)}')
     print_shares(shares)
 
 
@@ -358,8 +362,17 @@ def hardware_path(seconds):
           f'tvc_controller with {HARDWARE_CONTROLLER} (the controller at the end: {phase}):')
     print('  ' + summary('wire to wire, INS550 frame -> Maestro command', latency)
           + f'; {len(latency)} of ~{flips} roll flips answered')
-    print(f'  largest IMU gap at the controller: {max(gaps, default=math.nan):.1f} ms')
+    print(f'  {gap_summary(gaps)}')
     print_shares(shares)
+
+
+def gap_summary(gaps):
+    """The controller's largest IMU gap, and in how many of its reports (about 1 s each) the
+    default watchdog would have ended a flight."""
+    beyond = sum(gap > DEFAULT_WATCHDOG_MS for gap in gaps)
+    return (f'largest IMU gap at the controller: {max(gaps, default=math.nan):.1f} ms; '
+            f'{beyond} of {len(gaps)} reports with a gap beyond the default watchdog '
+            f'({DEFAULT_WATCHDOG_MS:.0f} ms)')
 
 
 def lockstep():
