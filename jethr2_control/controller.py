@@ -62,6 +62,14 @@ CONDITIONS = {
 # hover: climb to a height, hold it, descend, touch down, disarm (height and roll held);
 # paper: the paper's open-loop thrust profile until land
 MISSIONS = ('hover', 'paper')
+# The arm refusals that waiting cures, each the start of its message: a sensor stream not
+# there yet (a device still opening, a plant not yet stepping). Any other refusal stands
+# until somebody acts (stands the robot up, releases the e-stop).
+NO_IMU_YET = 'no IMU sample received yet'
+IMU_STALE = 'IMU stream is stale'
+NO_JOINT_STATES = 'no fresh joint_states'
+NO_RANGE_YET = 'no altimeter/range reading yet'
+ARM_REFUSALS_WAITING_CURES = (NO_IMU_YET, IMU_STALE, NO_JOINT_STATES, NO_RANGE_YET)
 TRIM_LIFT_MARGIN = 1.05  # the pitch trim may cost lift only down to 105 % of the weight
 COM_SAMPLES_END_NS = 50_000_000  # the standing CoM samples end this long before takeoff
 TOUCHDOWN_LEAD_M = 0.02  # the setpoint this far below the estimate: the ground holds us up
@@ -738,15 +746,15 @@ class TvcController:
 
     def _arming_problem(self, now_ns: int) -> Optional[str]:
         if self.last_sample is None:
-            return 'no IMU sample received yet'
+            return NO_IMU_YET
         if self._imu_silence_ns(now_ns) is not None:
-            return 'IMU stream is stale'
+            return IMU_STALE
         limit_ns = self.config['joint_states_timeout_s'] * 1e9
         if limit_ns > 0 and (self.last_joint_states_ns is None
                              or now_ns - self.last_joint_states_ns > limit_ns):
-            return 'no fresh joint_states: are the joints (or the plant) running?'
+            return f'{NO_JOINT_STATES}: are the joints (or the plant) running?'
         if self._hovering_mission() and not self.height.initialised:
-            return 'no altimeter/range reading yet: the hover mission needs the rangefinder'
+            return f'{NO_RANGE_YET}: the hover mission needs the rangefinder'
         roll, pitch, _ = euler_from_quaternion(self.last_sample.orientation)
         limit = math.radians(self.config['attitude_limit_deg'])
         if abs(roll) > limit or abs(pitch) > limit:

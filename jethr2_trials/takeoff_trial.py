@@ -30,7 +30,12 @@ from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import SetBool, Trigger
 
-from jethr2_control.controller import CONDITIONS, MISSIONS, PARAMETERS
+from jethr2_control.controller import (
+    ARM_REFUSALS_WAITING_CURES,
+    CONDITIONS,
+    MISSIONS,
+    PARAMETERS,
+)
 from jethr2_msgs_py import contract, qos
 from jethr2_msgs_py.convert import ns_from_time
 from jethr2_msgs_py.params import SCHEDULING_PARAMETERS
@@ -266,11 +271,15 @@ def start_hil_stack(processes, client, out, plant_args, controller_args, stack_p
         **{**scheduling, **controller_args}))
 
 
-def call_until_success(client, service, request, processes, what, error=TrialError):
-    """A device that is still opening (the slcan adapter: about 2 s) refuses at first."""
+def call_until_success(client, service, request, processes, what, error=TrialError,
+                       waiting_cures=None):
+    """A device that is still opening (the slcan adapter: about 2 s) refuses at first, so
+    the request is asked again for up to STARTUP_TIMEOUT_S; with waiting_cures (the
+    starts of the messages that waiting can cure), any other refusal ends it at once."""
     deadline = time.monotonic() + STARTUP_TIMEOUT_S
     while not (answer := client.call(service, request, processes)).success:
-        if time.monotonic() > deadline:
+        final = waiting_cures is not None and not answer.message.startswith(waiting_cures)
+        if final or time.monotonic() > deadline:
             raise error(f'{what} refused: {answer.message}')
         client.executor.spin_once(timeout_sec=0.2)
 
@@ -329,7 +338,8 @@ def run_trial(condition='pitch_yaw', duration_s=3.0, out_dir=None, seed=0, pacin
         else:
             client.wait_for(lambda: client.sim_time_ns is not None, STARTUP_TIMEOUT_S,
                             '/clock', processes)
-        call_until_success(client, client.arm, on, processes, 'arm', TrialRefused)
+        call_until_success(client, client.arm, on, processes, 'arm', TrialRefused,
+                           ARM_REFUSALS_WAITING_CURES)
         if hil:  # the controller commands zero thrust once armed: what the bridge arms on
             call_until_success(client, client.fan_bridge_arm, on, processes, 'fan_bridge arm')
         answer = client.call(client.takeoff, Trigger.Request(), processes)

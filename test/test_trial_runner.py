@@ -1,5 +1,11 @@
-"""takeoff_trial's judgement of the recorder's reports, without processes."""
-from jethr2_trials.takeoff_trial import unchanged_for_s
+"""takeoff_trial's judgement of the recorder's reports and of refused requests, without
+processes."""
+from types import SimpleNamespace
+
+import pytest
+
+from jethr2_control.controller import ARM_REFUSALS_WAITING_CURES, IMU_STALE
+from jethr2_trials.takeoff_trial import TrialRefused, call_until_success, unchanged_for_s
 
 
 def test_counts_are_unchanged_from_the_first_of_the_equal_reports_that_end_them():
@@ -16,3 +22,41 @@ def test_counts_that_move_again_start_their_stillness_over():
     repaired = still + [(3.0, {'range': 372}), (3.5, {'range': 372})]
     assert unchanged_for_s(still) == 2.5
     assert unchanged_for_s(repaired) == 0.5
+
+
+class Answers:
+    """A client whose service answers the messages given, one a call (None: success)."""
+
+    def __init__(self, *messages):
+        self.messages = list(messages)
+        self.calls = 0
+        self.executor = SimpleNamespace(spin_once=lambda timeout_sec: None)
+
+    def call(self, service, request, processes):
+        self.calls += 1
+        message = self.messages.pop(0)
+        return SimpleNamespace(success=message is None, message=message or 'armed')
+
+
+def test_an_arm_refused_for_a_stream_not_there_yet_is_asked_again():
+    client = Answers('no IMU sample received yet', IMU_STALE,
+                     'no fresh joint_states: are the joints (or the plant) running?', None)
+    call_until_success(client, 'arm', None, None, 'arm', TrialRefused, ARM_REFUSALS_WAITING_CURES)
+    assert client.calls == 4
+
+
+def test_an_arm_refused_for_the_robot_itself_ends_at_once():
+    """A tilted robot stays tilted while the runner asks: the trial says so at once (it
+    asked for 60 s before)."""
+    client = Answers('not standing upright: roll 10.4 deg, pitch 0.3 deg', None)
+    with pytest.raises(TrialRefused, match='^arm refused: not standing upright'):
+        call_until_success(client, 'arm', None, None, 'arm', TrialRefused,
+                           ARM_REFUSALS_WAITING_CURES)
+    assert client.calls == 1
+
+
+def test_without_the_cures_every_refusal_is_asked_again():
+    """ODrive enable and the fan bridge's arm: a device still opening refuses at first."""
+    client = Answers('axis 3 not in closed loop', None)
+    call_until_success(client, 'enable', None, None, 'ODrive enable')
+    assert client.calls == 2
