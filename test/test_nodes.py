@@ -441,10 +441,10 @@ def test_plant_survives_hostile_commands(plant, tester, spinner):
         fans.publish(msg)
     spinner.until(lambda: plant.pacer.counters['commands_stamped_ahead'] == steps + 1, what='the stamp')
     assert plant.physics.fan_commands[contract.WAIST_FRONT_FAN] == 1.0
-    assert spinner.call(pause, SetBool.Request(data=True)).success
+    spinner.ask_until_success(pause, SetBool.Request(data=True), what='the plant to pause')
     time_ns = plant.physics.time_ns
-    spinner.until(lambda: spinner.call(pause, SetBool.Request(data=False)).success
-                  and plant.physics.time_ns > time_ns, what='the plant stepping on')
+    spinner.ask_until_success(pause, SetBool.Request(data=False), what='the plant to go on')
+    spinner.until(lambda: plant.physics.time_ns > time_ns, what='the plant stepping on')
 
 
 def test_recorder_keeps_every_message_a_hostile_publisher_sends(ros_context, spinner, tester,
