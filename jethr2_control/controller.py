@@ -318,6 +318,11 @@ class Balance:
                 f'move mass until the CoM is {abs(self.move_m) * 1e3:.0f} mm further {way}')
 
 
+def imu_timeout_s(config: dict) -> float:
+    """The IMU silence beyond which the watchdog fails safe [s]."""
+    return config['imu_timeout_periods'] * config['imu_period_s']
+
+
 class TvcController:
     def __init__(self, config: dict, postures: dict[str, Posture], model: RobotModel):
         self.config = {**defaults(PARAMETERS), **config}
@@ -735,7 +740,7 @@ class TvcController:
         if self.last_imu_receive_ns is None:
             return None
         silence_ns = now_ns - self.last_imu_receive_ns
-        timeout_ns = self.config['imu_timeout_periods'] * self.config['imu_period_s'] * 1e9
+        timeout_ns = imu_timeout_s(self.config) * 1e9
         return silence_ns if silence_ns > timeout_ns else None
 
     def _ramp_down_failsafe(self, dt: float) -> None:
