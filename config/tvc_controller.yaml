@@ -58,6 +58,7 @@ tvc_controller:
     pitch_setpoint_deg: 0.0
     max_common_foot_pitch_deg: 40.0
     max_differential_foot_pitch_deg: 15.0
+    paper_max_differential_foot_pitch_deg: 20.0
     takeoff_delay_s: 0.5
     takeoff_thrust_n: 48.0
     thrust_ramp_time_s: 0.5

@@ -70,7 +70,7 @@ IMU_STALE = 'IMU stream is stale'
 NO_JOINT_STATES = 'no fresh joint_states'
 NO_RANGE_YET = 'no altimeter/range reading yet'
 ARM_REFUSALS_WAITING_CURES = (NO_IMU_YET, IMU_STALE, NO_JOINT_STATES, NO_RANGE_YET)
-TRIM_LIFT_MARGIN = 1.05  # the pitch trim may cost lift only down to 105 % of the weight
+TRIM_LIFT_MARGIN = 1.05  # hover: the pitch trim may cost lift only down to 105 % of the weight
 COM_SAMPLES_END_NS = 50_000_000  # the standing CoM samples end this long before takeoff
 TOUCHDOWN_LEAD_M = 0.02  # the setpoint this far below the estimate: the ground holds us up
 APPROACH_RATE_PER_S = 2.0  # climb rate per metre still to climb near the hover height
@@ -144,8 +144,9 @@ PARAMETERS = (
               0.0, 500.0),
     ParamSpec('pitch_dt_fade_s', 0.5, 'paper mission: after liftoff the feed-forward and PD '
               'of the waist fans fade out over this time, and the feet take the trim over: at '
-              'the paper\'s 48 N a fan the front fan has 2 N of room, so every newton of waist '
-              'trim beyond it costs two of lift, while the feet pitch it for a few tenths [s]',
+              'the paper\'s 48 N a fan the front fan has 2 N of room, and the waist trim stays '
+              'within it: beyond, every newton would cost two of lift, while the feet pitch it '
+              'for a few tenths [s]',
               0.0, 10.0),
     ParamSpec('max_pitch_trim_n', 20.0, 'limit of the waist-fan thrust difference (front - '
               'rear) / 2 [N]; the fans\' headroom and the lift margin limit it further', 0.0, 25.0),
@@ -200,7 +201,14 @@ PARAMETERS = (
     ParamSpec('max_common_foot_pitch_deg', 40.0, 'limit of the common foot pitch [deg]',
               0.0, 90.0),
     ParamSpec('max_differential_foot_pitch_deg', 15.0,
-              'limit of the left-right foot pitch difference / 2 [deg]', 0.0, 45.0),
+              'hover mission: limit of the left-right foot pitch difference / 2 [deg]', 0.0,
+              45.0),
+    ParamSpec('paper_max_differential_foot_pitch_deg', 20.0,
+              'paper mission: limit of the left-right foot pitch difference / 2 [deg]. Its '
+              'feet carry the whole pitch trim from pitch_dt_fade_s on, and the yaw difference '
+              'rides on 20 deg and more of common pitch. 20 instead of 15 flew one more robot '
+              'in 100 in each of the paper campaigns of seeds 3, 5 and 7; in the hover '
+              'mission it cost two in 100 of seed 5 (README, "Campaigns")', 0.0, 45.0),
     ParamSpec('takeoff_delay_s', 0.5, 'after the takeoff command the robot stands still this '
               'long before the fans start, and what it calibrates standing (the height '
               'reference, the IMU\'s horizontal bias, the CoM from the ankles) averages over '
@@ -339,7 +347,9 @@ class TvcController:
             (cfg['pitch_kp'], cfg['pitch_ki'], cfg['pitch_kd']),
             (cfg['yaw_kp'], cfg['yaw_ki'], cfg['yaw_kd']),
             rad(cfg['integral_limit_deg']), rad(cfg['max_common_foot_pitch_deg']),
-            rad(cfg['max_differential_foot_pitch_deg']), foot_range, cfg['rate_filter_hz'])
+            rad(cfg['max_differential_foot_pitch_deg' if self._hovering_mission()
+                    else 'paper_max_differential_foot_pitch_deg']),
+            foot_range, cfg['rate_filter_hz'])
         self.roll_law = RollLaw((cfg['roll_kp'], cfg['roll_ki'], cfg['roll_kd']),
                                 cfg['max_roll_differential_n'], cfg['max_roll_differential_n'],
                                 cfg['rate_filter_hz'],
@@ -673,16 +683,20 @@ class TvcController:
             trim *= waist_share
         # Free up to what the front fan and the foot fans have left (what the waist pair
         # cannot carry goes to the feet, _fan_thrusts); beyond, each newton of trim costs two
-        # of lift, allowed only while the fans still make 5 % more than the weight (weak
-        # fans at the takeoff thrust would otherwise never leave the ground). The weight is
-        # the model's over the lift learnt in the air: on the model's, a robot 5 % heavier
-        # spent its whole margin on the trim and could not climb.
+        # of lift. The hover mission allows that in the air while the fans still make 5 %
+        # more than the weight (weak fans at the takeoff thrust would otherwise never leave
+        # the ground). The weight is the model's over the lift learnt in the air: on the
+        # model's, a robot 5 % heavier spent its whole margin on the trim and could not climb.
+        # The paper mission never does, as the paper argues for thrust vectoring: its feet
+        # take the trim over (pitch_dt_fade_s), and lift spent on the waist pair kept robots
+        # in the first centimetres, where the feet may hardly pitch, while the pair's
+        # unequal reaction torques spun them (README, "Campaigns").
         room = self.config['max_fan_thrust_n'] - self.thrust_n
         free = 2 * room - abs(self.status.roll_differential_n)
         spare = (len(contract.FAN_NAMES) * self.thrust_n
                  - TRIM_LIFT_MARGIN * (self._flying_mass_kg() * GRAVITY))
-        if not self.status.airborne:
-            spare = 0.0  # a robot heavier than its model must still leave the ground
+        if not (self.status.airborne and self._hovering_mission()):
+            spare = 0.0
         limit = min(self.config['max_pitch_trim_n'], max(0.0, free + max(0.0, spare) / 2))
         self._trim_limit_n = limit
         self._trim_saturated = abs(trim) > limit

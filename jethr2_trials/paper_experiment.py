@@ -52,10 +52,13 @@ COLUMNS = ('condition', 'repetition', 'seed', 'liftoff_time_s', 'height_at_lifto
            *(key for _, key, _ in PAPER_NUMBERS[:3]), 'reproduces_paper')
 
 
-# The paper's controller: open-loop thrust, PD on pitch and yaw, nothing on roll.
+# The paper's controller: open-loop thrust, PD on pitch and yaw, nothing on roll. The yaw
+# difference keeps the 15 deg limit that the README's figures of this experiment were taken
+# with: the wider paper-mission default is for feet that carry the waist fans' trim, and
+# these carry none (README, "Campaigns").
 PAPER_CONTROLLER = {'enable_roll_control': False, 'pitch_ki': 0.0, 'yaw_ki': 0.0,
                     'pitch_dt_kp': 0.0, 'pitch_dt_kd': 0.0, 'pitch_feedforward': False,
-                    'takeoff_delay_s': 0.0}
+                    'takeoff_delay_s': 0.0, 'paper_max_differential_foot_pitch_deg': 15.0}
 
 
 def trial_dir(out, condition, repetition):

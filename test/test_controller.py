@@ -689,6 +689,38 @@ def test_the_paper_mission_hands_the_pitch_trim_from_the_waist_to_the_feet(make)
     assert off.status.pitch_trim_n == 0.0 and off.status.foot.common == 0.0
 
 
+def test_the_paper_mission_s_waist_trim_never_costs_lift(make):
+    """Beyond the front fan's room each newton of waist trim costs two of lift. The paper
+    mission leaves that trim to the feet: the lift it cost kept robots in the first
+    centimetres, where the feet may hardly pitch, and the waist pair's unequal reaction
+    torques spun them (README, "Campaigns"). The hover mission spends it down to 105 % of
+    the weight."""
+    controller = armed(make(pitch_dt_kp=300.0, pitch_dt_kd=0.0, pitch_dt_fade_s=10.0))
+    k = airborne(controller, pitch=0.1)
+    controller.update(sample(k, pitch=0.1, accel_z=GRAVITY + 3.0), k * PERIOD_NS)
+    room = controller.config['max_fan_thrust_n'] - controller.thrust_n
+    assert controller.thrust_n == 48.0 and controller.status.roll_differential_n == 0.0
+    # the fans make 192 N against 1.05 x 17 kg x g = 175 N: 8.5 N more would be spare
+    assert 4 * controller.thrust_n > 1.05 * controller.model.total_mass * GRAVITY + 16.0
+    assert controller.status.pitch_trim_n == pytest.approx(2 * room)
+    fans = controller._commands.fan_thrusts_n
+    assert fans[contract.WAIST_FRONT_FAN] - fans[contract.WAIST_REAR_FAN] == pytest.approx(8.0)
+    assert sum(fans.values()) == pytest.approx(4 * 48.0)  # the feet took the waist's 4 N over
+
+
+def test_the_yaw_difference_s_limit_is_the_mission_s(make):
+    """The paper mission's feet carry the pitch trim, and its yaw difference rides on that
+    common pitch: it may reach further (README, "Campaigns")."""
+    paper = armed(make(paper_max_differential_foot_pitch_deg=20.0, yaw_kp=20.0, yaw_kd=0.0,
+                       yaw_ki=0.0))
+    k = airborne(paper, yaw=0.0)
+    paper.update(sample(k, yaw=-0.5, accel_z=GRAVITY + 3.0), k * PERIOD_NS)
+    assert paper.status.foot.differential == pytest.approx(-math.radians(20.0))
+    hover = make(mission='hover', max_differential_foot_pitch_deg=15.0,
+                 paper_max_differential_foot_pitch_deg=20.0)
+    assert hover.law.max_differential == pytest.approx(math.radians(15.0))
+
+
 def test_takeoff_stands_still_for_its_delay_first(make):
     """The standing calibrations (height reference, IMU bias, CoM) average over the delay,
     counted in IMU stamps; disarming cancels it."""
