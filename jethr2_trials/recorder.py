@@ -66,11 +66,17 @@ class TrialRecorderNode(LeanNode):
     def __init__(self, **node_options):
         super().__init__('trial_recorder', **node_options)
         values = declare_parameters(self, PARAMETERS)
-        if not values['output']:
-            raise ValueError('parameter output (the bag directory) is required')
         self.path = Path(values['output'])
-        if self.path.exists():
-            raise ValueError(f'{self.path} exists already; the recorder never overwrites a bag')
+        problem = None
+        if not values['output']:
+            problem = 'parameter output (the bag directory) is required'
+        elif self.path.exists():
+            problem = f'{self.path} exists already; the recorder never overwrites a bag'
+        if problem:
+            # no half-built node stays on the graph (it has no bag to close): its endpoints
+            # would outlive a test's context, where Fast DDS may still deliver to them
+            super().destroy_node()
+            raise ValueError(problem)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.writer = SegmentedBagWriter(self.path, values['storage'])
         self.wanted = {}

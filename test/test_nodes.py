@@ -1,5 +1,6 @@
 """The nodes in process, each test on a Context of its own: command validation in the
 plant, services, e-stop and parameters of the controller, and the recorder's refusals."""
+import gc
 import math
 import signal
 
@@ -319,6 +320,9 @@ def test_recorder_never_overwrites(ros_context, tmp_path):
             output=str(tmp_path / 'bag')))
     with pytest.raises(ValueError, match='required'):
         TrialRecorderNode(context=ros_context)
+    # and leaves no node behind: a destroyed one holds no publisher
+    assert not [node for node in gc.get_objects()
+                if isinstance(node, TrialRecorderNode) and list(node.publishers)]
 
 
 def test_the_first_stop_signal_waits_for_the_running_callback_the_second_does_not():
