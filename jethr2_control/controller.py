@@ -693,10 +693,10 @@ class TvcController:
         # unequal reaction torques spun them (README, "Campaigns").
         room = self.config['max_fan_thrust_n'] - self.thrust_n
         free = 2 * room - abs(self.status.roll_differential_n)
-        spare = (len(contract.FAN_NAMES) * self.thrust_n
-                 - TRIM_LIFT_MARGIN * (self._flying_mass_kg() * GRAVITY))
-        if not (self.status.airborne and self._hovering_mission()):
-            spare = 0.0
+        spare = 0.0
+        if self.status.airborne and self._hovering_mission():
+            spare = (len(contract.FAN_NAMES) * self.thrust_n
+                     - TRIM_LIFT_MARGIN * (self._flying_mass_kg() * GRAVITY))
         limit = min(self.config['max_pitch_trim_n'], max(0.0, free + max(0.0, spare) / 2))
         self._trim_limit_n = limit
         self._trim_saturated = abs(trim) > limit
