@@ -66,6 +66,17 @@ def rotate(q: Quaternion, v: Sequence[float]) -> tuple[float, float, float]:
     )
 
 
+def rotate_back(q: Quaternion, v: Sequence[float]) -> tuple[float, float, float]:
+    """rotation_matrix(q).T @ v in plain floats: a parent-frame vector in the body frame."""
+    x, y, z, w = q
+    vx, vy, vz = v
+    return (
+        (1 - 2 * (y * y + z * z)) * vx + 2 * (x * y + z * w) * vy + 2 * (x * z - y * w) * vz,
+        2 * (x * y - z * w) * vx + (1 - 2 * (x * x + z * z)) * vy + 2 * (y * z + x * w) * vz,
+        2 * (x * z + y * w) * vx + 2 * (y * z - x * w) * vy + (1 - 2 * (x * x + y * y)) * vz,
+    )
+
+
 def wrap_angle(angle: float) -> float:
     """Angle in (-pi, pi]."""
     return math.atan2(math.sin(angle), math.cos(angle))

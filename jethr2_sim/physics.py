@@ -29,7 +29,13 @@ import pybullet
 from jethr2_msgs_py import contract
 from jethr2_msgs_py.params import ParamSpec, defaults
 from jethr2_msgs_py.robot_model import RobotModel
-from jethr2_msgs_py.rotations import quaternion_from_euler, quaternion_multiply, rotate, rotation_matrix
+from jethr2_msgs_py.rotations import (
+    quaternion_from_euler,
+    quaternion_multiply,
+    rotate,
+    rotate_back,
+    rotation_matrix,
+)
 from jethr2_msgs_py.samples import BodyState, ImuSample, rep117_range
 
 GRAVITY = 9.81
@@ -258,6 +264,7 @@ class JetHR2Physics:
         # foot target minus drive target [rad]: the ankle error and play, which lie between
         # the drive's encoder and the foot
         self._foot_offset: dict[str, float] = {}
+        self._motor_target: dict[str, float] = {}  # what each joint's motor was last set to [rad]
         self.joint_targets.update(posture_joint_positions)
         self._drive_joints(posture_joint_positions)
         self.fan_commands = {name: 0.0 for name in contract.FAN_NAMES}
@@ -267,7 +274,7 @@ class JetHR2Physics:
         self.accel_bias = self.rng.normal(0, cfg.accel_bias_m_s2, 3)
         self._imu_queue: list[ImuSample] = []
         self._latency_samples = round(cfg.imu_latency_s * cfg.imu_rate_hz)
-        self._prev_imu_velocity = np.zeros(3)
+        self._prev_imu_velocity: Sequence[float] = (0.0, 0.0, 0.0)
         for _ in range(round(cfg.settle_time_s / self.dt)):
             self._physics_step()
         self.time_ns = 0  # simulation time starts once the robot stands settled
@@ -326,6 +333,9 @@ class JetHR2Physics:
                 target = max(target - half_play, min(target + half_play, held))
                 self._ankle_output[name] = target
             self._foot_offset[name] = target - commanded
+            if self._motor_target.get(name) == target:
+                continue  # the posture's joints: most of them hold one target for a flight
+            self._motor_target[name] = target
             self._p.setJointMotorControl2(
                 self.robot, self.joint_index[name], pybullet.POSITION_CONTROL,
                 targetPosition=target, force=joint.effort, maxVelocity=joint.velocity,
@@ -350,34 +360,35 @@ class JetHR2Physics:
         self._apply_due_targets()
         thrusts = self.fans.step(self.fan_commands, self.dt)
         links = p.getLinkStates(self.robot, self._fan_link_indices, computeForwardKinematics=True)
+        # Torques are free vectors: the rotors' reactions, summed in the order PyBullet would
+        # add them up, act on the whole body from the base.
+        tx = ty = tz = 0.0
         for (name, thrust), link, index in zip(thrusts.items(), links, self._fan_link_indices):
             pos, orn = link[4:6]
             ax, ay, az = rotate(orn, self._thrust_axis[name])
             p.applyExternalForce(self.robot, index, (ax * thrust, ay * thrust, az * thrust), pos,
                                  pybullet.WORLD_FRAME)
             reaction = -cfg.fan_spin_direction[name] * cfg.fan_reaction_torque_m * thrust
-            # Torques are free vectors: applied to the base they act on the whole body.
-            p.applyExternalTorque(self.robot, -1, (ax * reaction, ay * reaction, az * reaction),
-                                  pybullet.WORLD_FRAME)
+            tx, ty, tz = tx + ax * reaction, ty + ay * reaction, tz + az * reaction
+        p.applyExternalTorque(self.robot, -1, (tx, ty, tz), pybullet.WORLD_FRAME)
         p.stepSimulation()
         self.time_ns += round(self.dt * 1e9)
 
     # -- outputs -------------------------------------------------------------------
-    def _imu_link_velocity(self) -> tuple[np.ndarray, np.ndarray, Any]:
+    def _imu_link_velocity(self) -> tuple[Sequence[float], Sequence[float], Any]:
         state = self._p.getLinkState(self.robot, self.link_index[contract.IMU_FRAME],
                                      computeLinkVelocity=True, computeForwardKinematics=True)
-        return np.array(state[6]), np.array(state[7]), state[5]
+        return state[6], state[7], state[5]
 
     def _measure_imu(self) -> ImuSample:
         cfg = self.config
         velocity, angular, orientation = self._imu_link_velocity()
         period = self.substeps * self.dt
         # Mean acceleration over the IMU period, as an IMU's internal averaging gives.
-        acceleration = (velocity - self._prev_imu_velocity) / period
+        ax, ay, az = ((v - before) / period for v, before in zip(velocity, self._prev_imu_velocity))
         self._prev_imu_velocity = velocity
-        to_body = rotation_matrix(orientation).T
-        specific_force = to_body @ (acceleration + np.array([0.0, 0.0, GRAVITY]))
-        gyro = to_body @ angular
+        specific_force = np.array(rotate_back(orientation, (ax, ay, az + GRAVITY)))
+        gyro = np.array(rotate_back(orientation, angular))
         noise = self.rng.normal(0.0, 1.0, 9)
         tilt = quaternion_from_euler(*(noise[6:9] * cfg.orientation_noise_rad))
         gyro_var = cfg.gyro_noise_rad_s ** 2
@@ -439,11 +450,13 @@ class JetHR2Physics:
             self._base_inertial_pos, self._base_inertial_orn)
         link_pos, link_orn = pybullet.multiplyTransforms(pos, orn, inv_pos, inv_orn)
         linear, angular = p.getBaseVelocity(self.robot)
-        # getBaseVelocity is the inertial frame's; move it to the link origin.
-        offset = np.array(link_pos) - np.array(pos)
-        linear = np.array(linear) + np.cross(angular, offset)
-        return BodyState(self.time_ns, tuple(link_pos), tuple(link_orn),
-                         tuple(linear), tuple(angular))
+        # getBaseVelocity is the inertial frame's; move it to the link origin: v + w x r, in
+        # plain floats (numpy's arrays cost more than the arithmetic)
+        rx, ry, rz = (a - b for a, b in zip(link_pos, pos))
+        wx, wy, wz = angular
+        vx, vy, vz = linear
+        linear = (vx + (wy * rz - wz * ry), vy + (wz * rx - wx * rz), vz + (wx * ry - wy * rx))
+        return BodyState(self.time_ns, tuple(link_pos), tuple(link_orn), linear, tuple(angular))
 
     def fan_thrusts(self) -> dict[str, float]:
         return dict(self.fans.thrust_n)

@@ -182,25 +182,25 @@ def _fly_offline(campaign: Campaign, seed: int, plant: dict) -> tuple[dict, int]
 
 def _fly_ros(campaign: Campaign, index: int, seed: int, plant: dict,
              work_dir: Optional[str]) -> tuple[dict, int]:
-    """The trial through sim_plant, tvc_controller and the recorder, on a domain of its
-    own counted from ours (workers run side by side); the failsafes from the controller's
-    log."""
+    """The trial through sim_plant, tvc_controller and the recorder; the failsafes from
+    the controller's log."""
     with tempfile.TemporaryDirectory(dir=work_dir) as scratch:
-        domain = 1 + (int(os.environ.get('ROS_DOMAIN_ID', '0')) + index) % 100
         out = Path(scratch) / f'trial_{index:05d}'
-        metrics, _ = fly_ros(campaign, seed, plant, out,
-                             env=dict(os.environ, ROS_DOMAIN_ID=str(domain)))
+        metrics, _ = fly_ros(campaign, index, seed, plant, out)
         log = (out / 'tvc_controller.log').read_text(errors='replace')
     return metrics, log.count('phase failsafe')
 
 
-def fly_ros(campaign: Campaign, seed: int, plant: dict, out: Path,
-            env: Optional[dict] = None) -> tuple[dict, Path]:
-    """(metrics, bag) of a campaign's trial through the ROS processes in lockstep, into out."""
+def fly_ros(campaign: Campaign, index: int, seed: int, plant: dict,
+            out: Path) -> tuple[dict, Path]:
+    """(metrics, bag) of trial `index` through the ROS processes in lockstep, into out, on
+    a domain of the trial's own counted from ours: trials fly side by side."""
     from jethr2_trials.takeoff_trial import run_trial
+    domain = 1 + (int(os.environ.get('ROS_DOMAIN_ID', '0')) + index) % 100
     return run_trial(campaign.condition, DURATION_S[campaign.mission], out, seed=seed,
-                     plant_parameters=plant, env=env, mission=campaign.mission,
-                     hover_height_m=HOVER_HEIGHT_M, hover_time_s=HOVER_TIME_S)
+                     plant_parameters=plant, env=dict(os.environ, ROS_DOMAIN_ID=str(domain)),
+                     mission=campaign.mission, hover_height_m=HOVER_HEIGHT_M,
+                     hover_time_s=HOVER_TIME_S)
 
 
 def wilson_interval(successes: int, trials: int, z: float = 1.959964) -> tuple[float, float]:
@@ -384,7 +384,8 @@ def main(argv: Optional[list[str]] = None) -> int:
                         'of its drawn offset, as moving mass on the robot would (README '
                         '"Campaigns"; default 0)')
     parser.add_argument('--worst', type=int, default=3,
-                        help='worst trials flown again through ROS for the report (default 3)')
+                        help='worst trials flown again through ROS for the report, --workers '
+                        'of them at a time (default 3)')
     parser.add_argument('--resume', action='store_true',
                         help='go on from DIR/campaign.csv')
     parser.add_argument('--out', type=Path, required=True)
@@ -401,10 +402,15 @@ def main(argv: Optional[list[str]] = None) -> int:
     rows, finished = run(campaign, args.out, args.workers, args.engine, args.ray_address,
                          args.resume)
     result = summary(campaign, rows, time.monotonic() - started, finished)
+    (args.out / 'summary.json').write_text(json.dumps(result, indent=2) + '\n')
     if finished:
         from jethr2_trials.campaign_report import write_report
-        write_report(campaign, rows, result, args.out, args.worst)
-    (args.out / 'summary.json').write_text(json.dumps(result, indent=2) + '\n')
+        try:
+            write_report(campaign, rows, result, args.out, args.worst, args.workers)
+        except KeyboardInterrupt:
+            print(f'interrupted: no report.md; the campaign is in {args.out}/campaign.csv '
+                  'and summary.json', file=sys.stderr)
+            return 130
     print(json.dumps({k: result[k] for k in ('trials', 'successes', 'success_rate',
                                              'wilson_95', 'wall_time_s')}))
     return 0 if finished else 130

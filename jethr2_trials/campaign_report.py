@@ -5,7 +5,10 @@ from __future__ import annotations
 
 import math
 import sys
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from multiprocessing import get_context
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -99,9 +102,11 @@ def worst_rows(rows: list[dict], count: int) -> list[dict]:
 
 
 def reflow(campaign, row: dict, out: Path) -> tuple[Path, dict]:
-    """Trial `row` once more, through the ROS processes in lockstep, into a bag."""
+    """Trial `row` once more, through the ROS processes in lockstep, into a bag in out:
+    (bag, metrics)."""
     from jethr2_trials.campaign import fly_ros
-    metrics, bag = fly_ros(campaign, row['trial_seed'], flown_plant(campaign, row), out)
+    metrics, bag = fly_ros(campaign, row['index'], row['trial_seed'],
+                           flown_plant(campaign, row), out)
     return bag, metrics
 
 
@@ -111,10 +116,45 @@ def flown_plant(campaign, row: dict) -> dict:
     return campaign.plant_parameters({name: row[name] for name in uncertainty.NAMES})
 
 
-def write_report(campaign, rows: list[dict], result: dict, out: Path, worst: int) -> None:
+def write_report(campaign, rows: list[dict], result: dict, out: Path, worst: int,
+                 workers: int = 1) -> None:
+    """report.md and what it shows. The worst trials fly again workers at a time, each on
+    a domain of its own; this process draws the figure and each flight's review page while
+    the others fly."""
+    chosen = worst_rows(rows, worst)
+    flown: dict[int, Any] = {}  # index -> (bag, metrics, review page), or the error
+    slots = max(1, min(workers, len(chosen)))
+    # spawn: a worker must not inherit this process's matplotlib state (a pool with no job
+    # starts no process)
+    with ProcessPoolExecutor(slots, mp_context=get_context('spawn')) as pool:
+        waiting = list(chosen)
+        flying: dict[Future, int] = {}
+
+        def launch() -> None:  # none waits in the pool's queue: after a Ctrl-C none starts
+            while waiting and len(flying) < slots:
+                row = waiting.pop(0)
+                flying[pool.submit(reflow, campaign, row,
+                                   out / 'worst' / f'trial_{row["index"]:05d}')] = row['index']
+        launch()
+        sensitivity_figure(rows, out / FIGURE)
+        while flying:
+            for flight in wait(flying, return_when=FIRST_COMPLETED).done:
+                index = flying.pop(flight)
+                launch()
+                try:
+                    bag, metrics = flight.result()
+                    flown[index] = (bag, metrics, render(bag, bag.parent))
+                except Exception as error:  # a report without this one bag, not no report
+                    print(f're-flying trial {index} through ROS failed: {error}',
+                          file=sys.stderr)
+                    flown[index] = error
+    _write_report(campaign, rows, result, out, chosen, flown)
+
+
+def _write_report(campaign, rows: list[dict], result: dict, out: Path, chosen: list[dict],
+                  flown: dict[int, Any]) -> None:
     from jethr2_trials.campaign import RULES
     rule = RULES[campaign.mission]
-    sensitivity_figure(rows, out / FIGURE)
     low, high = result['wilson_95']
     lines = [
         f'# Campaign: {result["trials"]} trials, {campaign.mission} mission, '
@@ -151,27 +191,22 @@ def write_report(campaign, rows: list[dict], result: dict, out: Path, worst: int
                   '| trim left | trials | successes |', '|---|---|---|']
         lines += [f'| {label} | {n} | {ok} |' for label, n, ok in by_balance(campaign, rows)]
         lines.append('')
-    chosen = worst_rows(rows, worst)
     if chosen:
         lines += ['## The worst trials, flown again through ROS', '',
-                  '| trial | failure | worst attitude offline [deg] | same through ROS | bag | '
-                  'review |', '|---|---|---|---|---|---|']
+                  f'| trial | failure | worst attitude in the campaign ({campaign.transport}) '
+                  '[deg] | flown again | bag | review |', '|---|---|---|---|---|---|']
         for row in chosen:
-            directory = out / 'worst' / f'trial_{row["index"]:05d}'
-            try:
-                bag, metrics = reflow(campaign, row, directory)
-                review = render(bag, directory).relative_to(out)
-            except Exception as error:  # a report without this one bag, not no report
-                print(f're-flying trial {row["index"]} through ROS failed: {error}',
-                      file=sys.stderr)
+            flight = flown[row['index']]
+            if isinstance(flight, Exception):
                 lines.append(f'| {row["index"]} | {_escaped(row["failure"] or "-")} | '
-                             f'{row["worst_attitude_deg"]:.2f} | failed: {error} | - | - |')
+                             f'{row["worst_attitude_deg"]:.2f} | failed: {flight} | - | - |')
                 continue
+            bag, metrics, page = flight
             ros = [abs(metrics[key]) for key in rule.attitude if metrics.get(key) is not None]
             lines.append(f'| {row["index"]} | {_escaped(row["failure"] or "-")} | '
                          f'{row["worst_attitude_deg"]:.2f} | '
                          f'{max(ros) if ros else float("nan"):.2f} | '
-                         f'`{bag.relative_to(out)}` | [{PAGE}]({review}) |')
+                         f'`{bag.relative_to(out)}` | [{PAGE}]({page.relative_to(out)}) |')
         lines += ['', 'Each review page says what happened in that flight; the metrics again: '
                   '`analyze_trial DIR/worst/trial_NNNNN/bag`.', '']
     (out / 'report.md').write_text('\n'.join(lines))

@@ -40,7 +40,7 @@ from jethr2_msgs_py import contract, qos
 from jethr2_msgs_py.convert import ns_from_time
 from jethr2_msgs_py.params import SCHEDULING_PARAMETERS
 from jethr2_msgs_py.robot_model import DEFAULT_POSTURE, POSTURES
-from jethr2_msgs_py.ros_node import StopRequest
+from jethr2_msgs_py.ros_node import StopRequest, TakenByOwner, take_pending
 from jethr2_msgs_py.scheduling import priority_argument
 from jethr2_sim import hil_node, plant_node
 from jethr2_sim.pacing import MODES
@@ -175,10 +175,13 @@ class TrialClient:
         self.node = rclpy.create_node('takeoff_trial', context=self.context)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
-        self.sim_time_ns = None
+        self._sim_time_ns = None
         self.recorder_reports = []
-        self.node.create_subscription(Clock, contract.TOPIC_CLOCK, self._on_clock,
-                                      qos.LATCHED)
+        # taken when read: /clock comes every step, and a wake-up of the executor for each
+        # cost the runner more than the rest of its work
+        self._clock = self.node.create_subscription(
+            Clock, contract.TOPIC_CLOCK, lambda msg: None,  # sim_time_ns takes them
+            qos.LATCHED, callback_group=TakenByOwner())
         self.node.create_subscription(DiagnosticArray, contract.TOPIC_DIAGNOSTICS,
                                       self._on_diagnostics, 50)
         self.arm = self.node.create_client(SetBool, contract.SERVICE_ARM)
@@ -187,8 +190,12 @@ class TrialClient:
         self.takeoff = self.node.create_client(Trigger, contract.SERVICE_TAKEOFF)
         self.pause = self.node.create_client(SetBool, contract.SERVICE_PAUSE)
 
-    def _on_clock(self, msg):
-        self.sim_time_ns = ns_from_time(msg.clock)
+    @property
+    def sim_time_ns(self):
+        """The newest /clock [ns], None before the first."""
+        for msg, _ in take_pending(self._clock):
+            self._sim_time_ns = ns_from_time(msg.clock)
+        return self._sim_time_ns
 
     def _on_diagnostics(self, msg):
         counts = sorted((s.name, tuple((kv.key, kv.value) for kv in s.values))

@@ -278,6 +278,42 @@ def test_ctrl_c_keeps_the_finished_trials_and_resume_finishes(tmp_path):
         assert rows[row['index']] == row
 
 
+def _group_alive(pgid):
+    try:
+        os.killpg(pgid, 0)
+    except ProcessLookupError:
+        return False
+    return True
+
+
+@pytest.mark.slow
+def test_ctrl_c_in_the_re_flights_starts_no_other_and_keeps_the_summary(tmp_path):
+    """Three worst trials, two at a time: a Ctrl-C once they fly ends the campaign with
+    the table and the summary written and every process gone, the third never started."""
+    command = [sys.executable, '-m', 'jethr2_trials.campaign', '--trials', '4', '--seed', '3',
+               '--workers', '2', '--worst', '3', '--out', str(tmp_path)]
+    child = subprocess.Popen(command, stderr=subprocess.PIPE, text=True,
+                             start_new_session=True)
+    deadline = time.monotonic() + 180
+    while len(list((tmp_path / 'worst').glob('trial_*'))) < 2:
+        assert child.poll() is None and time.monotonic() < deadline, child.stderr.read()
+        time.sleep(0.1)
+    os.killpg(child.pid, signal.SIGINT)  # as a terminal's Ctrl-C: the whole group
+    try:
+        assert child.wait(90) == 130
+    finally:
+        if _group_alive(child.pid):
+            os.killpg(child.pid, signal.SIGKILL)
+    assert 'interrupted: no report.md' in child.stderr.read()
+    assert json.loads((tmp_path / 'summary.json').read_text())['trials'] == 4
+    assert not (tmp_path / 'report.md').exists()
+    assert len(list((tmp_path / 'worst').glob('trial_*'))) == 2
+    deadline = time.monotonic() + 30
+    while _group_alive(child.pid):  # the flights' node processes end after the campaign
+        assert time.monotonic() < deadline, 'processes of the campaign outlived it'
+        time.sleep(0.1)
+
+
 @pytest.mark.slow
 def test_a_ray_instance_of_two_cpus_gives_the_same_table(tmp_path):
     pytest.importorskip('ray')
@@ -335,12 +371,16 @@ def test_the_hover_report_counts_the_trials_by_the_balance_of_their_com(tmp_path
 
 @pytest.mark.slow
 def test_the_report_links_the_review_of_each_worst_trial_it_flew_again(tmp_path):
+    """Two worst trials fly side by side (each on a domain of its own), each into its
+    own bag and review page."""
     spec = Campaign(trials=2, seed=3)
     rows, finished = run(spec, tmp_path)
     assert finished
-    write_report(spec, rows, campaign.summary(spec, rows, 1.0, True), tmp_path, worst=1)
+    write_report(spec, rows, campaign.summary(spec, rows, 1.0, True), tmp_path, worst=2,
+                 workers=2)
     report = (tmp_path / 'report.md').read_text()
-    worst = worst_rows(rows, 1)[0]
-    page = Path('worst') / f'trial_{worst["index"]:05d}' / 'review.html'
-    assert f'[review.html]({page}) |' in report
-    assert 'Flight review' in (tmp_path / page).read_text()
+    assert 'failed:' not in report
+    for worst in worst_rows(rows, 2):
+        page = Path('worst') / f'trial_{worst["index"]:05d}' / 'review.html'
+        assert f'[review.html]({page}) |' in report
+        assert 'Flight review' in (tmp_path / page).read_text()
