@@ -186,17 +186,23 @@ def _fly_ros(campaign: Campaign, index: int, seed: int, plant: dict,
     the controller's log."""
     with tempfile.TemporaryDirectory(dir=work_dir) as scratch:
         out = Path(scratch) / f'trial_{index:05d}'
-        metrics, _ = fly_ros(campaign, index, seed, plant, out)
+        metrics, _ = fly_ros(campaign, seed, plant, out, lane=index)
         log = (out / 'tvc_controller.log').read_text(errors='replace')
     return metrics, log.count('phase failsafe')
 
 
-def fly_ros(campaign: Campaign, index: int, seed: int, plant: dict,
-            out: Path) -> tuple[dict, Path]:
-    """(metrics, bag) of trial `index` through the ROS processes in lockstep, into out, on
-    a domain of the trial's own counted from ours: trials fly side by side."""
+def lane_domain(lane: int, ours: int) -> int:
+    """The ROS domain of a flight in lane `lane` beside a process on domain `ours`: one of
+    1-100, never ours, and another for each of 99 lanes in a row (flights side by side)."""
+    return 1 + (ours + lane % 99) % 100
+
+
+def fly_ros(campaign: Campaign, seed: int, plant: dict, out: Path,
+            lane: int) -> tuple[dict, Path]:
+    """(metrics, bag) of a trial through the ROS processes in lockstep, into out, on the
+    domain of its lane (lane_domain): flights side by side take other lanes."""
     from jethr2_trials.takeoff_trial import run_trial
-    domain = 1 + (int(os.environ.get('ROS_DOMAIN_ID', '0')) + index) % 100
+    domain = lane_domain(lane, int(os.environ.get('ROS_DOMAIN_ID', '0')))
     return run_trial(campaign.condition, DURATION_S[campaign.mission], out, seed=seed,
                      plant_parameters=plant, env=dict(os.environ, ROS_DOMAIN_ID=str(domain)),
                      mission=campaign.mission, hover_height_m=HOVER_HEIGHT_M,

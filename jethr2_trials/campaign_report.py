@@ -101,12 +101,11 @@ def worst_rows(rows: list[dict], count: int) -> list[dict]:
     return (firsts + [r for r in ranked if r not in firsts])[:count]
 
 
-def reflow(campaign, row: dict, out: Path) -> tuple[Path, dict]:
-    """Trial `row` once more, through the ROS processes in lockstep, into a bag in out:
-    (bag, metrics)."""
+def reflow(campaign, row: dict, out: Path, lane: int) -> tuple[Path, dict]:
+    """Trial `row` once more, through the ROS processes in lockstep, into a bag in out, on
+    the domain of its lane (campaign.lane_domain): (bag, metrics)."""
     from jethr2_trials.campaign import fly_ros
-    metrics, bag = fly_ros(campaign, row['index'], row['trial_seed'],
-                           flown_plant(campaign, row), out)
+    metrics, bag = fly_ros(campaign, row['trial_seed'], flown_plant(campaign, row), out, lane)
     return bag, metrics
 
 
@@ -133,8 +132,9 @@ def write_report(campaign, rows: list[dict], result: dict, out: Path, worst: int
         def launch() -> None:  # none waits in the pool's queue: after a Ctrl-C none starts
             while waiting and len(flying) < slots:
                 row = waiting.pop(0)
-                flying[pool.submit(reflow, campaign, row,
-                                   out / 'worst' / f'trial_{row["index"]:05d}')] = row['index']
+                directory = out / 'worst' / f'trial_{row["index"]:05d}'
+                lane = len(chosen) - len(waiting)  # the trials' own indices may share one
+                flying[pool.submit(reflow, campaign, row, directory, lane)] = row['index']
         launch()
         sensitivity_figure(rows, out / FIGURE)
         while flying:

@@ -141,6 +141,16 @@ def test_the_hover_rule_names_what_failed(change, reason):
     assert reason in RULES['hover'].check({**HOVER_OK, **change})
 
 
+@pytest.mark.parametrize('ours', [0, 1, 5, 42, 99, 100, 101, 232])
+def test_flights_side_by_side_get_domains_of_their_own_never_ours(ours):
+    """A ROS trial's nodes must never join the domain the campaign was started on (a lab's
+    robot may live there), nor another flight's: 99 lanes in a row, 99 domains of 1-100."""
+    domains = [campaign.lane_domain(lane, ours) for lane in range(1000)]
+    assert ours not in domains and all(1 <= d <= 100 for d in domains)
+    assert len(set(domains[:99])) == 99
+    assert domains[99] == domains[0]  # the 100th lane comes round again
+
+
 def test_wilson_interval_matches_its_formula_at_known_points():
     assert wilson_interval(95, 100) == pytest.approx((0.8883, 0.9785), abs=1e-4)
     assert wilson_interval(0, 10) == pytest.approx((0.0, 0.2775), abs=1e-4)
