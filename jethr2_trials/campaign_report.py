@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 import sys
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
@@ -134,7 +135,10 @@ def write_report(campaign, rows: list[dict], result: dict, out: Path, worst: int
                 row = waiting.pop(0)
                 directory = out / 'worst' / f'trial_{row["index"]:05d}'
                 lane = len(chosen) - len(waiting)  # the trials' own indices may share one
-                flying[pool.submit(reflow, campaign, row, directory, lane)] = row['index']
+                try:
+                    flying[pool.submit(reflow, campaign, row, directory, lane)] = row['index']
+                except BrokenProcessPool as error:  # a worker died (killed): none flies more
+                    flown[row['index']] = error
         launch()
         sensitivity_figure(rows, out / FIGURE)
         while flying:

@@ -96,7 +96,8 @@ def ros_args(**parameters):
 
 
 class Processes:
-    """Child processes in their own sessions, stopped in a chosen order, never orphaned."""
+    """Child processes in their own sessions, stopped in a chosen order, never orphaned:
+    each is ended by SIGTERM should this process die without stopping it (trial_child)."""
 
     def __init__(self, log_dir, env):
         self.log_dir = log_dir
@@ -106,8 +107,9 @@ class Processes:
     def start(self, name, module, args):
         log = open(self.log_dir / f'{name}.log', 'w')
         self.children[name] = subprocess.Popen(
-            [sys.executable, '-m', module, *args], stdout=log, stderr=subprocess.STDOUT,
-            env=self.env, start_new_session=True)
+            [sys.executable, '-m', 'jethr2_trials.trial_child', str(os.getpid()), module,
+             *args], stdout=log, stderr=subprocess.STDOUT, env=self.env,
+            start_new_session=True)
         log.close()
 
     def check_alive(self):

@@ -1,5 +1,9 @@
 """takeoff_trial's judgement of the recorder's reports and of refused requests, without
-processes."""
+processes; and its node processes, which end with their runner."""
+import subprocess
+import sys
+import time
+from pathlib import Path
 from types import SimpleNamespace
 
 import pytest
@@ -60,3 +64,50 @@ def test_without_the_cures_every_refusal_is_asked_again():
     client = Answers('axis 3 not in closed loop', None)
     call_until_success(client, 'enable', None, None, 'ODrive enable')
     assert client.calls == 2
+
+
+RUNNER = '''
+import os, sys, time
+from pathlib import Path
+from jethr2_trials.takeoff_trial import Processes
+processes = Processes(Path(sys.argv[1]), dict(os.environ, PYTHONPATH=sys.argv[1]))
+processes.start('idle', 'idle_node', ['--ros-args'])
+print(processes.children['idle'].pid, flush=True)
+time.sleep(120)
+'''
+
+
+def _ended(pid):
+    """Gone, or a zombie that nobody reaps (a container's init may not)."""
+    try:
+        return Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()[0] in 'ZX'
+    except FileNotFoundError:
+        return True
+
+
+@pytest.mark.slow
+def test_a_killed_runner_leaves_no_node_process_behind(tmp_path):
+    """The runner cannot stop what it started once it is SIGKILLed (out of memory, say):
+    the kernel ends its node processes for it."""
+    (tmp_path / 'idle_node.py').write_text(
+        'import pathlib, sys, time\n'
+        'pathlib.Path(sys.argv[0]).with_name("started").write_text(" ".join(sys.argv[1:]))\n'
+        'time.sleep(120)\n')
+    runner = subprocess.Popen([sys.executable, '-c', RUNNER, str(tmp_path)],
+                              stdout=subprocess.PIPE, text=True)
+    try:
+        child = int(runner.stdout.readline())
+        deadline = time.monotonic() + 60
+        while not (tmp_path / 'started').exists():  # running idle_node as __main__, its args
+            assert time.monotonic() < deadline and not _ended(child)
+            time.sleep(0.05)
+        assert (tmp_path / 'started').read_text() == '--ros-args'
+        runner.kill()
+        runner.wait()
+        deadline = time.monotonic() + 30
+        while not _ended(child):
+            assert time.monotonic() < deadline, 'the node process outlived its runner'
+            time.sleep(0.05)
+    finally:
+        runner.kill()
+        runner.wait()
