@@ -20,6 +20,7 @@ from jethr2_sim.physics import BUILDS, PLANT_PARAMETERS, plant_config
 from jethr2_trials import campaign, offline, uncertainty
 from jethr2_trials.campaign import RULES, Campaign, run, run_one, wilson_interval, write_rows
 from jethr2_trials.campaign_report import by_balance, worst_rows, write_report
+from processes import live_processes
 
 FAST = Campaign(trials=4, seed=3)
 
@@ -288,14 +289,6 @@ def test_ctrl_c_keeps_the_finished_trials_and_resume_finishes(tmp_path):
         assert rows[row['index']] == row
 
 
-def _group_alive(pgid):
-    try:
-        os.killpg(pgid, 0)
-    except ProcessLookupError:
-        return False
-    return True
-
-
 @pytest.mark.slow
 def test_ctrl_c_in_the_re_flights_starts_no_other_and_keeps_the_summary(tmp_path):
     """Three worst trials, two at a time: a Ctrl-C once they fly ends the campaign with
@@ -308,20 +301,24 @@ def test_ctrl_c_in_the_re_flights_starts_no_other_and_keeps_the_summary(tmp_path
     while len(list((tmp_path / 'worst').glob('trial_*'))) < 2:
         assert child.poll() is None and time.monotonic() < deadline, child.stderr.read()
         time.sleep(0.1)
+
+    def left():  # the campaign's group, and the flights' recorders (in sessions of their own)
+        return [pid for pid, (group, command) in live_processes().items()
+                if group == child.pid or str(tmp_path) in command]
     os.killpg(child.pid, signal.SIGINT)  # as a terminal's Ctrl-C: the whole group
     try:
         assert child.wait(90) == 130
+        assert 'interrupted: no report.md' in child.stderr.read()
+        assert json.loads((tmp_path / 'summary.json').read_text())['trials'] == 4
+        assert not (tmp_path / 'report.md').exists()
+        assert len(list((tmp_path / 'worst').glob('trial_*'))) == 2
+        deadline = time.monotonic() + 30
+        while left():  # the pool's workers and the flights' nodes end after the campaign
+            assert time.monotonic() < deadline, f'outlived the campaign: {left()}'
+            time.sleep(0.1)
     finally:
-        if _group_alive(child.pid):
-            os.killpg(child.pid, signal.SIGKILL)
-    assert 'interrupted: no report.md' in child.stderr.read()
-    assert json.loads((tmp_path / 'summary.json').read_text())['trials'] == 4
-    assert not (tmp_path / 'report.md').exists()
-    assert len(list((tmp_path / 'worst').glob('trial_*'))) == 2
-    deadline = time.monotonic() + 30
-    while _group_alive(child.pid):  # the flights' node processes end after the campaign
-        assert time.monotonic() < deadline, 'processes of the campaign outlived it'
-        time.sleep(0.1)
+        for pid in left():
+            os.kill(pid, signal.SIGKILL)
 
 
 @pytest.mark.slow

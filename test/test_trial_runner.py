@@ -3,13 +3,13 @@ processes; and its node processes, which end with their runner."""
 import subprocess
 import sys
 import time
-from pathlib import Path
 from types import SimpleNamespace
 
 import pytest
 
 from jethr2_control.controller import ARM_REFUSALS_WAITING_CURES, IMU_STALE
 from jethr2_trials.takeoff_trial import TrialRefused, call_until_success, unchanged_for_s
+from processes import live_processes
 
 
 def test_counts_are_unchanged_from_the_first_of_the_equal_reports_that_end_them():
@@ -77,14 +77,6 @@ time.sleep(120)
 '''
 
 
-def _ended(pid):
-    """Gone, or a zombie that nobody reaps (a container's init may not)."""
-    try:
-        return Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()[0] in 'ZX'
-    except FileNotFoundError:
-        return True
-
-
 @pytest.mark.slow
 def test_a_killed_runner_leaves_no_node_process_behind(tmp_path):
     """The runner cannot stop what it started once it is SIGKILLed (out of memory, say):
@@ -99,13 +91,13 @@ def test_a_killed_runner_leaves_no_node_process_behind(tmp_path):
         child = int(runner.stdout.readline())
         deadline = time.monotonic() + 60
         while not (tmp_path / 'started').exists():  # running idle_node as __main__, its args
-            assert time.monotonic() < deadline and not _ended(child)
+            assert time.monotonic() < deadline and child in live_processes()
             time.sleep(0.05)
         assert (tmp_path / 'started').read_text() == '--ros-args'
         runner.kill()
         runner.wait()
         deadline = time.monotonic() + 30
-        while not _ended(child):
+        while child in live_processes():
             assert time.monotonic() < deadline, 'the node process outlived its runner'
             time.sleep(0.05)
     finally:
