@@ -6,7 +6,7 @@ import statistics
 import time
 
 from jethr2_control.controller import TvcController
-from jethr2_control.takeoff import GRAVITY
+from jethr2_msgs_py.contract import GRAVITY
 from jethr2_msgs_py import resources
 from jethr2_msgs_py.robot_model import RobotModel, load_postures
 from jethr2_msgs_py.rotations import quaternion_from_euler
@@ -18,7 +18,7 @@ PERIOD_NS = 4_000_000
 
 def main():
     postures, _ = load_postures(resources.config_path('postures.yaml'))
-    controller = TvcController({'joint_states_timeout_s': 0.0}, postures,
+    controller = TvcController.with_overrides({'joint_states_timeout_s': 0.0}, postures,
                                RobotModel.from_file(resources.urdf_path()))
 
     def sample(k):

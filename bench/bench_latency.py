@@ -39,11 +39,9 @@ from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from sensor_msgs.msg import Imu, JointState  # noqa: E402
 from std_srvs.srv import SetBool, Trigger  # noqa: E402
 
-from jethr2_control.controller import PARAMETERS as CONTROLLER_PARAMETERS  # noqa: E402
-from jethr2_control.controller import imu_timeout_s  # noqa: E402
+from jethr2_control.config import ControllerConfig  # noqa: E402
 from jethr2_msgs_py import contract, qos  # noqa: E402
 from jethr2_msgs_py.convert import ns_from_time  # noqa: E402
-from jethr2_msgs_py.params import defaults  # noqa: E402
 from jethr2_msgs_py.scheduling import priority_argument, set_realtime_priority  # noqa: E402
 from jethr2_sim.emulators.ins550 import Ins550Emulator, InsState  # noqa: E402
 from jethr2_sim.emulators.maestro import MaestroEmulator  # noqa: E402
@@ -64,7 +62,7 @@ LOCKSTEP_TRIAL_S = 3.0
 # flight at the first long gap: with it, a loaded minute measures no flip at all. The gaps
 # are reported; the watchdog is the test's 100 periods (test/test_hardware_path.py).
 HARDWARE_CONTROLLER = {'mission': 'paper', 'imu_timeout_periods': 100.0}
-DEFAULT_WATCHDOG_MS = imu_timeout_s(defaults(CONTROLLER_PARAMETERS)) * 1e3
+DEFAULT_WATCHDOG_MS = ControllerConfig().imu_timeout_s * 1e3
 
 
 PROFILE_DIR = None  # --profile: py-spy samples every node process over the window, here

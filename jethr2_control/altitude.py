@@ -8,14 +8,18 @@ height through the sensor's pose on the pelvis and the body's tilt, corrects it.
 readings, and through a dropout of up to range_timeout_s, the IMU alone carries it.
 """
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Optional
 
 import numpy as np
 
-from jethr2_control.takeoff import GRAVITY
+from jethr2_control.allocation import collective_saturation
+from jethr2_control.config import ControllerConfig
+from jethr2_msgs_py import contract
+from jethr2_msgs_py.contract import GRAVITY
 from jethr2_msgs_py.rotations import rotation_matrix
+from jethr2_msgs_py.samples import ImuSample
 
 
 @dataclass(frozen=True)
@@ -210,3 +214,95 @@ def collective_thrust(mass_kg: float, acceleration_m_s2: float, lift_per_newton:
     """Sum of fan thrusts [N] that gives the vertical acceleration, where lift_per_newton is
     the world-vertical force one newton of collective thrust makes (tilt, foot pitch)."""
     return mass_kg * (GRAVITY + acceleration_m_s2) / max(lift_per_newton, 0.5)
+
+
+class RangeQueue:
+    """Range readings waiting for the IMU sample they belong to: each is fused at the first
+    sample stamped at or after it, so that the order in which the two streams arrive does
+    not matter. One that comes in after that sample is fused at once, as it would have been
+    then (a paused plant sends no next sample, and the hover mission could never arm). A
+    reading not newer than the last one (a lockstep resend) is a repeat and ignored."""
+
+    LENGTH = 100  # a stalled IMU must not grow the queue without end
+
+    def __init__(self, estimator: HeightEstimator, mount: RangefinderMount):
+        self.estimator, self.mount = estimator, mount
+        self.pending: list[tuple[int, float]] = []  # (stamp, distance) not yet fused
+        self._newest_ns = -1
+
+    def received(self, stamp_ns: int, distance_m: float, last_sample: Optional[ImuSample]) -> None:
+        """A reading (REP-117: +-inf or NaN = no reading)."""
+        if stamp_ns <= self._newest_ns:
+            return
+        self._newest_ns = stamp_ns
+        self.pending.append((stamp_ns, distance_m))
+        del self.pending[:-self.LENGTH]
+        if last_sample is not None and stamp_ns <= last_sample.stamp_ns:
+            self.fuse(last_sample)
+
+    def fuse(self, sample: ImuSample) -> None:
+        """Fuses the readings this sample has reached, in their order, at its tilt."""
+        due = [r for r in self.pending if r[0] <= sample.stamp_ns]
+        self.pending = [r for r in self.pending if r[0] > sample.stamp_ns]
+        for stamp_ns, distance in sorted(due):
+            measured = (base_height(distance, sample.orientation, self.mount)
+                        if math.isfinite(distance) else None)
+            self.estimator.correct(measured, stamp_ns)
+
+
+def lift_per_fan_newton(orientation: Sequence[float],
+                        feet: tuple[float, float]) -> dict[str, float]:
+    """World-vertical force per newton of each fan: the waist fans along the body z axis,
+    the foot fans pitched by the foot angles (left, right) [rad]."""
+    rotation = rotation_matrix(orientation)
+    waist = float(rotation[2, 2])
+    lift = {contract.WAIST_FRONT_FAN: waist, contract.WAIST_REAR_FAN: waist}
+    for fan, theta in zip((contract.LEFT_FOOT_FAN, contract.RIGHT_FOOT_FAN), feet):
+        lift[fan] = float(rotation[2, 0]) * math.sin(theta) + waist * math.cos(theta)
+    return lift
+
+
+class AltitudeControl:
+    """The height loop, the lift learnt in the air and the collective thrust they ask for."""
+
+    LIFT_LEARNING_MIN_HEIGHT_M = 0.1  # below it a foot may still touch the ground
+
+    def __init__(self, config: ControllerConfig, total_mass_kg: float):
+        self.config = config
+        self.total_mass_kg = total_mass_kg
+        self.loop = HeightLoop(config.height_kp, config.height_ki, config.height_kd,
+                               config.max_vertical_accel_m_s2, config.height_integral_limit_m_s2)
+        self.lift = LiftLearner(config.lift_learning_time_s, config.fan_time_constant_s)
+        self.accel_asked = 0.0  # what the loop asked for last [m/s^2]
+
+    def reset(self) -> None:
+        self.loop.reset()
+        self.lift.reset()
+
+    def flying_mass_kg(self) -> float:
+        """The mass the fans carry as the robot shows it in the air: the model's over the
+        lift learnt there (a robot heavier, or with weaker fans, than its model)."""
+        return self.total_mass_kg / self.lift.gain
+
+    def learn(self, lift: Mapping[str, float], commanded: Mapping[str, float],
+              height: HeightEstimator, vertical_specific_force: float, dt: float) -> None:
+        """Learns from one airborne sample while no foot can touch the ground; commanded:
+        each fan's thrust [N] in force over the sample."""
+        if height.height > self.LIFT_LEARNING_MIN_HEIGHT_M:
+            lift_n = sum(lift[fan] * thrust for fan, thrust in commanded.items())
+            self.lift.update(lift_n, vertical_specific_force - height.accel_bias,
+                             self.total_mass_kg, dt)
+
+    def thrust(self, height: HeightEstimator, setpoint_m: float, climb_m_s: float, dt: float,
+               integrate: bool, lift: Mapping[str, float], roll_differential_n: float,
+               pitch_trim_n: float) -> tuple[float, bool]:
+        """(thrust per fan [N], saturated) that holds the setpoint; attitude first: the
+        differences keep their room (allocation.collective_saturation)."""
+        accel = self.accel_asked = self.loop.acceleration(
+            setpoint_m - height.height, climb_m_s - height.climb_rate, dt, integrate=integrate)
+        per_fan = collective_thrust(self.flying_mass_kg(), accel,
+                                    sum(lift.values()) / len(lift)) / len(contract.FAN_NAMES)
+        top = self.config.max_fan_thrust_n
+        self.loop.saturated = collective_saturation(per_fan, roll_differential_n, pitch_trim_n,
+                                                    top)
+        return max(0.0, min(top, per_fan)), self.loop.saturated != 0

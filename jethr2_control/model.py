@@ -24,13 +24,13 @@ from typing import TYPE_CHECKING, Optional
 import numpy as np
 
 from jethr2_msgs_py import contract
+from jethr2_msgs_py.contract import GRAVITY
 
 if TYPE_CHECKING:
     from jethr2_msgs_py.robot_model import Posture, RobotModel
 
 Range = tuple[float, float]  # (min, max)
 
-GRAVITY = 9.81
 MAX_FAN_THRUST_N = 50.0
 METHODS = ('dt', 'tvc')
 

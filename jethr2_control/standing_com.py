@@ -15,11 +15,11 @@ from typing import TYPE_CHECKING, Optional
 import numpy as np
 
 from jethr2_msgs_py import contract
+from jethr2_msgs_py.contract import GRAVITY
 
 if TYPE_CHECKING:
     from jethr2_msgs_py.robot_model import RobotModel
 
-GRAVITY = 9.81
 TIME_CONSTANT_S = 0.5  # of the running mean, as the drift damper's standing bias
 MAX_OFFSET_M = 0.1  # a larger error is a wrong effort reading, not a CoM
 

@@ -1,18 +1,8 @@
-"""Takeoff building blocks: the preplanned thrust profile and liftoff detection."""
-import enum
+"""Takeoff building blocks: the preplanned thrust profile, liftoff detection and the feet's
+reach just after liftoff."""
 import math
 
-GRAVITY = 9.81
-
-
-class Phase(enum.Enum):
-    DISARMED = 'disarmed'  # zero thrust; arming needed before anything else
-    ARMED = 'armed'  # zero thrust, ready for takeoff
-    TAKEOFF = 'takeoff'  # paper: thrust follows the profile; hover: up to the hover height
-    HOVER = 'hover'  # hover mission: the height held
-    LANDING = 'landing'  # paper: thrust ramps down, then ARMED; hover: descent, then DISARMED
-    FAILSAFE = 'failsafe'  # thrust ramps down, then DISARMED
-    EMERGENCY_STOP = 'emergency_stop'  # zero thrust at once, latched
+from jethr2_msgs_py.contract import GRAVITY
 
 
 class ThrustProfile:

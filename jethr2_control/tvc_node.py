@@ -14,8 +14,9 @@ from sensor_msgs.msg import Imu, JointState, Range
 from std_msgs.msg import Bool
 from std_srvs.srv import SetBool, Trigger
 
-from jethr2_control.controller import PARAMETERS, Refusal, Refused, TvcController
-from jethr2_control.takeoff import Phase
+from jethr2_control.config import PARAMETERS, ControllerConfig
+from jethr2_control.controller import TvcController
+from jethr2_control.supervisor import Phase, Refusal, Refused
 from jethr2_msgs_py import contract, qos, resources
 from jethr2_msgs_py.convert import (
     JointStateWriter,
@@ -47,8 +48,9 @@ PHASE_LEVELS = {Phase.FAILSAFE: 'ERROR', Phase.EMERGENCY_STOP: 'ERROR'}
 class TvcControllerNode(LeanNode):
     def __init__(self, **node_options):
         super().__init__('tvc_controller', **node_options)
-        config = declare_parameters(self, PARAMETERS, read_only=False)
-        postures, _ = load_postures(resources.config_path(config['postures_file']))
+        config = ControllerConfig.from_mapping(
+            declare_parameters(self, PARAMETERS, read_only=False))
+        postures, _ = load_postures(resources.config_path(config.postures_file))
         self.controller = TvcController(
             config, postures, RobotModel.from_file(resources.urdf_path()))
         self.add_on_set_parameters_callback(self._refuse_while_armed)
@@ -97,7 +99,7 @@ class TvcControllerNode(LeanNode):
         self.create_service(SetBool, contract.SERVICE_ARM, self.on_arm)
         self.create_service(Trigger, contract.SERVICE_TAKEOFF, self.on_takeoff)
         self.create_service(Trigger, contract.SERVICE_LAND, self.on_land)
-        self._watchdog = self.create_timer(config['imu_period_s'], self.on_watchdog)
+        self._watchdog = self.create_timer(config.imu_period_s, self.on_watchdog)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics)
 
     def _now_ns(self):
@@ -111,7 +113,8 @@ class TvcControllerNode(LeanNode):
         return SetParametersResult(successful=True)
 
     def _rebuild(self, parameters):
-        config = {spec.name: self.get_parameter(spec.name).value for spec in PARAMETERS}
+        config = ControllerConfig.from_mapping(
+            {spec.name: self.get_parameter(spec.name).value for spec in PARAMETERS})
         previous = self.controller
         self.controller = TvcController(config, self._postures, previous.model)
         self.controller.set_emergency_stop(previous.emergency_stop)
@@ -149,7 +152,7 @@ class TvcControllerNode(LeanNode):
         self._log_phase()
 
     def _step(self, msg, publish=True):
-        frame = self.controller.config['imu_frame_id']  # rebuilt on every parameter change
+        frame = self.controller.config.imu_frame_id  # rebuilt on every parameter change
         if frame and msg.header.frame_id != frame:
             self.rejected['imu_wrong_frame'] += 1
             self._wrong_frame_log.warn(f'IMU sample in frame {msg.header.frame_id!r}, not '
@@ -241,7 +244,7 @@ class TvcControllerNode(LeanNode):
             self.controller.telemetry()))
 
     def publish_parameters(self):
-        values = {spec.name: self.controller.config[spec.name] for spec in PARAMETERS}
+        values = self.controller.config.as_dict()
         self.parameters_pub.publish(diagnostic_array(
             self.get_clock().now().to_msg(),
             [('tvc_controller: parameters', self.get_fully_qualified_name(), 'OK',
@@ -284,7 +287,7 @@ class TvcControllerNode(LeanNode):
                        'climb_rate_estimate_m_s': f'{height.climb_rate:.3f}',
                        'roll_differential_n': f'{status.roll_differential_n:.2f}',
                        'pitch_trim_n': f'{status.pitch_trim_n:.2f}',
-                       'lift_gain': f'{self.controller.lift.gain:.3f}',
+                       'lift_gain': f'{self.controller.altitude.lift.gain:.3f}',
                        'thrust_saturated': status.thrust_saturated, **height.counters,
                        **self.imu_gaps.report(self._wall.now().nanoseconds, 'imu')})
         if status.height_setpoint_m is not None:

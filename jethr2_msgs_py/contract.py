@@ -7,6 +7,11 @@ The paper puts the left foot at -y; here the left foot is at +y. Its force equat
 Topics are relative names so that a namespace can be pushed onto every node. Plain
 Python (no rclpy), so that pure logic may import it; QoS profiles are in qos.py.
 """
+# Gravity of the simulated world and of the controller's model [m/s^2]. The INS550 counts
+# its specific force in units of standard gravity, a unit and not the local g.
+GRAVITY = 9.81
+STANDARD_GRAVITY = 9.80665
+
 LEGS = ('left', 'right')
 LEG_JOINTS = ('hip_roll', 'hip_yaw', 'hip_pitch', 'knee', 'ankle_pitch')
 JOINT_NAMES = tuple(f'{leg}_{joint}' for leg in LEGS for joint in LEG_JOINTS)

@@ -17,6 +17,11 @@ class ParamSpec:
     max: Optional[float] = None
     choices: tuple = ()
     read_only: bool = False
+    unit: str = ''  # SI or as the device counts ('m', 'N/rad', 'us'); '' for none
+
+    def described(self) -> str:
+        """The description with its unit, as ROS and the docs show it."""
+        return f'{self.description} [{self.unit}]' if self.unit else self.description
 
     def check(self, value: Any) -> Optional[str]:
         """The reason value is not acceptable, or None."""

@@ -35,7 +35,7 @@ LEVELS = {'OK': DiagnosticStatus.OK, 'WARN': DiagnosticStatus.WARN,
 
 
 def _descriptor(spec, read_only):
-    description = spec.description
+    description = spec.described()
     if spec.choices:
         description += f' (one of: {", ".join(map(str, spec.choices))})'
     descriptor = ParameterDescriptor(description=description,

@@ -27,6 +27,7 @@ import numpy as np
 import pybullet
 
 from jethr2_msgs_py import contract
+from jethr2_msgs_py.contract import GRAVITY
 from jethr2_msgs_py.params import ParamSpec, defaults
 from jethr2_msgs_py.robot_model import RobotModel
 from jethr2_msgs_py.rotations import (
@@ -38,7 +39,6 @@ from jethr2_msgs_py.rotations import (
 )
 from jethr2_msgs_py.samples import BodyState, ImuSample, rep117_range
 
-GRAVITY = 9.81
 SOLE_DEPTH_M = 0.13  # foot frame to sole, from the URDF's foot collision box
 
 

@@ -12,10 +12,9 @@ import numpy as np
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
-from jethr2_control.controller import PARAMETERS as CONTROLLER_PARAMETERS
+from jethr2_control.config import ControllerConfig
 from jethr2_control.takeoff import LiftoffDetector
 from jethr2_msgs_py import contract
-from jethr2_msgs_py.params import defaults
 from jethr2_msgs_py.robot_model import foot_pitch
 from jethr2_msgs_py.rotations import euler_from_quaternion, rotation_matrix, wrap_angle
 
@@ -114,7 +113,7 @@ def standing_time_s(controller_parameters=None):
     """How long tvc_controller stands between the takeoff command and the fans' start
     [s]: its takeoff_delay_s, from controller_parameters or its default."""
     return (controller_parameters or {}).get(
-        'takeoff_delay_s', defaults(CONTROLLER_PARAMETERS)['takeoff_delay_s'])
+        'takeoff_delay_s', ControllerConfig().takeoff_delay_s)
 
 
 def takeoff_time(trial):
@@ -137,8 +136,8 @@ def liftoff_time(trial, takeoff_t):
         after = np.nonzero((trial.height.t >= takeoff_t)
                            & (trial.height.values > ground + LIFTOFF_HEIGHT_M))[0]
         return (float(trial.height.t[after[0]]) if len(after) else None), ground
-    cfg = defaults(CONTROLLER_PARAMETERS)
-    detector = LiftoffDetector(cfg['liftoff_accel_margin_m_s2'], cfg['liftoff_confirm_samples'])
+    cfg = ControllerConfig()
+    detector = LiftoffDetector(cfg.liftoff_accel_margin_m_s2, cfg.liftoff_confirm_samples)
     for t, force in zip(trial.imu_vertical_force.t, trial.imu_vertical_force.values):
         if t >= takeoff_t and detector.update(force):
             return float(t), None

@@ -37,7 +37,7 @@ from multiprocessing import get_context
 from pathlib import Path
 from typing import Any, Optional
 
-from jethr2_control.controller import CONDITIONS, MISSIONS
+from jethr2_control.config import CONDITIONS, MISSIONS
 from jethr2_trials import uncertainty
 from jethr2_trials.analysis import TakeoffRefused, compute_metrics, standing_time_s
 

@@ -75,15 +75,15 @@ def by_balance(campaign, rows: list[dict]) -> list[tuple[str, int, int]]:
     from jethr2_msgs_py import resources
     from jethr2_msgs_py.robot_model import RobotModel, load_postures
     postures, _ = load_postures(resources.config_path('postures.yaml'))
-    controller = TvcController(campaign.controller_parameters(), postures,
-                               RobotModel.from_file(resources.urdf_path()))
-    margin = controller.config['balance_margin_n']
+    controller = TvcController.with_overrides(campaign.controller_parameters(), postures,
+                                              RobotModel.from_file(resources.urdf_path()))
+    margin = controller.config.balance_margin_n
     bands = [('short: the feet must carry trim', -math.inf, 0.0),
              (f'0 to {margin:g} N left (a warning standing)', 0.0, margin),
              (f'{margin:g} N or more left', margin, math.inf)]
     counts = {label: [0, 0] for label, _, _ in bands}
     for row in rows:
-        left = controller.balance(flown_plant(campaign, row)['com_offset_m'][0]).left_n
+        left = controller.trim.balance(flown_plant(campaign, row)['com_offset_m'][0]).left_n
         label = next(label for label, low, high in bands if low <= left < high)
         counts[label][0] += 1
         counts[label][1] += bool(row['success'])

@@ -6,7 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from jethr2_control.controller import CONDITIONS, Commands, TvcController
+from jethr2_control.config import CONDITIONS
+from jethr2_control.controller import Commands, TvcController
 from jethr2_msgs_py import contract, resources
 from jethr2_msgs_py.robot_model import DEFAULT_POSTURE, RobotModel, foot_pitch, load_postures
 from jethr2_msgs_py.rotations import euler_from_quaternion, wrap_angle
@@ -56,7 +57,7 @@ def fly(condition='pitch_yaw', duration_s=3.0, seed=0, posture=DEFAULT_POSTURE, 
     postures, _ = load_postures(resources.config_path('postures.yaml'))
     model = RobotModel.from_file(resources.urdf_path())
     pitch_on, yaw_on = CONDITIONS[condition]
-    controller = TvcController(
+    controller = TvcController.with_overrides(
         {'posture': posture, 'enable_pitch_control': pitch_on, 'enable_yaw_control': yaw_on,
          'joint_states_timeout_s': 0.0, **(control or {})}, postures, model)
     physics = JetHR2Physics(resources.urdf_path(), postures[posture].joint_positions,

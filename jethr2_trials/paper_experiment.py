@@ -12,7 +12,7 @@ import json
 import sys
 from pathlib import Path
 
-from jethr2_control.controller import CONDITIONS
+from jethr2_control.config import CONDITIONS
 from jethr2_msgs_py.robot_model import PAPER_POSTURE
 from jethr2_sim.physics import BUILDS
 from jethr2_trials.analysis import compute_metrics, load_trial

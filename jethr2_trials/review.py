@@ -15,7 +15,7 @@ import numpy as np
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
-from jethr2_control.takeoff import Phase
+from jethr2_control.supervisor import Phase
 from jethr2_msgs_py import contract
 from jethr2_msgs_py.convert import ns_from_time
 from jethr2_msgs_py.robot_model import foot_pitch

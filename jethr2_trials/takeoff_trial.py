@@ -30,12 +30,8 @@ from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import SetBool, Trigger
 
-from jethr2_control.controller import (
-    ARM_REFUSALS_WAITING_CURES,
-    CONDITIONS,
-    MISSIONS,
-    PARAMETERS,
-)
+from jethr2_control.config import CONDITIONS, MISSIONS, PARAMETERS
+from jethr2_control.supervisor import ARM_REFUSALS_WAITING_CURES
 from jethr2_msgs_py import contract, qos
 from jethr2_msgs_py.convert import ns_from_time
 from jethr2_msgs_py.params import SCHEDULING_PARAMETERS

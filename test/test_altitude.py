@@ -14,12 +14,14 @@ from jethr2_control.altitude import (
     RangefinderMount,
     base_height,
     collective_thrust,
+    lift_per_fan_newton,
 )
 from jethr2_control.attitude import RollLaw
 from jethr2_control.controller import TvcController
 from jethr2_control.drift import DriftDamper
-from jethr2_control.takeoff import GRAVITY, Phase
+from jethr2_control.supervisor import Phase
 from jethr2_msgs_py import contract
+from jethr2_msgs_py.contract import GRAVITY
 from jethr2_msgs_py.rotations import quaternion_from_euler
 from jethr2_msgs_py.samples import ImuSample
 
@@ -112,7 +114,7 @@ def test_the_roll_lead_is_the_hover_missions_only(postures, robot_model):
     """In the paper mission, at 48 N a fan, what the lead asks of the foot fans' difference
     comes out of their lift: seed 3's paper campaign fell from 0.69 to 0.65 with it."""
     def lead(**config):
-        return TvcController({'joint_states_timeout_s': 0.0, **config}, postures,
+        return TvcController.with_overrides({'joint_states_timeout_s': 0.0, **config}, postures,
                              robot_model).roll_law.lead_s
     assert lead() == 0.05 and lead(roll_lead_s=0.1) == 0.1
     assert lead(mission='paper') == 0.0 and lead(mission='paper', roll_lead_s=0.1) == 0.0
@@ -154,7 +156,7 @@ def test_the_bias_read_standing_is_taken_out_in_the_air():
 
 def mean_lift(controller, sample):
     """World-vertical force per newton of collective thrust, all four fans equal."""
-    lift = controller._lift_per_fan_newton(sample)
+    lift = lift_per_fan_newton(sample.orientation, controller._feet)
     return sum(lift.values()) / len(lift)
 
 
@@ -164,7 +166,7 @@ def imu(k, accel_z=GRAVITY):
 
 @pytest.fixture
 def hover(postures, robot_model):
-    return TvcController({'joint_states_timeout_s': 0.0}, postures, robot_model)
+    return TvcController.with_overrides({'joint_states_timeout_s': 0.0}, postures, robot_model)
 
 
 def test_the_hover_mission_needs_a_range_and_fails_safe_when_it_stops(hover):
@@ -396,7 +398,7 @@ class PointMass:
         self.mass = controller.model.total_mass
         self.z, self.v, self.k = 0.0, 0.0, 0
         self.floor_kick = floor_kick
-        self.mount = controller.rangefinder
+        self.mount = controller.ranges.mount
         self.phases = []
         self.contact_ns = None  # the last arrival on the floor
         self.setpoints = []  # (phase, height setpoint) after every sample
@@ -432,11 +434,19 @@ class PointMass:
         return commands
 
 
+def pitch_trim(controller, pitch_error, pitch_rate, dt, waist_share):
+    """The trim the controller's PitchTrim gives in the controller's state now [N]."""
+    return controller.trim.update(
+        controller.mission, pitch_error, pitch_rate, dt, controller.thrust_n,
+        controller.status.roll_differential_n, waist_share, controller.status.airborne,
+        controller.altitude.flying_mass_kg())
+
+
 def hover_controller(postures, robot_model, **config):
-    controller = TvcController({'joint_states_timeout_s': 0.0, 'hover_time_s': 1.0,
+    controller = TvcController.with_overrides({'joint_states_timeout_s': 0.0, 'hover_time_s': 1.0,
                                 'takeoff_delay_s': 0.0, **config},
                                postures, robot_model)
-    controller.range_received(0, -controller.rangefinder.position[2])
+    controller.range_received(0, -controller.ranges.mount.position[2])
     controller.update(imu(0), 0)
     assert controller.arm(True, 0) == (True, 'armed')
     assert controller.takeoff() == (True, 'takeoff started')
@@ -491,7 +501,7 @@ def test_weak_fans_climb_saturated_and_the_integral_does_not_wind_up(postures, r
         robot.fly(0.1)
         saturated.append(controller.status.thrust_saturated)
     assert any(saturated)
-    assert controller.height_loop.integral <= controller.config['height_integral_limit_m_s2']
+    assert controller.altitude.loop.integral <= controller.config.height_integral_limit_m_s2
 
 
 def test_the_lift_learner_finds_the_ratio_and_keeps_inside_its_bounds():
@@ -546,7 +556,7 @@ def test_a_robot_lighter_than_its_model_climbs_to_its_height_not_past_it(posture
             heights.append((controller.status.phase, robot.z))
         hover = np.array([z for phase, z in heights if phase == Phase.HOVER])
         flights[learning_s] = (max(z for _, z in heights), float(np.sqrt(np.mean((hover - 1.0) ** 2))),
-                               controller.lift.gain)
+                               controller.altitude.lift.gain)
     (off_top, off_rms, off_gain), (on_top, on_rms, on_gain) = flights[0.0], flights[0.5]
     assert off_gain == 1.0 and on_gain == pytest.approx(1 / 0.94, rel=0.01)
     assert off_top > 1.10 and off_rms > 0.05
@@ -563,26 +573,26 @@ def test_the_pitch_trim_starts_from_the_model_and_never_costs_lift(postures, rob
     spacing = (robot_model.position(contract.WAIST_FRONT_FAN, joints)
                - robot_model.position(contract.WAIST_REAR_FAN, joints))[0]
     controller = hover_controller(postures, robot_model, posture='P1')
-    assert controller._trim_per_newton == pytest.approx((4 * com[0] - 2 * fan_x) / spacing)
+    assert controller.trim.per_newton == pytest.approx((4 * com[0] - 2 * fan_x) / spacing)
     PointMass(controller).fly(0.1)  # the ramp: 9.6 N a fan, plenty of room
     assert controller.status.pitch_trim_n == pytest.approx(
-        controller._trim_per_newton * controller.thrust_n)
+        controller.trim.per_newton * controller.thrust_n)
     controller.thrust_n, controller.status.roll_differential_n = 49.0, 1.0
-    controller._trim_learned_n = 5.0  # asks for more than the lift margin allows
+    controller.trim.learned_n = 5.0  # asks for more than the lift margin allows
     weight = robot_model.total_mass * GRAVITY
     level = (0.0, 0.0, 0.004, 1.0)  # pitch error, rate, dt, waist share: no PD part
-    assert controller._pitch_trim(*level) == 2 * 1.0 - 1.0  # standing: the fans' room only
+    assert pitch_trim(controller, *level) == 2 * 1.0 - 1.0  # standing: the fans' room only
     controller.status.airborne = True
-    assert controller._pitch_trim(*level) == pytest.approx(
+    assert pitch_trim(controller, *level) == pytest.approx(
         2 * 1.0 - 1.0 + (4 * 49.0 - 1.05 * weight) / 2)
     controller.thrust_n = 40.0  # hover: all the room it needs, up to max_pitch_trim_n
     controller.status.roll_differential_n = 0.0
-    controller._trim_learned_n = 30.0
-    assert controller._pitch_trim(*level) == controller.config['max_pitch_trim_n'] == 20.0
-    controller._trim_learned_n = -30.0
-    assert controller._pitch_trim(*level) == -20.0
+    controller.trim.learned_n = 30.0
+    assert pitch_trim(controller, *level) == controller.config.max_pitch_trim_n == 20.0
+    controller.trim.learned_n = -30.0
+    assert pitch_trim(controller, *level) == -20.0
     controller.status.roll_differential_n = 2.0  # the front fan's room, 10 N, less the roll's
-    assert controller._pitch_trim(*level) == -18.0
+    assert pitch_trim(controller, *level) == -18.0
 
 
 def test_the_pitch_trim_costs_lift_only_down_to_the_weight_learnt_in_the_air(
@@ -594,18 +604,18 @@ def test_the_pitch_trim_costs_lift_only_down_to_the_weight_learnt_in_the_air(
     controller = hover_controller(postures, robot_model)
     controller.thrust_n, controller.status.roll_differential_n = 49.0, 1.0
     controller.status.airborne = True
-    controller._trim_learned_n = 20.0  # asks for more than the lift margin allows
+    controller.trim.learned_n = 20.0  # asks for more than the lift margin allows
     level = (0.0, 0.0, 0.004, 1.0)  # pitch error, rate, dt, waist share: no PD part
     weight = robot_model.total_mass * GRAVITY
-    assert controller._pitch_trim(*level) == pytest.approx(
+    assert pitch_trim(controller, *level) == pytest.approx(
         2 * 1.0 - 1.0 + (4 * 49.0 - 1.05 * weight) / 2)
     lift = 4 * 49.0
     for _ in range(5000):  # 20 s of a robot 6 % heavier than its model (or its fans weaker)
-        controller.lift.update(lift, 0.94 * lift / robot_model.total_mass,
+        controller.altitude.lift.update(lift, 0.94 * lift / robot_model.total_mass,
                                robot_model.total_mass, 0.004)
-    assert controller.lift.gain == pytest.approx(0.94, abs=1e-3)
-    assert controller._pitch_trim(*level) == pytest.approx(
-        2 * 1.0 - 1.0 + (4 * 49.0 - 1.05 * weight / controller.lift.gain) / 2)
+    assert controller.altitude.lift.gain == pytest.approx(0.94, abs=1e-3)
+    assert pitch_trim(controller, *level) == pytest.approx(
+        2 * 1.0 - 1.0 + (4 * 49.0 - 1.05 * weight / controller.altitude.lift.gain) / 2)
 
 
 def test_the_learnt_pitch_trim_stops_where_the_fans_stop(postures, robot_model):
@@ -619,23 +629,23 @@ def test_the_learnt_pitch_trim_stops_where_the_fans_stop(postures, robot_model):
     level = (0.0, 0.0, 0.004, 1.0)  # pitch error, rate, dt, waist share: no PD part
     weight = robot_model.total_mass * GRAVITY
     limit = 2 * (50.0 - 44.0) + (4 * 44.0 - 1.05 * weight) / 2  # the front fan's room, spare lift
-    feedforward = controller._flight_trim_per_newton * 44.0
+    feedforward = controller.trim.flight_per_newton * 44.0
     assert 0.0 < feedforward < limit
     for _ in range(1000):  # the feet hold a pitch the whole time: learning goes on
-        assert controller._pitch_trim(*level) <= limit
-        controller._learn_trim(0.1)
-    assert controller._trim_learned_n == pytest.approx(limit - feedforward, abs=0.1)
-    assert controller._pitch_trim(*level) == pytest.approx(limit, abs=0.1)
-    controller._learn_trim(-0.1)  # back inside: taken at once
-    assert controller._trim_learned_n == pytest.approx(limit - feedforward - 0.1, abs=0.1)
+        assert pitch_trim(controller, *level) <= limit
+        controller.trim.learn(0.1)
+    assert controller.trim.learned_n == pytest.approx(limit - feedforward, abs=0.1)
+    assert pitch_trim(controller, *level) == pytest.approx(limit, abs=0.1)
+    controller.trim.learn(-0.1)  # back inside: taken at once
+    assert controller.trim.learned_n == pytest.approx(limit - feedforward - 0.1, abs=0.1)
     controller.thrust_n = 40.0  # into the descent: the limit widens, the trim stays
-    assert controller._pitch_trim(*level) == pytest.approx(
-        limit - feedforward + controller._flight_trim_per_newton * 40.0, abs=0.2)
+    assert pitch_trim(controller, *level) == pytest.approx(
+        limit - feedforward + controller.trim.flight_per_newton * 40.0, abs=0.2)
     for _ in range(1000):  # with room, it learns on to max_pitch_trim_n
-        controller._pitch_trim(*level)
-        controller._learn_trim(0.1)
-    assert controller._trim_learned_n == pytest.approx(
-        20.0 - controller._flight_trim_per_newton * 40.0, abs=0.1)
+        pitch_trim(controller, *level)
+        controller.trim.learn(0.1)
+    assert controller.trim.learned_n == pytest.approx(
+        20.0 - controller.trim.flight_per_newton * 40.0, abs=0.1)
 
 
 def test_the_feet_striking_the_floor_end_the_flight_at_once(postures, robot_model):
@@ -657,7 +667,7 @@ def test_a_stopped_descent_ends_it_after_touchdown_time_s(postures, robot_model)
     assert controller.status.phase == Phase.DISARMED
     waited = (controller.status.touchdown_stamp_ns - robot.contact_ns) * 1e-9
     assert 0.2 <= waited <= 0.8  # the lead builds up, then touchdown_time_s
-    stopped_for = controller.status.touchdown_stamp_ns - controller._touchdown_since_ns
+    stopped_for = controller.status.touchdown_stamp_ns - controller.mission.touchdown.since_ns
     assert stopped_for == 200_000_000  # exactly touchdown_time_s, on the 4 ms sample grid
 
 
@@ -684,7 +694,7 @@ def test_a_steady_hover_is_not_saturated_and_the_lift_follows_tilt_and_feet(post
     robot = PointMass(controller)
     robot.fly(5.0)
     assert controller.status.phase == Phase.HOVER and not controller.status.thrust_saturated
-    assert controller.height_loop.saturated == 0
+    assert controller.altitude.loop.saturated == 0
     controller._feet = (0.3, -0.1)
     pitch = 0.2
     sample = ImuSample(0, level(pitch=pitch), (0.0, 0.0, 0.0), (0.0, 0.0, GRAVITY))
@@ -696,20 +706,20 @@ def test_a_steady_hover_is_not_saturated_and_the_lift_follows_tilt_and_feet(post
 
 
 def test_range_readings_repeat_and_overflow(postures, robot_model):
-    controller = TvcController({'joint_states_timeout_s': 0.0}, postures, robot_model)
+    controller = TvcController.with_overrides({'joint_states_timeout_s': 0.0}, postures, robot_model)
     controller.range_received(5, 0.6)
     controller.range_received(5, 0.7)  # a repeat of stamp 5: ignored
     controller.range_received(4, 0.8)  # older: ignored
-    assert controller._ranges == [(5, 0.6)]
+    assert controller.ranges.pending == [(5, 0.6)]
     for k in range(6, 206):
         controller.range_received(k, 0.6)
-    assert len(controller._ranges) == 100 and controller._ranges[0][0] == 106
+    assert len(controller.ranges.pending) == 100 and controller.ranges.pending[0][0] == 106
 
 
 def test_the_ankle_efforts_standing_show_how_far_the_com_sits_ahead(postures, robot_model):
     """The URDF's own CoM gives the efforts it predicts; 1.7 N m more is 10 mm ahead."""
-    from jethr2_control.standing_com import GRAVITY as G
     from jethr2_control.standing_com import StandingCom
+    from jethr2_msgs_py.contract import GRAVITY as G
     com = StandingCom(robot_model, postures['P1'].joint_positions)
     assert com.offset_m(0.0) is None
     level = com.expected_effort(0.0)
@@ -731,21 +741,21 @@ def test_the_ankle_efforts_standing_show_how_far_the_com_sits_ahead(postures, ro
 def test_balance_warns_standing_when_the_fans_cannot_trim_the_com_for_a_hover(
         postures, robot_model):
     def controller(**config):
-        return TvcController(config, postures, robot_model)
+        return TvcController.with_overrides(config, postures, robot_model)
     c = controller()
-    nominal = c.balance(0.0)
+    nominal = c.trim.balance(0.0)
     assert nominal.warning() is None and nominal.move_m == 0.0
     ahead = 0.045  # beyond the campaigns' 3 sigma: it drifts and tips over on touchdown
-    paper = c.balance(ahead)
+    paper = c.trim.balance(ahead)
     assert paper.needed_n > paper.available_n
     assert 'further back' in paper.warning() and paper.move_m < -0.010
-    moved = c.balance(ahead + paper.move_m)  # the move it asks for gives the margin, no more
-    assert moved.available_n - moved.needed_n == pytest.approx(c.config['balance_margin_n'])
-    assert c.balance(ahead + paper.move_m - 1e-4).warning() is None  # 0.1 mm more
-    assert 'further forward' in c.balance(-0.080).warning()
+    moved = c.trim.balance(ahead + paper.move_m)  # the move it asks for gives the margin, no more
+    assert moved.available_n - moved.needed_n == pytest.approx(c.config.balance_margin_n)
+    assert c.trim.balance(ahead + paper.move_m - 1e-4).warning() is None  # 0.1 mm more
+    assert 'further forward' in c.trim.balance(-0.080).warning()
     # what the fans have: their room under the top at hover thrust, plus the lean's share
-    assert controller(max_lean_deg=0.0).balance(0.0).available_n < nominal.available_n
-    assert controller(max_fan_thrust_n=46.0).balance(0.0).available_n < nominal.available_n
+    assert controller(max_lean_deg=0.0).trim.balance(0.0).available_n < nominal.available_n
+    assert controller(max_fan_thrust_n=46.0).trim.balance(0.0).available_n < nominal.available_n
     # the trim needed is the weight feed-forward's at hover thrust (eq. 3)
     hover_n = robot_model.total_mass * GRAVITY / 4
     spacing = (robot_model.position(contract.WAIST_FRONT_FAN, {})
@@ -759,10 +769,10 @@ def test_the_flight_is_weighed_with_the_com_the_ankles_showed_at_the_takeoff_com
     stay those the takeoff started with; the paper mission has no balance to weigh."""
     ahead = GRAVITY * robot_model.total_mass * 0.036  # the paper build's CoM
     for mission in ('hover', 'paper'):
-        c = TvcController({'joint_states_timeout_s': 0.0, 'takeoff_delay_s': 0.0,
+        c = TvcController.with_overrides({'joint_states_timeout_s': 0.0, 'takeoff_delay_s': 0.0,
                            'mission': mission}, postures, robot_model)
         assert c.com_ahead_of_model_m() is None and c.balance_now() is None
-        c.range_received(0, -c.rangefinder.position[2])
+        c.range_received(0, -c.ranges.mount.position[2])
         half = (c.standing_com.expected_effort(0.0) + ahead) / 2
         c.update(imu(0), 0)
         for k in range(5):
@@ -771,7 +781,7 @@ def test_the_flight_is_weighed_with_the_com_the_ankles_showed_at_the_takeoff_com
         if mission == 'paper':
             assert c.balance_now() is None
             continue
-        assert c.balance_now() == c.balance(c.com_ahead_of_model_m())
+        assert c.balance_now() == c.trim.balance(c.com_ahead_of_model_m())
         assert c.balance_now().warning() is not None
         assert c.arm(True, 0)[0] and c.takeoff()[0]
         c.update(imu(6), 6 * PERIOD_NS)  # the takeoff starts here
@@ -788,10 +798,10 @@ def test_the_measured_com_moves_the_waist_fans_trim_from_the_takeoff_command_on(
     ahead = GRAVITY * robot_model.total_mass * 0.010  # what 10 mm ahead adds to the efforts
     flown = {}
     for measure in (True, False):
-        c = TvcController({'joint_states_timeout_s': 0.0, 'com_from_ankle_efforts': measure,
+        c = TvcController.with_overrides({'joint_states_timeout_s': 0.0, 'com_from_ankle_efforts': measure,
                            'takeoff_delay_s': 0.0},
                           postures, robot_model)
-        c.range_received(0, -c.rangefinder.position[2])
+        c.range_received(0, -c.ranges.mount.position[2])
         half = (c.standing_com.expected_effort(0.0) + ahead) / 2
         c.update(imu(0), 0)
         for k in range(5):  # standing; a resend (the same stamp) is no new sample
@@ -813,14 +823,14 @@ def test_the_measured_com_moves_the_waist_fans_trim_from_the_takeoff_command_on(
 def test_a_range_reading_that_comes_after_its_sample_is_fused_as_it_arrives(postures, robot_model):
     """A paused plant sends no next sample (and, answered, no resend): a reading that came
     in after the sample it is due at must still let the hover mission arm."""
-    controller = TvcController({'joint_states_timeout_s': 0.0}, postures, robot_model)
+    controller = TvcController.with_overrides({'joint_states_timeout_s': 0.0}, postures, robot_model)
     controller.update(imu(1), PERIOD_NS)
-    controller.range_received(2 * PERIOD_NS, -controller.rangefinder.position[2])
+    controller.range_received(2 * PERIOD_NS, -controller.ranges.mount.position[2])
     assert not controller.height.initialised  # due at a later sample: it waits for it
-    controller.range_received(0, -controller.rangefinder.position[2])
+    controller.range_received(0, -controller.ranges.mount.position[2])
     assert not controller.height.initialised  # older than the newest reading: a repeat
-    late = TvcController({'joint_states_timeout_s': 0.0}, postures, robot_model)
+    late = TvcController.with_overrides({'joint_states_timeout_s': 0.0}, postures, robot_model)
     late.update(imu(1), PERIOD_NS)
-    late.range_received(0, -late.rangefinder.position[2])
+    late.range_received(0, -late.ranges.mount.position[2])
     assert late.height.initialised
     assert late.arm(True, PERIOD_NS) == (True, 'armed')

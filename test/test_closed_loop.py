@@ -3,7 +3,7 @@ flight acceptance with as-built disturbances, quickly, for several seeds."""
 import numpy as np
 import pytest
 
-from jethr2_control.takeoff import Phase
+from jethr2_control.supervisor import Phase
 from jethr2_msgs_py.robot_model import PAPER_POSTURE
 from jethr2_trials.offline import fly
 from jethr2_trials.paper_experiment import PAPER_CONTROLLER

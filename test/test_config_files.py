@@ -5,7 +5,7 @@ import rclpy
 import yaml
 from rclpy.context import Context
 
-from jethr2_control.controller import PARAMETERS as CONTROLLER
+from jethr2_control.config import PARAMETERS as CONTROLLER
 from jethr2_control.tvc_node import TvcControllerNode
 from jethr2_hw.fans.node import PARAMETERS as FAN_BRIDGE
 from jethr2_hw.ins550.node import PARAMETERS as IMU_DRIVER
@@ -47,7 +47,7 @@ def test_a_node_takes_the_values_of_its_parameter_file(tmp_path):
     try:
         node = TvcControllerNode(context=context)
         assert node.get_parameter('pitch_kp').value == 4.0
-        assert node.controller.config['posture'] == 'P2'
+        assert node.controller.config.posture == 'P2'
         node.destroy_node()
     finally:
         context.try_shutdown()

@@ -4,9 +4,11 @@ import math
 import pytest
 
 from jethr2_control.attitude import LowPass, Pid, TvcAttitudeLaw, euler_rates
-from jethr2_control.controller import Commands, Refusal, Refused, TvcController
-from jethr2_control.takeoff import GRAVITY, GroundClearance, LiftoffDetector, Phase, ThrustProfile
+from jethr2_control.controller import Commands, TvcController
+from jethr2_control.supervisor import Phase, Refusal, Refused
+from jethr2_control.takeoff import GroundClearance, LiftoffDetector, ThrustProfile
 from jethr2_msgs_py import contract
+from jethr2_msgs_py.contract import GRAVITY
 from jethr2_msgs_py.robot_model import PAPER_POSTURE, foot_pitch
 from jethr2_msgs_py.rotations import euler_from_quaternion, quaternion_from_euler
 from jethr2_msgs_py.samples import ImuSample
@@ -34,7 +36,7 @@ PAPER = {'mission': 'paper', **PAPER_CONTROLLER}
 @pytest.fixture
 def make(postures, robot_model):
     def make(**config):
-        return TvcController({'joint_states_timeout_s': 0.0, **PAPER, **config}, postures,
+        return TvcController.with_overrides({'joint_states_timeout_s': 0.0, **PAPER, **config}, postures,
                              robot_model)
     return make
 
@@ -95,7 +97,7 @@ def test_a_robot_not_standing_upright_does_not_arm_nor_take_off(make, axis):
     pushed.update(sample(1, **{axis: math.radians(11.0)}), PERIOD_NS)
     ok, message = pushed.takeoff()
     assert not ok and message.startswith('not standing upright')
-    assert pushed.status.phase == Phase.ARMED and pushed._takeoff_due_ns is None
+    assert pushed.status.phase == Phase.ARMED and pushed.supervisor.takeoff_due_ns is None
     assert not any(pushed.update(sample(2, **{axis: math.radians(11.0)}),
                                  2 * PERIOD_NS).fan_thrusts_n.values())
     lying = make()
@@ -677,10 +679,10 @@ def test_the_paper_mission_hands_the_pitch_trim_from_the_waist_to_the_feet(make)
         if controller.status.liftoff_stamp_ns is not None:
             since = round((k * PERIOD_NS - controller.status.liftoff_stamp_ns) / PERIOD_NS)
             shares[since] = controller.status.pitch_trim_n / (
-                controller._flight_trim_per_newton * controller.thrust_n)
+                controller.trim.flight_per_newton * controller.thrust_n)
             commons[since] = controller.status.foot.common
-    full_foot = controller._foot_pitch_per_trim * controller._flight_trim_per_newton
-    assert controller._flight_trim_per_newton > 0.0 and full_foot > 0.01  # the CoM sits ahead
+    full_foot = controller.trim.foot_pitch_per_trim * controller.trim.flight_per_newton
+    assert controller.trim.flight_per_newton > 0.0 and full_foot > 0.01  # the CoM sits ahead
     assert shares[0] == pytest.approx(1.0) and commons[0] == pytest.approx(0.0, abs=1e-9)
     assert shares[50] == pytest.approx(0.5) and commons[50] == pytest.approx(full_foot / 2)
     assert shares[100] == 0.0 and commons[150] == pytest.approx(full_foot)
@@ -698,12 +700,12 @@ def test_the_paper_mission_s_waist_trim_never_costs_lift(make):
     controller = armed(make(pitch_dt_kp=300.0, pitch_dt_kd=0.0, pitch_dt_fade_s=10.0))
     k = airborne(controller, pitch=0.1)
     controller.update(sample(k, pitch=0.1, accel_z=GRAVITY + 3.0), k * PERIOD_NS)
-    room = controller.config['max_fan_thrust_n'] - controller.thrust_n
+    room = controller.config.max_fan_thrust_n - controller.thrust_n
     assert controller.thrust_n == 48.0 and controller.status.roll_differential_n == 0.0
     # the fans make 192 N against 1.05 x 17 kg x g = 175 N: 8.5 N more would be spare
     assert 4 * controller.thrust_n > 1.05 * controller.model.total_mass * GRAVITY + 16.0
     assert controller.status.pitch_trim_n == pytest.approx(2 * room)
-    fans = controller._commands.fan_thrusts_n
+    fans = controller.commands.fan_thrusts_n
     assert fans[contract.WAIST_FRONT_FAN] - fans[contract.WAIST_REAR_FAN] == pytest.approx(8.0)
     assert sum(fans.values()) == pytest.approx(4 * 48.0)  # the feet took the waist's 4 N over
 
@@ -774,7 +776,7 @@ def test_telemetry_gives_the_laws_contributions_setpoints_and_saturation(make):
     assert values['foot_common_deg'] == pytest.approx(pitch_sum)  # within its limit
     roll_sum = values['roll_p_n'] + values['roll_i_n'] + values['roll_d_n']
     assert values['roll_differential_n'] == pytest.approx(roll_sum)
-    assert values['roll_p_n'] == pytest.approx(-controller.config['roll_kp'] * math.radians(1.0))
+    assert values['roll_p_n'] == pytest.approx(-controller.config.roll_kp * math.radians(1.0))
     assert values['roll_law_saturated'] is False
     assert values['left_foot_fan_saturated'] is (
         commands.fan_thrusts_n[contract.LEFT_FOOT_FAN] >= 50.0)

@@ -16,6 +16,7 @@ from jethr2_hw.odrive import cansimple as cs
 from jethr2_hw.odrive.cansimple import AxisState
 from jethr2_hw.odrive.joints import load_joint_axes
 from jethr2_msgs_py import contract, resources
+from jethr2_msgs_py.contract import STANDARD_GRAVITY
 from jethr2_msgs_py.robot_model import load_postures
 from jethr2_msgs_py.rotations import quaternion_from_euler
 from jethr2_msgs_py.samples import ImuSample
@@ -46,7 +47,7 @@ def test_the_frame_of_a_sample_decodes_to_that_sample(roll, pitch, yaw, rate, fo
     assert dot == pytest.approx(1.0, abs=1e-7)  # the same rotation (q and -q alike)
     assert back.angular_velocity == pytest.approx(rate, abs=math.radians(protocol.GYRO_SCALE))
     assert back.linear_acceleration == pytest.approx(
-        force, abs=protocol.ACCEL_SCALE * protocol.G)
+        force, abs=protocol.ACCEL_SCALE * STANDARD_GRAVITY)
 
 
 def test_the_rangefinder_field_of_each_kind_of_reading():

@@ -16,13 +16,14 @@ import hostile
 from jethr2_hw.ins550 import protocol
 from jethr2_hw.ins550.node import ImuDriverNode
 from jethr2_msgs_py import contract, qos
+from jethr2_msgs_py.contract import STANDARD_GRAVITY
 from jethr2_msgs_py.convert import ns_from_time
 from jethr2_sim.emulators.ins550 import Ins550Emulator, InsState
 from jethr2_sim.emulators.pty_device import PtyDevice
 from processes import stop
 from serial_devices import driver_on, missing_port_reported, unplug_and_replug
 
-INDEX_LSB = protocol.ACCEL_SCALE * protocol.G  # one accel LSB in m/s^2
+INDEX_LSB = protocol.ACCEL_SCALE * STANDARD_GRAVITY  # one accel LSB in m/s^2
 STREAM_S = 8  # 2 000 frames; bench/bench_ins550.py measures the rate
 
 
@@ -84,7 +85,7 @@ def test_corrupt_frames_are_dropped_and_every_valid_one_published(
     assert node.parser.bytes_discarded >= emulator.garbage_bytes
     msg = listener.imu[-1]
     assert msg.header.frame_id == 'imu_link'
-    assert msg.linear_acceleration.z == pytest.approx(protocol.G, abs=0.01)
+    assert msg.linear_acceleration.z == pytest.approx(STANDARD_GRAVITY, abs=0.01)
     assert msg.angular_velocity.y == pytest.approx(-math.radians(2.0), abs=1e-3)  # FRD -> FLU
 
 
@@ -170,7 +171,7 @@ def test_a_big_endian_unit_reads_right_with_byte_order_big(ros_context, spinner,
     finally:
         emulator.stop()
     msg = listener.imu[-1]
-    assert msg.linear_acceleration.z == pytest.approx(protocol.G, abs=0.01)  # level, at rest
+    assert msg.linear_acceleration.z == pytest.approx(STANDARD_GRAVITY, abs=0.01)  # level, at rest
     assert msg.angular_velocity.x == pytest.approx(math.radians(1.0), abs=1e-3)
     assert msg.angular_velocity.y == pytest.approx(-math.radians(2.0), abs=1e-3)  # FRD -> FLU
 

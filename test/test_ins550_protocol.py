@@ -12,6 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from jethr2_hw.ins550 import protocol
+from jethr2_msgs_py.contract import STANDARD_GRAVITY
 from jethr2_msgs_py.rotations import rotation_matrix
 
 ANGLE_Q = math.radians(protocol.ANGLE_SCALE)  # one LSB of the angles, in rad
@@ -116,9 +117,9 @@ def test_conversion_table_to_rep103(roll, pitch, heading):
     w_tol = math.radians(protocol.GYRO_SCALE)
     assert sample.angular_velocity == pytest.approx(
         [math.radians(10), math.radians(20), math.radians(-30)], abs=w_tol)
-    a_tol = protocol.ACCEL_SCALE * protocol.G
+    a_tol = protocol.ACCEL_SCALE * STANDARD_GRAVITY
     assert sample.linear_acceleration == pytest.approx(
-        [0.1 * protocol.G, 0.2 * protocol.G, 0.97 * protocol.G], abs=a_tol)
+        [0.1 * STANDARD_GRAVITY, 0.2 * STANDARD_GRAVITY, 0.97 * STANDARD_GRAVITY], abs=a_tol)
 
 
 def test_level_at_rest_and_heading_east():

@@ -8,7 +8,6 @@ import pytest
 
 from jethr2_control import torque_bounds
 from jethr2_control.model import (
-    GRAVITY,
     ForceModelParameters,
     _fan_roll_terms,
     _tvc_range_at,
@@ -17,6 +16,7 @@ from jethr2_control.model import (
     pitch_torque_bounds,
     roll_torque_bounds,
 )
+from jethr2_msgs_py.contract import GRAVITY
 
 SIMPLE = ForceModelParameters(mass=17.0, waist_fan_spacing=0.3, foot_fan_spacing=0.2,
                               com=(0.0, -0.25), foot_fan=(0.0, -0.6),

@@ -16,7 +16,7 @@ from std_srvs.srv import SetBool, Trigger
 
 import hostile
 from jethr2_control import tvc_node
-from jethr2_control.takeoff import Phase
+from jethr2_control.supervisor import Phase
 from jethr2_control.tvc_node import TvcControllerNode
 from jethr2_msgs_py import contract, qos, ros_node
 from jethr2_msgs_py.convert import (
@@ -241,7 +241,7 @@ def test_controller_parameters_have_ranges_and_lock_while_armed(ros_context, spi
     assert not any(r.successful for r in refused)
     assert 'one of' in refused[1].reason
     assert controller.set_parameters(parameters(pitch_kp=4.0))[0].successful
-    assert controller.controller.config['pitch_kp'] == 4.0  # rebuilt with the new gain
+    assert controller.controller.config.pitch_kp == 4.0  # rebuilt with the new gain
     arm = tester.create_client(SetBool, contract.SERVICE_ARM)
     spinner.ask_until_success(arm, SetBool.Request(data=True), what='arming to be accepted')
     locked = controller.set_parameters(parameters(pitch_kp=6.0))[0]

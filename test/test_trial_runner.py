@@ -7,7 +7,7 @@ from types import SimpleNamespace
 
 import pytest
 
-from jethr2_control.controller import ARM_REFUSALS_WAITING_CURES, IMU_STALE
+from jethr2_control.supervisor import ARM_REFUSALS_WAITING_CURES, IMU_STALE
 from jethr2_trials.takeoff_trial import TrialRefused, call_until_success, unchanged_for_s
 from processes import live_processes
 

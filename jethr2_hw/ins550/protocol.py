@@ -19,13 +19,13 @@ from typing import Optional
 
 import numpy as np
 
+from jethr2_msgs_py.contract import STANDARD_GRAVITY
 from jethr2_msgs_py.rotations import quaternion_from_euler, wrap_angle
 from jethr2_msgs_py.samples import NOT_REPORTED, ImuSample
 
 HEADER = b'\xbd\xdb\x0b'
 FRAME_LENGTHS = (58, 63)
 MAX_BUFFER = 4096  # bytes kept while looking for a frame
-G = 9.80665  # standard gravity: the INS reports specific force in g
 
 ANGLE_SCALE = 360.0 / 32768  # deg per LSB
 GYRO_SCALE = 300.0 / 32768  # deg/s
@@ -302,7 +302,7 @@ def to_imu_sample(frame: Ins550Frame, stamp_ns: int, polled: PolledFields,
     orientation covariance otherwise comes from the INS's attitude sigma once reported;
     what is not reported gets covariance[0] = -1."""
     gx, gy, gz = (math.radians(v) for v in frame.gyro_deg_s)
-    ax, ay, az = (v * G for v in frame.accel_g)
+    ax, ay, az = (v * STANDARD_GRAVITY for v in frame.accel_g)
     if orientation_stddev > 0:
         orientation_cov = _diagonal((orientation_stddev,) * 3)
     elif polled.attitude_sigma_deg is not None:

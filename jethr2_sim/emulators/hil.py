@@ -20,10 +20,10 @@ from collections.abc import Mapping
 from typing import Any, Optional
 
 from jethr2_hw.fans.thrust_curve import load_curves
-from jethr2_hw.ins550.protocol import G
 from jethr2_hw.odrive.cansimple import AxisState
 from jethr2_hw.odrive.joints import load_joint_axes
 from jethr2_msgs_py import contract
+from jethr2_msgs_py.contract import STANDARD_GRAVITY
 from jethr2_msgs_py.rotations import euler_from_quaternion
 from jethr2_msgs_py.samples import ImuSample
 from jethr2_sim.emulators.ins550 import InsState
@@ -39,7 +39,7 @@ def ins_state(sample: ImuSample) -> InsState:
     roll, pitch, yaw = euler_from_quaternion(sample.orientation)
     heading = math.degrees(math.pi / 2 - yaw) % 360.0
     wx, wy, wz = (math.degrees(w) for w in sample.angular_velocity)
-    ax, ay, az = (a / G for a in sample.linear_acceleration)
+    ax, ay, az = (a / STANDARD_GRAVITY for a in sample.linear_acceleration)
     return InsState(roll_deg=math.degrees(roll), pitch_deg=-math.degrees(pitch),
                     heading_deg=heading, gyro_deg_s=(wx, -wy, -wz), accel_g=(ax, -ay, -az))
 

@@ -1,0 +1,323 @@
+"""The supervisor: the one place that decides the controller's phase (PX4's commander).
+
+It takes the requests (arm, takeoff, land, emergency stop) and their refusals, screens the
+IMU samples, runs the IMU watchdog and every failsafe trigger. Which action each trigger
+takes is data (FAILSAFES), so that a new trigger or a graded action is a row, not a branch.
+The missions ask for their own transitions (height reached, hover over, landed) through
+mission_event(). No ROS here.
+"""
+from __future__ import annotations
+
+import enum
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Optional
+
+from jethr2_control.attitude import FootPitch
+from jethr2_control.config import ControllerConfig
+from jethr2_control.takeoff import ramp_down
+from jethr2_msgs_py.rotations import euler_from_quaternion
+from jethr2_msgs_py.samples import ImuSample
+
+
+class Phase(enum.Enum):
+    DISARMED = 'disarmed'  # zero thrust; arming needed before anything else
+    ARMED = 'armed'  # zero thrust, ready for takeoff
+    TAKEOFF = 'takeoff'  # paper: thrust follows the profile; hover: up to the hover height
+    HOVER = 'hover'  # hover mission: the height held
+    LANDING = 'landing'  # paper: thrust ramps down, then ARMED; hover: descent, then DISARMED
+    FAILSAFE = 'failsafe'  # thrust ramps down, then DISARMED
+    EMERGENCY_STOP = 'emergency_stop'  # zero thrust at once, latched
+
+
+STANDING_PHASES = (Phase.DISARMED, Phase.ARMED)
+IDLE_PHASES = (*STANDING_PHASES, Phase.EMERGENCY_STOP)  # no thrust, no flight
+FLYING_PHASES = (Phase.TAKEOFF, Phase.HOVER, Phase.LANDING)  # the mission's own phases
+AIRBORNE_PHASES = (*FLYING_PHASES, Phase.FAILSAFE)
+
+# The arm refusals that waiting cures, each the start of its message: a sensor stream not
+# there yet (a device still opening, a plant not yet stepping). Any other refusal stands
+# until somebody acts (stands the robot up, releases the e-stop).
+NO_IMU_YET = 'no IMU sample received yet'
+IMU_STALE = 'IMU stream is stale'
+NO_JOINT_STATES = 'no fresh joint_states'
+NO_RANGE_YET = 'no altimeter/range reading yet'
+ARM_REFUSALS_WAITING_CURES = (NO_IMU_YET, IMU_STALE, NO_JOINT_STATES, NO_RANGE_YET)
+
+
+class Refusal(enum.Enum):
+    """Why an IMU sample was refused; the value names its counter in Status.counters."""
+    INVALID = 'imu_rejected'  # non-finite values or a zero quaternion
+    STAMP = 'imu_stamp_rejected'  # stamp too far from the caller's clock
+    OUT_OF_ORDER = 'imu_out_of_order'  # older than the last accepted sample
+
+
+@dataclass
+class Refused:
+    kind: Refusal
+    reason: str
+
+
+class Trigger(enum.Enum):
+    IMU_SILENT = 'imu_silent'
+    RANGE_LOST = 'range_lost'
+    ATTITUDE_LIMIT = 'attitude_limit'
+
+
+class Action(enum.Enum):
+    RAMP_DOWN = 'ramp_down'  # every fan down at failsafe_ramp_n_per_s, the feet held
+    CUT = 'cut'  # every fan down at attitude_failsafe_ramp_n_per_s
+
+
+@dataclass(frozen=True)
+class Failsafe:
+    action: Action
+    when: str  # what sets it off
+    recovery: str  # what the operator does then
+
+
+FAILSAFES = {
+    Trigger.IMU_SILENT: Failsafe(
+        Action.RAMP_DOWN, 'no IMU sample for imu_timeout_periods periods from the takeoff '
+        'command on', 'find why the IMU stream stopped (imu_driver diagnostics); arm again'),
+    Trigger.RANGE_LOST: Failsafe(
+        Action.RAMP_DOWN, 'hover mission, airborne: no range reading fused for range_timeout_s',
+        'check the rangefinder (range_driver diagnostics, its window); arm again'),
+    Trigger.ATTITUDE_LIMIT: Failsafe(
+        Action.CUT, '|roll| or |pitch| beyond attitude_limit_deg for attitude_limit_time_s '
+        'in a flying phase', 'inspect the robot; review the flight before the next'),
+}
+ACTION_RAMPS: dict[Action, Callable[[ControllerConfig], float]] = {
+    Action.RAMP_DOWN: lambda config: config.failsafe_ramp_n_per_s,
+    Action.CUT: lambda config: config.attitude_failsafe_ramp_n_per_s,
+}
+
+
+class MissionEvent(enum.Enum):
+    """What a mission reports; the supervisor's TRANSITIONS say where each leads."""
+    HEIGHT_REACHED = 'height_reached'
+    HOVER_DONE = 'hover_done'
+    LANDED = 'landed'  # thrust at zero after land, still on the feet: armed again
+    TOUCHED_DOWN = 'touched_down'  # the hover mission's fans idle after touchdown
+
+
+TRANSITIONS = {
+    MissionEvent.HEIGHT_REACHED: Phase.HOVER,
+    MissionEvent.HOVER_DONE: Phase.LANDING,
+    MissionEvent.LANDED: Phase.ARMED,
+    MissionEvent.TOUCHED_DOWN: Phase.DISARMED,
+}
+
+
+@dataclass
+class Status:
+    phase: Phase = Phase.DISARMED
+    airborne: bool = False
+    reason: str = 'not armed yet'
+    failsafe_reason: str = ''  # the last failsafe's, until the next arming
+    liftoff_stamp_ns: Optional[int] = None
+    touchdown_stamp_ns: Optional[int] = None
+    foot: Optional[FootPitch] = None
+    roll_differential_n: float = 0.0  # foot-fan thrust (left - right) / 2
+    pitch_trim_n: float = 0.0  # waist-fan thrust (front - rear) / 2
+    com_offset_m: Optional[float] = None  # CoM ahead of the model, from the ankle efforts
+    height_setpoint_m: Optional[float] = None  # hover mission, once airborne
+    thrust_saturated: bool = False
+    counters: dict[str, int] = field(default_factory=lambda: {
+        'imu_samples': 0, **{kind.value: 0 for kind in Refusal}, 'failsafes': 0})
+
+
+def tilt_problem(config: ControllerConfig, roll: float, pitch: float) -> Optional[str]:
+    """Why a robot at this roll and pitch [rad] does not stand within
+    max_standing_tilt_deg of upright; None if it does (or the check is off)."""
+    limit_deg = config.max_standing_tilt_deg
+    if not limit_deg or max(abs(roll), abs(pitch)) <= math.radians(limit_deg):
+        return None
+    return (f'not standing upright: roll {math.degrees(roll):.1f} deg, pitch '
+            f'{math.degrees(pitch):.1f} deg, beyond max_standing_tilt_deg {limit_deg:g}')
+
+
+class Supervisor:
+    def __init__(self, config: ControllerConfig):
+        self.config = config
+        self.status = Status()
+        self.emergency_stop = False
+        self.last_imu_receive_ns: Optional[int] = None
+        self.last_joint_states_ns: Optional[int] = None
+        self.takeoff_due_ns: Optional[int] = None  # the countdown of takeoff_delay_s
+        self.failsafe_ramp_n_per_s = config.failsafe_ramp_n_per_s  # the current failsafe's
+        self._beyond_limit_since: Optional[int] = None
+        self._failsafe_by_timer = False  # True once the watchdog drives the ramp-down
+        self._watchdog_last_ns = 0
+
+    @property
+    def phase(self) -> Phase:
+        return self.status.phase
+
+    def set_phase(self, phase: Phase, reason: str) -> None:
+        status = self.status
+        status.phase, status.reason = phase, reason
+        self.takeoff_due_ns = None  # a countdown ends with the armed phase
+        if phase in IDLE_PHASES:
+            status.airborne = False
+            status.roll_differential_n = 0.0
+            status.pitch_trim_n = 0.0
+            self._failsafe_by_timer = False
+
+    def mission_event(self, event: MissionEvent, reason: str) -> None:
+        self.set_phase(TRANSITIONS[event], reason)
+
+    def fail(self, trigger: Trigger, reason: str) -> None:
+        """Enters the failsafe with the action FAILSAFES gives the trigger."""
+        self.failsafe_ramp_n_per_s = ACTION_RAMPS[FAILSAFES[trigger].action](self.config)
+        self.status.counters['failsafes'] += 1
+        self.status.failsafe_reason = reason
+        self.set_phase(Phase.FAILSAFE, f'failsafe: {reason}')
+
+    def ramp_failsafe(self, thrust_n: float, dt: float) -> float:
+        """The failsafe's thrust ramp; at zero thrust it disarms."""
+        thrust_n = ramp_down(thrust_n, self.failsafe_ramp_n_per_s, dt)
+        if thrust_n == 0.0:
+            self.set_phase(Phase.DISARMED, f'{self.status.reason}; thrust at zero, disarmed')
+        return thrust_n
+
+    # -- requests ------------------------------------------------------------------
+    def arm(self, enable: bool, problem: Callable[[], Optional[str]]) -> tuple[bool, str]:
+        """(success, message) of the arm service; problem() tells what stands in the way
+        of arming (asked only when the phase allows it)."""
+        if not enable:
+            self.set_phase(Phase.DISARMED, 'disarmed on request')
+            return True, 'disarmed'
+        if self.emergency_stop:
+            return False, 'emergency stop is active: release it first'
+        if self.phase not in (Phase.DISARMED, Phase.EMERGENCY_STOP):
+            return self.phase == Phase.ARMED, f'cannot arm while {self.phase.value}'
+        reason = problem()
+        if reason:
+            return False, reason
+        self.status.failsafe_reason = ''
+        self.set_phase(Phase.ARMED, 'armed')
+        return True, 'armed'
+
+    def arming_problem(self, sample: Optional[ImuSample], now_ns: int,
+                       range_missing: bool) -> Optional[str]:
+        """What keeps a standing robot from arming: a sensor stream missing or stale (the
+        rangefinder where the mission needs it and has none), the attitude beyond the limit
+        or not upright; None when nothing."""
+        if sample is None:
+            return NO_IMU_YET
+        if self.imu_silence_ns(now_ns) is not None:
+            return IMU_STALE
+        limit_ns = self.config.joint_states_timeout_s * 1e9
+        if limit_ns > 0 and (self.last_joint_states_ns is None
+                             or now_ns - self.last_joint_states_ns > limit_ns):
+            return f'{NO_JOINT_STATES}: are the joints (or the plant) running?'
+        if range_missing:
+            return f'{NO_RANGE_YET}: the hover mission needs the rangefinder'
+        roll, pitch, _ = euler_from_quaternion(sample.orientation)
+        limit = self.config.attitude_limit_rad
+        if abs(roll) > limit or abs(pitch) > limit:
+            return f'attitude beyond {self.config.attitude_limit_deg} deg'
+        return tilt_problem(self.config, roll, pitch)
+
+    def takeoff(self, sample: Optional[ImuSample]) -> tuple[bool, str, bool]:
+        """(success, message, start now) of the takeoff service: it starts after
+        takeoff_delay_s of standing, counted in IMU stamps from the newest sample's."""
+        if self.phase != Phase.ARMED:
+            return False, f'takeoff needs the armed phase, not {self.phase.value}', False
+        if self.takeoff_due_ns is not None:
+            return True, 'takeoff already counting down', False
+        assert sample is not None  # arming needs one
+        problem = tilt_problem(self.config, *euler_from_quaternion(sample.orientation)[:2])
+        if problem:
+            return False, problem, False
+        delay = self.config.takeoff_delay_s
+        if delay <= 0.0:
+            return True, 'takeoff started', True
+        self.takeoff_due_ns = sample.stamp_ns + round(delay * 1e9)
+        self.status.reason = f'armed: takeoff in {delay:g} s'
+        return True, f'takeoff in {delay:g} s: standing still meanwhile', False
+
+    def takeoff_due(self, stamp_ns: int) -> bool:
+        return self.takeoff_due_ns is not None and stamp_ns >= self.takeoff_due_ns
+
+    def land(self) -> tuple[bool, str]:
+        if self.phase not in (Phase.TAKEOFF, Phase.HOVER):
+            return False, f'land needs the takeoff or hover phase, not {self.phase.value}'
+        self.set_phase(Phase.LANDING, 'landing')
+        return True, 'landing'
+
+    def set_emergency_stop(self, active: bool) -> None:
+        self.emergency_stop = bool(active)
+        if active and self.phase != Phase.EMERGENCY_STOP:
+            self.set_phase(Phase.EMERGENCY_STOP, 'emergency stop')
+
+    # -- the IMU -------------------------------------------------------------------
+    def screen(self, sample: ImuSample, now_ns: int, last: Optional[ImuSample]) -> Optional[Refused]:
+        """A sample with non-finite values or a zero quaternion, a stamp beyond
+        imu_stamp_tolerance_s from now_ns, or older than the last is Refused, each kind
+        counted apart; None for a sample to step on (or a repeat of the last)."""
+        values = (*sample.orientation, *sample.angular_velocity, *sample.linear_acceleration)
+        if not all(math.isfinite(v) for v in values) or not any(sample.orientation):
+            return self._refuse(Refusal.INVALID, 'IMU sample with non-finite values or a zero '
+                                'quaternion')
+        tolerance_ns = self.config.imu_stamp_tolerance_s * 1e9
+        if tolerance_ns and abs(sample.stamp_ns - now_ns) > tolerance_ns:
+            return self._refuse(Refusal.STAMP, f'IMU stamp {sample.stamp_ns * 1e-9:.3f} s '
+                                f'is {(sample.stamp_ns - now_ns) * 1e-9:+.3f} s from the clock')
+        if last is not None and sample.stamp_ns < last.stamp_ns:
+            return self._refuse(Refusal.OUT_OF_ORDER, 'IMU sample older than the last one')
+        return None
+
+    def _refuse(self, kind: Refusal, reason: str) -> Refused:
+        self.status.counters[kind.value] += 1
+        return Refused(kind, reason)
+
+    def accepted(self, now_ns: int) -> None:
+        self.last_imu_receive_ns = now_ns
+        self.status.counters['imu_samples'] += 1
+
+    def imu_silence_ns(self, now_ns: int) -> Optional[int]:
+        """How long the IMU has been silent when that is beyond imu_timeout_periods, else
+        None (also before the first sample: there is no stream to lose yet)."""
+        if self.last_imu_receive_ns is None:
+            return None
+        silence_ns = now_ns - self.last_imu_receive_ns
+        return silence_ns if silence_ns > self.config.imu_timeout_s * 1e9 else None
+
+    def watchdog(self, now_ns: int) -> Optional[float]:
+        """On IMU silence from the takeoff command on: the failsafe, whose ramp then runs
+        on the caller's clock. Returns the ramp's time step [s] while it does, else None."""
+        if self.phase in IDLE_PHASES:
+            return None
+        silence_ns = self.imu_silence_ns(now_ns)
+        if silence_ns is None:
+            return None
+        if self.phase != Phase.FAILSAFE:
+            self.fail(Trigger.IMU_SILENT, f'no IMU sample for {silence_ns * 1e-6:.1f} ms')
+        dt = (now_ns - self._watchdog_last_ns) * 1e-9 if self._failsafe_by_timer else 0.0
+        self._failsafe_by_timer = True
+        self._watchdog_last_ns = now_ns
+        return dt
+
+    # -- triggers on each sample ---------------------------------------------------
+    def check_attitude(self, roll: float, pitch: float, stamp_ns: int) -> None:
+        limit = self.config.attitude_limit_rad
+        if abs(roll) <= limit and abs(pitch) <= limit:
+            self._beyond_limit_since = None
+            return
+        if self._beyond_limit_since is None:
+            self._beyond_limit_since = stamp_ns
+        held_s = (stamp_ns - self._beyond_limit_since) * 1e-9
+        if held_s >= self.config.attitude_limit_time_s and self.phase in FLYING_PHASES:
+            self.fail(Trigger.ATTITUDE_LIMIT,
+                      f'attitude roll {math.degrees(roll):.1f} pitch {math.degrees(pitch):.1f} '
+                      f'deg beyond {self.config.attitude_limit_deg} deg')
+
+    def check_range(self, range_age_ns: Optional[int], lost: bool) -> None:
+        """The rangefinder lost (the hover mission's height estimator says so) in flight."""
+        if lost and self.status.airborne and self.phase in FLYING_PHASES:
+            assert range_age_ns is not None  # lost needs a fused reading
+            self.fail(Trigger.RANGE_LOST, f'no altimeter/range reading for '
+                      f'{range_age_ns * 1e-6:.0f} ms')
