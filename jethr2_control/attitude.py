@@ -15,6 +15,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Optional
 
+from jethr2_control.config import ControllerConfig
 from jethr2_msgs_py.rotations import wrap_angle
 
 
@@ -157,6 +158,21 @@ class RollLaw:
         """The last update's P, I and D contributions to the difference [N]."""
         p, i, d = self.pid.terms
         return -p, -i, -d
+
+
+def attitude_laws(config: ControllerConfig, max_differential_foot_pitch_deg: float,
+                  foot_range: tuple[float, float],
+                  roll_lead_s: float) -> tuple[TvcAttitudeLaw, RollLaw]:
+    """The feet's pitch-and-yaw law and the foot fans' roll law of these parameters (the
+    mission gives the differential limit and the roll lead)."""
+    cfg, rad = config, math.radians
+    feet = TvcAttitudeLaw(
+        (cfg.pitch_kp, cfg.pitch_ki, cfg.pitch_kd), (cfg.yaw_kp, cfg.yaw_ki, cfg.yaw_kd),
+        rad(cfg.integral_limit_deg), rad(cfg.max_common_foot_pitch_deg),
+        rad(max_differential_foot_pitch_deg), foot_range, cfg.rate_filter_hz)
+    roll = RollLaw((cfg.roll_kp, cfg.roll_ki, cfg.roll_kd), cfg.max_roll_differential_n,
+                   cfg.max_roll_differential_n, cfg.rate_filter_hz, roll_lead_s)
+    return feet, roll
 
 
 def euler_rates(roll: float, pitch: float,

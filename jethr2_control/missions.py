@@ -9,7 +9,6 @@ controller asks the mission, never which mission it is. No ROS here.
 """
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from typing import Optional, Union
 
@@ -18,8 +17,8 @@ from jethr2_control.attitude import FootPitch, clamp
 from jethr2_control.config import ControllerConfig
 from jethr2_control.drift import DriftDamper
 from jethr2_control.landing import TouchdownDetector
-from jethr2_control.takeoff import GroundClearance, foot_reach, ramp_down
 from jethr2_control.supervisor import MissionEvent, Phase, Supervisor
+from jethr2_control.takeoff import GroundClearance, foot_reach, ramp_down
 from jethr2_control.trim import Balance, PitchTrim
 from jethr2_msgs_py import contract
 from jethr2_msgs_py.contract import GRAVITY

@@ -46,6 +46,20 @@ class StandingCom:
         self.total_mass = model.total_mass
         self.samples = 0
         self._mean_effort = 0.0  # running mean of the ankle effort sum [N m]
+        self._last_stamp_ns: Optional[int] = None
+
+    def take(self, ankle_efforts: tuple[float, float], stamp_ns: int,
+             end_ns: Optional[int] = None) -> None:
+        """The (left, right) ankle pitch efforts [N m] of a joint_states message stamped
+        stamp_ns, as a standing sample. Timed by the stamps: a message not newer than the
+        last (a lockstep resend) is no new sample, and none stamped after end_ns (the
+        takeoff countdown's last instants) is one, so that the estimate is the same at any
+        speed."""
+        last = self._last_stamp_ns
+        if (last is not None and stamp_ns <= last) or (end_ns is not None and stamp_ns > end_ns):
+            return
+        self._last_stamp_ns = stamp_ns
+        self.update(sum(ankle_efforts), (stamp_ns - last) * 1e-9 if last is not None else 0.0)
 
     def expected_effort(self, body_pitch: float) -> float:
         """Sum of the ankle pitch efforts [N m] the URDF predicts, standing at body_pitch."""

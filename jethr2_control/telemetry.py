@@ -13,10 +13,9 @@ import math
 from typing import Any, Optional, Protocol, Union
 
 from jethr2_control.altitude import AltitudeControl, HeightEstimator
-from jethr2_control.attitude import RollLaw, TvcAttitudeLaw
+from jethr2_control.attitude_control import AttitudeControl, StepRecord
 from jethr2_control.config import ControllerConfig
 from jethr2_control.supervisor import Status
-from jethr2_control.trim import PitchTrim
 from jethr2_msgs_py import contract
 from jethr2_msgs_py.rotations import euler_from_quaternion, wrap_angle
 from jethr2_msgs_py.samples import ImuSample
@@ -32,15 +31,12 @@ class Observed(Protocol):
     config: ControllerConfig
     status: Status
     last_sample: Optional[ImuSample]
-    step: Any  # controller.StepRecord
+    step: StepRecord
     commands: Any  # controller.Commands, None before the first step
-    yaw_setpoint: float
     thrust_n: float
     height: HeightEstimator
     altitude: AltitudeControl
-    law: TvcAttitudeLaw
-    roll_law: RollLaw
-    trim: PitchTrim
+    attitude: AttitudeControl
 
 
 def telemetry(controller: Observed) -> Telemetry:
@@ -48,7 +44,7 @@ def telemetry(controller: Observed) -> Telemetry:
     status, sample, ran = c.status, c.last_sample, c.step.laws_run
     measured = (euler_from_quaternion(sample.orientation) if sample is not None
                 else (math.nan,) * 3)
-    setpoints = (*c.step.attitude_setpoint, c.yaw_setpoint)
+    setpoints = (*c.step.attitude_setpoint, c.attitude.yaw_setpoint)
     values: Telemetry = {
         'phase': status.phase.value, 'airborne': status.airborne,
         'touched_down': status.touchdown_stamp_ns is not None,
@@ -68,17 +64,17 @@ def telemetry(controller: Observed) -> Telemetry:
         'pitch_trim_n': status.pitch_trim_n,
         'foot_common_deg': deg(status.foot.common) if status.foot else 0.0,
         'foot_differential_deg': deg(status.foot.differential) if status.foot else 0.0})
-    terms = {'pitch': (c.law.pitch.terms, deg), 'yaw': (c.law.yaw.terms, deg),
-             'roll': (c.roll_law.terms, float), 'height': (c.altitude.loop.terms, float)}
+    terms = {'pitch': (c.attitude.law.pitch.terms, deg), 'yaw': (c.attitude.law.yaw.terms, deg),
+             'roll': (c.attitude.roll_law.terms, float), 'height': (c.altitude.loop.terms, float)}
     for name, law, unit in LAW_TERMS:
         values_of, scale = terms[name]
         for term, value in zip('pid', values_of):
             values[f'{name}_{term}_{unit}'] = scale(value) if law in ran else 0.0
-    common, differential = c.law.saturated if 'attitude' in ran else (False, False)
+    common, differential = c.attitude.law.saturated if 'attitude' in ran else (False, False)
     values.update({
         'pitch_law_saturated': common, 'yaw_law_saturated': differential,
-        'roll_law_saturated': 'roll' in ran and c.roll_law.saturated,
-        'pitch_trim_saturated': 'trim' in ran and c.trim.saturated,
+        'roll_law_saturated': 'roll' in ran and c.attitude.roll_law.saturated,
+        'pitch_trim_saturated': 'trim' in ran and c.attitude.trim.saturated,
         'collective_thrust_saturated': status.thrust_saturated})
     for leg, limited in zip(contract.LEGS, c.step.feet_limited):
         values[f'{leg}_ankle_pitch_saturated'] = limited

@@ -83,7 +83,7 @@ def by_balance(campaign, rows: list[dict]) -> list[tuple[str, int, int]]:
              (f'{margin:g} N or more left', margin, math.inf)]
     counts = {label: [0, 0] for label, _, _ in bands}
     for row in rows:
-        left = controller.trim.balance(flown_plant(campaign, row)['com_offset_m'][0]).left_n
+        left = controller.attitude.trim.balance(flown_plant(campaign, row)['com_offset_m'][0]).left_n
         label = next(label for label, low, high in bands if low <= left < high)
         counts[label][0] += 1
         counts[label][1] += bool(row['success'])

@@ -115,7 +115,7 @@ def test_the_roll_lead_is_the_hover_missions_only(postures, robot_model):
     comes out of their lift: seed 3's paper campaign fell from 0.69 to 0.65 with it."""
     def lead(**config):
         return TvcController.with_overrides({'joint_states_timeout_s': 0.0, **config}, postures,
-                             robot_model).roll_law.lead_s
+                             robot_model).attitude.roll_law.lead_s
     assert lead() == 0.05 and lead(roll_lead_s=0.1) == 0.1
     assert lead(mission='paper') == 0.0 and lead(mission='paper', roll_lead_s=0.1) == 0.0
 
@@ -436,7 +436,7 @@ class PointMass:
 
 def pitch_trim(controller, pitch_error, pitch_rate, dt, waist_share):
     """The trim the controller's PitchTrim gives in the controller's state now [N]."""
-    return controller.trim.update(
+    return controller.attitude.trim.update(
         controller.mission, pitch_error, pitch_rate, dt, controller.thrust_n,
         controller.status.roll_differential_n, waist_share, controller.status.airborne,
         controller.altitude.flying_mass_kg())
@@ -573,12 +573,12 @@ def test_the_pitch_trim_starts_from_the_model_and_never_costs_lift(postures, rob
     spacing = (robot_model.position(contract.WAIST_FRONT_FAN, joints)
                - robot_model.position(contract.WAIST_REAR_FAN, joints))[0]
     controller = hover_controller(postures, robot_model, posture='P1')
-    assert controller.trim.per_newton == pytest.approx((4 * com[0] - 2 * fan_x) / spacing)
+    assert controller.attitude.trim.per_newton == pytest.approx((4 * com[0] - 2 * fan_x) / spacing)
     PointMass(controller).fly(0.1)  # the ramp: 9.6 N a fan, plenty of room
     assert controller.status.pitch_trim_n == pytest.approx(
-        controller.trim.per_newton * controller.thrust_n)
+        controller.attitude.trim.per_newton * controller.thrust_n)
     controller.thrust_n, controller.status.roll_differential_n = 49.0, 1.0
-    controller.trim.learned_n = 5.0  # asks for more than the lift margin allows
+    controller.attitude.trim.learned_n = 5.0  # asks for more than the lift margin allows
     weight = robot_model.total_mass * GRAVITY
     level = (0.0, 0.0, 0.004, 1.0)  # pitch error, rate, dt, waist share: no PD part
     assert pitch_trim(controller, *level) == 2 * 1.0 - 1.0  # standing: the fans' room only
@@ -587,9 +587,9 @@ def test_the_pitch_trim_starts_from_the_model_and_never_costs_lift(postures, rob
         2 * 1.0 - 1.0 + (4 * 49.0 - 1.05 * weight) / 2)
     controller.thrust_n = 40.0  # hover: all the room it needs, up to max_pitch_trim_n
     controller.status.roll_differential_n = 0.0
-    controller.trim.learned_n = 30.0
+    controller.attitude.trim.learned_n = 30.0
     assert pitch_trim(controller, *level) == controller.config.max_pitch_trim_n == 20.0
-    controller.trim.learned_n = -30.0
+    controller.attitude.trim.learned_n = -30.0
     assert pitch_trim(controller, *level) == -20.0
     controller.status.roll_differential_n = 2.0  # the front fan's room, 10 N, less the roll's
     assert pitch_trim(controller, *level) == -18.0
@@ -604,7 +604,7 @@ def test_the_pitch_trim_costs_lift_only_down_to_the_weight_learnt_in_the_air(
     controller = hover_controller(postures, robot_model)
     controller.thrust_n, controller.status.roll_differential_n = 49.0, 1.0
     controller.status.airborne = True
-    controller.trim.learned_n = 20.0  # asks for more than the lift margin allows
+    controller.attitude.trim.learned_n = 20.0  # asks for more than the lift margin allows
     level = (0.0, 0.0, 0.004, 1.0)  # pitch error, rate, dt, waist share: no PD part
     weight = robot_model.total_mass * GRAVITY
     assert pitch_trim(controller, *level) == pytest.approx(
@@ -629,23 +629,23 @@ def test_the_learnt_pitch_trim_stops_where_the_fans_stop(postures, robot_model):
     level = (0.0, 0.0, 0.004, 1.0)  # pitch error, rate, dt, waist share: no PD part
     weight = robot_model.total_mass * GRAVITY
     limit = 2 * (50.0 - 44.0) + (4 * 44.0 - 1.05 * weight) / 2  # the front fan's room, spare lift
-    feedforward = controller.trim.flight_per_newton * 44.0
+    feedforward = controller.attitude.trim.flight_per_newton * 44.0
     assert 0.0 < feedforward < limit
     for _ in range(1000):  # the feet hold a pitch the whole time: learning goes on
         assert pitch_trim(controller, *level) <= limit
-        controller.trim.learn(0.1)
-    assert controller.trim.learned_n == pytest.approx(limit - feedforward, abs=0.1)
+        controller.attitude.trim.learn(0.1)
+    assert controller.attitude.trim.learned_n == pytest.approx(limit - feedforward, abs=0.1)
     assert pitch_trim(controller, *level) == pytest.approx(limit, abs=0.1)
-    controller.trim.learn(-0.1)  # back inside: taken at once
-    assert controller.trim.learned_n == pytest.approx(limit - feedforward - 0.1, abs=0.1)
+    controller.attitude.trim.learn(-0.1)  # back inside: taken at once
+    assert controller.attitude.trim.learned_n == pytest.approx(limit - feedforward - 0.1, abs=0.1)
     controller.thrust_n = 40.0  # into the descent: the limit widens, the trim stays
     assert pitch_trim(controller, *level) == pytest.approx(
-        limit - feedforward + controller.trim.flight_per_newton * 40.0, abs=0.2)
+        limit - feedforward + controller.attitude.trim.flight_per_newton * 40.0, abs=0.2)
     for _ in range(1000):  # with room, it learns on to max_pitch_trim_n
         pitch_trim(controller, *level)
-        controller.trim.learn(0.1)
-    assert controller.trim.learned_n == pytest.approx(
-        20.0 - controller.trim.flight_per_newton * 40.0, abs=0.1)
+        controller.attitude.trim.learn(0.1)
+    assert controller.attitude.trim.learned_n == pytest.approx(
+        20.0 - controller.attitude.trim.flight_per_newton * 40.0, abs=0.1)
 
 
 def test_the_feet_striking_the_floor_end_the_flight_at_once(postures, robot_model):
@@ -743,19 +743,19 @@ def test_balance_warns_standing_when_the_fans_cannot_trim_the_com_for_a_hover(
     def controller(**config):
         return TvcController.with_overrides(config, postures, robot_model)
     c = controller()
-    nominal = c.trim.balance(0.0)
+    nominal = c.attitude.trim.balance(0.0)
     assert nominal.warning() is None and nominal.move_m == 0.0
     ahead = 0.045  # beyond the campaigns' 3 sigma: it drifts and tips over on touchdown
-    paper = c.trim.balance(ahead)
+    paper = c.attitude.trim.balance(ahead)
     assert paper.needed_n > paper.available_n
     assert 'further back' in paper.warning() and paper.move_m < -0.010
-    moved = c.trim.balance(ahead + paper.move_m)  # the move it asks for gives the margin, no more
+    moved = c.attitude.trim.balance(ahead + paper.move_m)  # the move it asks for gives the margin, no more
     assert moved.available_n - moved.needed_n == pytest.approx(c.config.balance_margin_n)
-    assert c.trim.balance(ahead + paper.move_m - 1e-4).warning() is None  # 0.1 mm more
-    assert 'further forward' in c.trim.balance(-0.080).warning()
+    assert c.attitude.trim.balance(ahead + paper.move_m - 1e-4).warning() is None  # 0.1 mm more
+    assert 'further forward' in c.attitude.trim.balance(-0.080).warning()
     # what the fans have: their room under the top at hover thrust, plus the lean's share
-    assert controller(max_lean_deg=0.0).trim.balance(0.0).available_n < nominal.available_n
-    assert controller(max_fan_thrust_n=46.0).trim.balance(0.0).available_n < nominal.available_n
+    assert controller(max_lean_deg=0.0).attitude.trim.balance(0.0).available_n < nominal.available_n
+    assert controller(max_fan_thrust_n=46.0).attitude.trim.balance(0.0).available_n < nominal.available_n
     # the trim needed is the weight feed-forward's at hover thrust (eq. 3)
     hover_n = robot_model.total_mass * GRAVITY / 4
     spacing = (robot_model.position(contract.WAIST_FRONT_FAN, {})
@@ -781,7 +781,7 @@ def test_the_flight_is_weighed_with_the_com_the_ankles_showed_at_the_takeoff_com
         if mission == 'paper':
             assert c.balance_now() is None
             continue
-        assert c.balance_now() == c.trim.balance(c.com_ahead_of_model_m())
+        assert c.balance_now() == c.attitude.trim.balance(c.com_ahead_of_model_m())
         assert c.balance_now().warning() is not None
         assert c.arm(True, 0)[0] and c.takeoff()[0]
         c.update(imu(6), 6 * PERIOD_NS)  # the takeoff starts here

@@ -571,7 +571,7 @@ def test_counts_thrust_and_the_law_s_settings_reach_the_controller(make):
     assert controller.thrust_n == 0.0
     integrating = armed(make(pitch_ki=4.0, integral_limit_deg=1.0, rate_filter_hz=0.0))
     k = airborne(integrating, pitch=math.radians(2))
-    assert integrating.law.pitch.integral == pytest.approx(math.radians(1.0) / 4.0)
+    assert integrating.attitude.law.pitch.integral == pytest.approx(math.radians(1.0) / 4.0)
     filtered = armed(make(pitch_kp=0.0, pitch_kd=1.0, rate_filter_hz=15.0))
     direct = armed(make(pitch_kp=0.0, pitch_kd=1.0, rate_filter_hz=0.0))
     for controller in (filtered, direct):
@@ -679,10 +679,10 @@ def test_the_paper_mission_hands_the_pitch_trim_from_the_waist_to_the_feet(make)
         if controller.status.liftoff_stamp_ns is not None:
             since = round((k * PERIOD_NS - controller.status.liftoff_stamp_ns) / PERIOD_NS)
             shares[since] = controller.status.pitch_trim_n / (
-                controller.trim.flight_per_newton * controller.thrust_n)
+                controller.attitude.trim.flight_per_newton * controller.thrust_n)
             commons[since] = controller.status.foot.common
-    full_foot = controller.trim.foot_pitch_per_trim * controller.trim.flight_per_newton
-    assert controller.trim.flight_per_newton > 0.0 and full_foot > 0.01  # the CoM sits ahead
+    full_foot = controller.attitude.trim.foot_pitch_per_trim * controller.attitude.trim.flight_per_newton
+    assert controller.attitude.trim.flight_per_newton > 0.0 and full_foot > 0.01  # the CoM sits ahead
     assert shares[0] == pytest.approx(1.0) and commons[0] == pytest.approx(0.0, abs=1e-9)
     assert shares[50] == pytest.approx(0.5) and commons[50] == pytest.approx(full_foot / 2)
     assert shares[100] == 0.0 and commons[150] == pytest.approx(full_foot)
@@ -720,7 +720,7 @@ def test_the_yaw_difference_s_limit_is_the_mission_s(make):
     assert paper.status.foot.differential == pytest.approx(-math.radians(20.0))
     hover = make(mission='hover', max_differential_foot_pitch_deg=15.0,
                  paper_max_differential_foot_pitch_deg=20.0)
-    assert hover.law.max_differential == pytest.approx(math.radians(15.0))
+    assert hover.attitude.law.max_differential == pytest.approx(math.radians(15.0))
 
 
 def test_takeoff_stands_still_for_its_delay_first(make):
