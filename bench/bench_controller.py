@@ -6,8 +6,8 @@ import statistics
 import time
 
 from jethr2_control.controller import TvcController
-from jethr2_msgs_py.contract import GRAVITY
 from jethr2_msgs_py import resources
+from jethr2_msgs_py.contract import GRAVITY
 from jethr2_msgs_py.robot_model import RobotModel, load_postures
 from jethr2_msgs_py.rotations import quaternion_from_euler
 from jethr2_msgs_py.samples import ImuSample

@@ -17,14 +17,14 @@ import time
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 
-import rclpy  # noqa: E402
-from rclpy.context import Context  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
-from rclpy.node import Node  # noqa: E402
-from sensor_msgs.msg import Imu, JointState  # noqa: E402
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from sensor_msgs.msg import Imu, JointState
 
-from jethr2_msgs_py import qos  # noqa: E402
-from jethr2_msgs_py.ros_node import LeanExecutor, LeanNode  # noqa: E402
+from jethr2_msgs_py import qos
+from jethr2_msgs_py.ros_node import LeanExecutor, LeanNode
 
 TOPIC = 'bench_executor/imu'
 RATE_HZ = 500.0

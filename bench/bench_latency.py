@@ -30,29 +30,25 @@ from pathlib import Path
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 
-import numpy as np  # noqa: E402
-import rclpy  # noqa: E402
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
-from proc_cpu import cpu_seconds  # noqa: E402  (bench/, beside this script)
-from rclpy.context import Context  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
-from sensor_msgs.msg import Imu, JointState  # noqa: E402
-from std_srvs.srv import SetBool, Trigger  # noqa: E402
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from proc_cpu import cpu_seconds
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from sensor_msgs.msg import Imu, JointState
+from std_srvs.srv import SetBool, Trigger
 
-from jethr2_control.config import ControllerConfig  # noqa: E402
-from jethr2_msgs_py import contract, qos  # noqa: E402
-from jethr2_msgs_py.convert import ns_from_time  # noqa: E402
-from jethr2_msgs_py.scheduling import priority_argument, set_realtime_priority  # noqa: E402
-from jethr2_sim.emulators.ins550 import Ins550Emulator, InsState  # noqa: E402
-from jethr2_sim.emulators.maestro import MaestroEmulator  # noqa: E402
-from jethr2_sim.emulators.pty_device import PtyDevice  # noqa: E402
-from jethr2_trials.takeoff_trial import (  # noqa: E402
-    FAN_BRIDGE_ARM,
-    Processes,
-    ros_args,
-    ros_environment,
-    run_trial,
-)
+from jethr2_control.config import ControllerConfig
+from jethr2_msgs_py import contract, qos
+from jethr2_msgs_py.convert import ns_from_time
+from jethr2_msgs_py.scheduling import priority_argument, set_realtime_priority
+from jethr2_sim.emulators.ins550 import Ins550Emulator, InsState
+from jethr2_sim.emulators.maestro import MaestroEmulator
+from jethr2_sim.emulators.pty_device import PtyDevice
+from jethr2_trials.processes import Processes, ros_args, ros_environment
+from jethr2_trials.takeoff_trial import run_trial
+from jethr2_trials.trial_client import FAN_BRIDGE_ARM
 
 FLIP_PERIOD_S = 0.1  # the INS's roll flips sign this often (hardware part)
 FLIP_ROLL_DEG = 3.0

@@ -14,24 +14,24 @@ from pathlib import Path
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 
-import rclpy  # noqa: E402
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
-from proc_cpu import cpu_seconds  # noqa: E402  (bench/, beside this script)
-from rclpy.context import Context  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
-from std_srvs.srv import SetBool  # noqa: E402
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from proc_cpu import cpu_seconds
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from sensor_msgs.msg import JointState
+from std_srvs.srv import SetBool
 
-from jethr2_hw.odrive import cansimple as cs  # noqa: E402
-from jethr2_hw.odrive.joints import load_joint_axes  # noqa: E402
-from jethr2_msgs_py import (  # noqa: E402
+from jethr2_hw.odrive import cansimple as cs
+from jethr2_hw.odrive.joints import load_joint_axes
+from jethr2_msgs_py import (
     contract,
     qos,
-    resources,  # noqa: E402
+    resources,
 )
-from jethr2_msgs_py.convert import joint_state_msg  # noqa: E402
-from jethr2_sim.emulators.odrive import OdriveEmulator  # noqa: E402
-from jethr2_sim.emulators.slcan import SlcanDevice  # noqa: E402
+from jethr2_msgs_py.convert import joint_state_msg
+from jethr2_sim.emulators.odrive import OdriveEmulator
+from jethr2_sim.emulators.slcan import SlcanDevice
 
 FRAMES = 100000
 RUN_S = 10.0

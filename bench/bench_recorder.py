@@ -10,16 +10,16 @@ from pathlib import Path
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 
-import rclpy  # noqa: E402
-from rclpy.context import Context  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
-from rclpy.parameter import Parameter  # noqa: E402
-from rclpy.serialization import serialize_message  # noqa: E402
-from sensor_msgs.msg import Imu  # noqa: E402
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from rclpy.serialization import serialize_message
+from sensor_msgs.msg import Imu
 
-from jethr2_msgs_py import contract, qos  # noqa: E402
-from jethr2_trials.recorder import TrialRecorderNode  # noqa: E402
-from jethr2_trials.segmented_bag import SegmentedBagWriter  # noqa: E402
+from jethr2_msgs_py import contract, qos
+from jethr2_trials.recorder import TrialRecorderNode
+from jethr2_trials.segmented_bag import SegmentedBagWriter
 
 MESSAGES = 20000
 SEGMENT_MESSAGES = 1250  # 0.5 s of the five 250 Hz topics of a trial

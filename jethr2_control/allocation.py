@@ -8,7 +8,6 @@ takes while it has room; a fan never goes below 0 or above max_fan_thrust_n. The
 pitch only as far as they clear the ground. No ROS here.
 """
 from collections.abc import Mapping
-from typing import Optional
 
 from jethr2_control.attitude import FootPitch, clamp
 from jethr2_msgs_py import contract
@@ -60,7 +59,7 @@ def ankle_targets(posture: Mapping[str, float], feet: tuple[float, float],
 
 
 def feet_limited(joints: Mapping[str, float],
-                 wanted: Optional[tuple[float, float]]) -> tuple[bool, ...]:
+                 wanted: tuple[float, float] | None) -> tuple[bool, ...]:
     """Whether each foot (left, right) pitches other than wanted (a limit cut it); all False
     where no law asked."""
     return tuple(wanted is not None and abs(foot_pitch(joints, leg) - want) > 1e-9

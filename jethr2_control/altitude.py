@@ -10,7 +10,6 @@ readings, and through a dropout of up to range_timeout_s, the IMU alone carries 
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Optional
 
 import numpy as np
 
@@ -31,7 +30,7 @@ class RangefinderMount:
 
 
 def base_height(distance_m: float, orientation: Sequence[float],
-                mount: RangefinderMount) -> Optional[float]:
+                mount: RangefinderMount) -> float | None:
     """Height of base_link above flat ground from one range reading and the body's
     orientation, or None when the beam points too near the horizon (cos < 0.5, 60 deg)
     for the reading to stand for the height below the robot."""
@@ -51,10 +50,10 @@ class HeightEstimator:
         self.outlier_m = outlier_m
         self.range_timeout_ns = round(range_timeout_s * 1e9)
         self.counters = {'range_fused': 0, 'range_outliers': 0, 'range_no_reading': 0}
-        self.reference: Optional[float] = None  # base height at the takeoff spot
+        self.reference: float | None = None  # base height at the takeoff spot
         self.x = np.zeros(3)  # height above the reference, climb rate, accelerometer bias
         self.p = np.diag([1.0, 1.0, 0.1])
-        self.last_fused_ns: Optional[int] = None
+        self.last_fused_ns: int | None = None
         self._outlier_run = 0
 
     @property
@@ -81,7 +80,7 @@ class HeightEstimator:
             self.x[0] = 0.0
             self.x[1] = 0.0
 
-    def range_age_ns(self, now_ns: int) -> Optional[int]:
+    def range_age_ns(self, now_ns: int) -> int | None:
         return None if self.last_fused_ns is None else now_ns - self.last_fused_ns
 
     def range_lost(self, now_ns: int) -> bool:
@@ -100,7 +99,7 @@ class HeightEstimator:
         q[2, 2] += self.bias_variance * dt
         self.p = f @ self.p @ f.T + q
 
-    def correct(self, height_m: Optional[float], stamp_ns: int) -> bool:
+    def correct(self, height_m: float | None, stamp_ns: int) -> bool:
         """Fuses one measured base_link height (None or non-finite: no reading). Returns
         whether it was fused. A reading further than outlier_m from the estimate is an
         outlier and dropped, unless outliers run on for 10 readings: then the ground
@@ -155,7 +154,7 @@ class HeightLoop:
         """Vertical acceleration asked for [m/s^2]; errors are setpoint minus estimate.
         integrate=False holds the I term (the climb, whose lag is no steady error)."""
         step = self.ki * height_error * dt if integrate else 0.0
-        if not (self.saturated > 0 and step > 0 or self.saturated < 0 and step < 0):
+        if not ((self.saturated > 0 and step > 0) or (self.saturated < 0 and step < 0)):
             self.integral = max(-self.integral_limit,
                                 min(self.integral_limit, self.integral + step))
         p, d = self.kp * height_error, self.kd * climb_rate_error
@@ -182,7 +181,7 @@ class LiftLearner:
         self.reset()
 
     def reset(self) -> None:
-        self._lift_n: Optional[float] = None  # the command after the fans' lag
+        self._lift_n: float | None = None  # the command after the fans' lag
         self._measured = self._commanded = 0.0  # the low-passed products [N]
 
     @property
@@ -230,7 +229,7 @@ class RangeQueue:
         self.pending: list[tuple[int, float]] = []  # (stamp, distance) not yet fused
         self._newest_ns = -1
 
-    def received(self, stamp_ns: int, distance_m: float, last_sample: Optional[ImuSample]) -> None:
+    def received(self, stamp_ns: int, distance_m: float, last_sample: ImuSample | None) -> None:
         """A reading (REP-117: +-inf or NaN = no reading)."""
         if stamp_ns <= self._newest_ns:
             return

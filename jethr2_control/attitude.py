@@ -13,7 +13,6 @@ so a positive (counter-clockwise) yaw error is corrected by theta_L > theta_R:
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Optional
 
 from jethr2_control.config import ControllerConfig
 from jethr2_msgs_py.rotations import wrap_angle
@@ -24,7 +23,7 @@ class LowPass:
 
     def __init__(self, cutoff_hz: float):
         self.cutoff_hz = cutoff_hz
-        self.value: Optional[float] = None
+        self.value: float | None = None
 
     def reset(self) -> None:
         self.value = None
@@ -133,7 +132,7 @@ class RollLaw:
         self.max_differential_n = max_differential_n
         self.lead_s = lead_s
         self.saturated = False  # the last update asked for more than max_differential_n
-        self._last_pid: Optional[float] = None
+        self._last_pid: float | None = None
 
     def reset(self) -> None:
         self.pid.reset()

@@ -5,7 +5,6 @@ their outputs into fan thrusts and joint targets. No ROS here.
 """
 import math
 from dataclasses import dataclass, field
-from typing import Optional
 
 from jethr2_control.allocation import feet_within_reach
 from jethr2_control.attitude import attitude_laws, euler_rates
@@ -25,7 +24,7 @@ class StepRecord:
     (roll, pitch) [rad], the foot pitches the law asked for and which of them a limit cut."""
     laws_run: set[str] = field(default_factory=set)
     attitude_setpoint: tuple[float, float] = (0.0, 0.0)
-    feet_wanted: Optional[tuple[float, float]] = None
+    feet_wanted: tuple[float, float] | None = None
     feet_limited: tuple[bool, ...] = (False, False)
 
 
@@ -39,7 +38,7 @@ class AttitudeControl:
         self.drift = DriftDamper(config.drift_gain, math.radians(config.max_lean_deg))
         self.yaw_setpoint = 0.0  # the heading at the takeoff command [rad]
 
-    def start(self, sample: ImuSample, com_ahead_of_model_m: Optional[float]) -> None:
+    def start(self, sample: ImuSample, com_ahead_of_model_m: float | None) -> None:
         """At the takeoff command: hold this heading; the trim about the CoM measured."""
         _, _, self.yaw_setpoint = euler_from_quaternion(sample.orientation)
         self.law.reset()

@@ -9,7 +9,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Mapping
-from typing import Any, Optional
+from typing import Any
 
 from jethr2_msgs_py import contract
 from jethr2_msgs_py.params import ParamSpec
@@ -24,8 +24,8 @@ CONDITIONS = {
 MISSIONS = ('hover', 'paper')
 
 
-def param(default: Any, description: str, unit: str = '', low: Optional[float] = None,
-          high: Optional[float] = None, choices: tuple = ()) -> Any:
+def param(default: Any, description: str, unit: str = '', low: float | None = None,
+          high: float | None = None, choices: tuple = ()) -> Any:
     """A dataclass field whose metadata holds what its ParamSpec needs but the name."""
     return dataclasses.field(default=default, metadata={
         'description': description, 'unit': unit, 'min': low, 'max': high, 'choices': choices})

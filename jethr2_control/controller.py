@@ -12,7 +12,7 @@ on the other side. One step, in order (docs/design/controller.md):
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Optional, Union
+from typing import Any
 
 import numpy as np
 
@@ -73,8 +73,8 @@ class TvcController:
         self._ankle_limits = {f'{leg}_ankle_pitch': model.limits(f'{leg}_ankle_pitch')
                               for leg in contract.LEGS}
         self.thrust_n = 0.0
-        self.last_sample: Optional[ImuSample] = None
-        self.commands: Optional[Commands] = None  # the last step's
+        self.last_sample: ImuSample | None = None
+        self.commands: Commands | None = None  # the last step's
         self.step = StepRecord()
         self.step.attitude_setpoint = (0.0, math.radians(cfg.pitch_setpoint_deg))
         self._takeoff_stamp_ns = 0  # set when the takeoff starts
@@ -88,7 +88,7 @@ class TvcController:
         return cls(ControllerConfig.from_mapping(overrides), postures, model)
 
     # -- what the robot shows standing ---------------------------------------------
-    def com_ahead_of_model_m(self) -> Optional[float]:
+    def com_ahead_of_model_m(self) -> float | None:
         """Where the CoM sits ahead of the model: standing, what the ankles show now; from
         the takeoff command on, what they showed then, which the flight's trim uses (in the
         air the efforts carry the feet's own loads). None before it is known or measured."""
@@ -96,11 +96,11 @@ class TvcController:
             return self.status.com_offset_m
         return None if self.last_sample is None else self._standing_com_offset(self.last_sample)
 
-    def balance_now(self) -> Optional[Balance]:
+    def balance_now(self) -> Balance | None:
         """The mission's Balance at com_ahead_of_model_m(), None where it has none."""
         return self.mission.balance(self.attitude.trim, self.com_ahead_of_model_m())
 
-    def _standing_com_offset(self, sample: ImuSample) -> Optional[float]:
+    def _standing_com_offset(self, sample: ImuSample) -> float | None:
         """What the ankle efforts show standing, at this sample's pitch; None for a robot
         not standing upright, whose efforts the standing model does not describe."""
         roll, pitch, _ = euler_from_quaternion(sample.orientation)
@@ -137,8 +137,8 @@ class TvcController:
         return self.supervisor.emergency_stop
 
     def joint_states_received(self, now_ns: int,
-                              ankle_efforts: Optional[tuple[float, float]] = None,
-                              stamp_ns: Optional[int] = None) -> None:
+                              ankle_efforts: tuple[float, float] | None = None,
+                              stamp_ns: int | None = None) -> None:
         """Fresh joint states; the (left, right) ankle pitch efforts [N m] of the message
         stamped stamp_ns, when it carries them, are a standing sample of the CoM while
         disarmed or armed (StandingCom.take)."""
@@ -155,7 +155,7 @@ class TvcController:
         self.ranges.received(stamp_ns, distance_m, self.last_sample)
 
     # -- the loop ------------------------------------------------------------------
-    def update(self, sample: ImuSample, now_ns: int) -> Union[Commands, Refused]:
+    def update(self, sample: ImuSample, now_ns: int) -> Commands | Refused:
         """One control step for a new IMU sample; Commands stamped with its stamp. A sample
         the supervisor refuses is Refused (the watchdog then acts); a repeat of the last
         (a lockstep resend) gets the same Commands again."""
@@ -190,7 +190,7 @@ class TvcController:
         self.commands = self._make_commands(sample.stamp_ns, feet)
         return self.commands
 
-    def check_watchdog(self, now_ns: int) -> Optional[Commands]:
+    def check_watchdog(self, now_ns: int) -> Commands | None:
         """Called by a timer. On IMU silence, the failsafe ramps thrust down on its own
         clock and the last foot angles are held. Returns Commands while it does."""
         dt = self.supervisor.watchdog(now_ns)

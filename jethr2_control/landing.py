@@ -1,6 +1,5 @@
 """Touchdown detection for the hover mission's landing, from the IMU and the height estimate
 alone (PX4's land detector). No ROS here."""
-from typing import Optional
 
 from jethr2_control.altitude import HeightEstimator
 from jethr2_control.config import ControllerConfig
@@ -16,7 +15,7 @@ class TouchdownDetector:
 
     def __init__(self, config: ControllerConfig):
         self.config = config
-        self.since_ns: Optional[int] = None  # when the descent stopped, near the ground
+        self.since_ns: int | None = None  # when the descent stopped, near the ground
 
     def reset(self) -> None:
         self.since_ns = None

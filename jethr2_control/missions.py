@@ -10,7 +10,6 @@ controller asks the mission, never which mission it is. No ROS here.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Optional, Union
 
 from jethr2_control.altitude import AltitudeControl, HeightEstimator, lift_per_fan_newton
 from jethr2_control.attitude import FootPitch, clamp
@@ -46,18 +45,18 @@ class PaperMission:
     def fly(self, supervisor: Supervisor, height: HeightEstimator, altitude: AltitudeControl,
             sample: ImuSample, vertical: float, dt: float, thrust_n: float,
             feet: tuple[float, float],
-            commanded: Optional[Mapping[str, float]]) -> Optional[tuple[float, bool]]:
+            commanded: Mapping[str, float] | None) -> tuple[float, bool] | None:
         """None: the takeoff profile flies the thrust, the mission holds no height."""
         return None
 
-    def lift_off(self, height: HeightEstimator) -> Optional[float]:
+    def lift_off(self, height: HeightEstimator) -> float | None:
         """The height setpoint at liftoff; None: the mission holds no height."""
         return None
 
     def land_message(self, airborne: bool) -> str:
         return 'landing: thrust ramps down'
 
-    def waist_share(self, liftoff_stamp_ns: Optional[int], stamp_ns: int) -> float:
+    def waist_share(self, liftoff_stamp_ns: int | None, stamp_ns: int) -> float:
         """The share of the pitch trim the waist fans carry, 1 until liftoff, then falling
         to 0 over pitch_dt_fade_s as the feet take it over."""
         if liftoff_stamp_ns is None:
@@ -86,10 +85,10 @@ class PaperMission:
         """From the climb since liftoff (GroundClearance)."""
         return clearance.max_foot_pitch()
 
-    def touchdown_feet(self, thrust_n: float) -> Optional[tuple[float, float]]:
+    def touchdown_feet(self, thrust_n: float) -> tuple[float, float] | None:
         return None
 
-    def balance(self, trim: PitchTrim, com_ahead_of_model_m: Optional[float]) -> Optional[Balance]:
+    def balance(self, trim: PitchTrim, com_ahead_of_model_m: float | None) -> Balance | None:
         """None: its feet take the trim over by design."""
         return None
 
@@ -105,14 +104,14 @@ class HoverMission:
         self.max_differential_foot_pitch_deg = config.max_differential_foot_pitch_deg
         self.roll_lead_s = config.roll_lead_s
         self.touchdown = TouchdownDetector(config)
-        self._hover_since_ns: Optional[int] = None
+        self._hover_since_ns: int | None = None
         self._touchdown_thrust_n = 0.0
         self._touchdown_feet = (0.0, 0.0)
 
     def reset(self) -> None:
         self.touchdown.reset()
 
-    def lift_off(self, height: HeightEstimator) -> Optional[float]:
+    def lift_off(self, height: HeightEstimator) -> float | None:
         return max(0.0, height.height)
 
     def land_message(self, airborne: bool) -> str:
@@ -120,7 +119,7 @@ class HoverMission:
             return f'landing: descending at {self.config.descent_rate_m_s} m/s'
         return 'landing: thrust ramps down'  # not yet airborne: the takeoff ramp's way
 
-    def waist_share(self, liftoff_stamp_ns: Optional[int], stamp_ns: int) -> float:
+    def waist_share(self, liftoff_stamp_ns: int | None, stamp_ns: int) -> float:
         return 1.0
 
     def waist_trim(self, trim_n: float, learned_n: float, waist_share: float) -> float:
@@ -148,19 +147,19 @@ class HoverMission:
         """From the height estimate, which the landing needs too."""
         return foot_reach(height.height, self.config.foot_half_length_m)
 
-    def touchdown_feet(self, thrust_n: float) -> Optional[tuple[float, float]]:
+    def touchdown_feet(self, thrust_n: float) -> tuple[float, float] | None:
         """On the ground the law would push the toes into it: the feet flatten as the
         weight comes onto them, in step with the thrust's ramp-down."""
         share = thrust_n / self._touchdown_thrust_n if self._touchdown_thrust_n else 0.0
         return self._touchdown_feet[0] * share, self._touchdown_feet[1] * share
 
-    def balance(self, trim: PitchTrim, com_ahead_of_model_m: Optional[float]) -> Optional[Balance]:
+    def balance(self, trim: PitchTrim, com_ahead_of_model_m: float | None) -> Balance | None:
         return None if com_ahead_of_model_m is None else trim.balance(com_ahead_of_model_m)
 
     def fly(self, supervisor: Supervisor, height: HeightEstimator, altitude: AltitudeControl,
             sample: ImuSample, vertical: float, dt: float, thrust_n: float,
             feet: tuple[float, float],
-            commanded: Optional[Mapping[str, float]]) -> Optional[tuple[float, bool]]:
+            commanded: Mapping[str, float] | None) -> tuple[float, bool] | None:
         """(thrust per fan [N], whether the height loop ran) of one airborne step, None
         before liftoff: climb, hold, descend on the height loop; after touchdown the fans
         ramp down and the supervisor disarms. feet: the foot pitches in force; commanded:
@@ -217,7 +216,7 @@ class HoverMission:
         return climb
 
 
-Mission = Union[HoverMission, PaperMission]  # the same methods, each in its own way
+Mission = HoverMission | PaperMission  # the same methods, each in its own way
 
 
 def make_mission(config: ControllerConfig) -> Mission:

@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Optional
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -46,7 +46,7 @@ class ForceModelParameters:
 
     @classmethod
     def from_robot(cls, model: RobotModel, posture: Posture,
-                   waist_fan_spacing: Optional[float] = None) -> ForceModelParameters:
+                   waist_fan_spacing: float | None = None) -> ForceModelParameters:
         """Parameters of a posture, read from the URDF (robot_model.RobotModel)."""
         joints = posture.joint_positions
         com = model.center_of_mass(joints)
@@ -72,8 +72,8 @@ def net_wrench(params: ForceModelParameters, f_front: float, f_rear: float, f_le
                f_right: float, theta_left: float, theta_right: float,
                body_pitch: float) -> tuple[np.ndarray, np.ndarray]:
     """Eqs. (1)-(2): net force (gravity included) and torque about the CoM, world frame."""
-    x_c, z_c = params.com
-    p_fx, p_fz = params.foot_fan
+    _x_c, _z_c = params.com
+    _p_fx, _p_fz = params.foot_fan
     L_f = params.foot_fan_spacing
     vertical_feet = f_left * math.cos(theta_left) + f_right * math.cos(theta_right)
     horizontal_feet = f_left * math.sin(theta_left) + f_right * math.sin(theta_right)
@@ -100,7 +100,7 @@ def pitch_torque(params: ForceModelParameters, f_front: float, f_rear: float, f_
 
 
 def _linear_program_range(cost: Sequence[float], lift: Sequence[float], need: float,
-                          upper: float) -> Optional[Range]:
+                          upper: float) -> Range | None:
     """(min, max) of cost . x over {0 <= x <= upper, lift . x >= need}, exactly, or None
     when nothing is feasible. The optimum of a linear program lies at a vertex: a box
     corner, or a point of lift . x = need with all but one variable at a bound."""
@@ -124,7 +124,7 @@ def _linear_program_range(cost: Sequence[float], lift: Sequence[float], need: fl
     return (min(values), max(values)) if values else None
 
 
-def _dt_range(params: ForceModelParameters, body_pitch: float) -> Optional[Range]:
+def _dt_range(params: ForceModelParameters, body_pitch: float) -> Range | None:
     """Thrust difference: foot angles 0; front, rear and (equal) foot thrusts free."""
     x_c, _ = params.com
     p_fx, _ = params.foot_fan
@@ -135,7 +135,7 @@ def _dt_range(params: ForceModelParameters, body_pitch: float) -> Optional[Range
 
 
 def _tvc_range_at(params: ForceModelParameters, body_pitch: float,
-                  foot_pitch: float) -> Optional[Range]:
+                  foot_pitch: float) -> Range | None:
     """Thrust vectoring at one common foot pitch: front = rear and the feet's thrusts free."""
     x_c, z_c = params.com
     p_fx, p_fz = params.foot_fan
@@ -164,7 +164,7 @@ def _refine(objective: Callable[[float], float], lower: float, upper: float,
 
 
 def pitch_torque_bounds(params: ForceModelParameters, method: str,
-                        body_pitch: float) -> Optional[Range]:
+                        body_pitch: float) -> Range | None:
     """(tau_min, tau_max) in N m about the CoM, or None when the constraints admit no
     thrust (e.g. too steep for the fans to hold the weight)."""
     if method == 'dt':
@@ -214,7 +214,7 @@ def _fan_roll_terms(model: RobotModel, joints: dict[str, float],
 
 
 def roll_torque_bounds(model: RobotModel, posture: Posture, method: str,
-                       body_roll: float) -> Optional[Range]:
+                       body_roll: float) -> Range | None:
     """(tau_min, tau_max) of the roll torque about the CoM [N m, + left side up], under the
     constraints of Fig. 5 (world-vertical thrust >= Mg, fans 0-50 N, joint limits), or
     None when nothing holds the weight.

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from typing import TYPE_CHECKING, Optional
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -46,10 +46,10 @@ class StandingCom:
         self.total_mass = model.total_mass
         self.samples = 0
         self._mean_effort = 0.0  # running mean of the ankle effort sum [N m]
-        self._last_stamp_ns: Optional[int] = None
+        self._last_stamp_ns: int | None = None
 
     def take(self, ankle_efforts: tuple[float, float], stamp_ns: int,
-             end_ns: Optional[int] = None) -> None:
+             end_ns: int | None = None) -> None:
         """The (left, right) ankle pitch efforts [N m] of a joint_states message stamped
         stamp_ns, as a standing sample. Timed by the stamps: a message not newer than the
         last (a lockstep resend) is no new sample, and none stamped after end_ns (the
@@ -76,7 +76,7 @@ class StandingCom:
         weight = max(1.0 / self.samples, 1.0 - math.exp(-dt / TIME_CONSTANT_S))
         self._mean_effort += weight * (ankle_effort_sum - self._mean_effort)
 
-    def offset_m(self, body_pitch: float) -> Optional[float]:
+    def offset_m(self, body_pitch: float) -> float | None:
         """The whole robot's CoM error along base_link x [m], standing at body_pitch; None
         before a sample or when the efforts imply an error beyond MAX_OFFSET_M."""
         if not self.samples or not math.isfinite(body_pitch):

@@ -12,7 +12,6 @@ import enum
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Optional
 
 from jethr2_control.attitude import FootPitch
 from jethr2_control.config import ControllerConfig
@@ -116,19 +115,19 @@ class Status:
     airborne: bool = False
     reason: str = 'not armed yet'
     failsafe_reason: str = ''  # the last failsafe's, until the next arming
-    liftoff_stamp_ns: Optional[int] = None
-    touchdown_stamp_ns: Optional[int] = None
-    foot: Optional[FootPitch] = None
+    liftoff_stamp_ns: int | None = None
+    touchdown_stamp_ns: int | None = None
+    foot: FootPitch | None = None
     roll_differential_n: float = 0.0  # foot-fan thrust (left - right) / 2
     pitch_trim_n: float = 0.0  # waist-fan thrust (front - rear) / 2
-    com_offset_m: Optional[float] = None  # CoM ahead of the model, from the ankle efforts
-    height_setpoint_m: Optional[float] = None  # hover mission, once airborne
+    com_offset_m: float | None = None  # CoM ahead of the model, from the ankle efforts
+    height_setpoint_m: float | None = None  # hover mission, once airborne
     thrust_saturated: bool = False
     counters: dict[str, int] = field(default_factory=lambda: {
         'imu_samples': 0, **{kind.value: 0 for kind in Refusal}, 'failsafes': 0})
 
 
-def tilt_problem(config: ControllerConfig, roll: float, pitch: float) -> Optional[str]:
+def tilt_problem(config: ControllerConfig, roll: float, pitch: float) -> str | None:
     """Why a robot at this roll and pitch [rad] does not stand within
     max_standing_tilt_deg of upright; None if it does (or the check is off)."""
     limit_deg = config.max_standing_tilt_deg
@@ -143,11 +142,11 @@ class Supervisor:
         self.config = config
         self.status = Status()
         self.emergency_stop = False
-        self.last_imu_receive_ns: Optional[int] = None
-        self.last_joint_states_ns: Optional[int] = None
-        self.takeoff_due_ns: Optional[int] = None  # the countdown of takeoff_delay_s
+        self.last_imu_receive_ns: int | None = None
+        self.last_joint_states_ns: int | None = None
+        self.takeoff_due_ns: int | None = None  # the countdown of takeoff_delay_s
         self.failsafe_ramp_n_per_s = config.failsafe_ramp_n_per_s  # the current failsafe's
-        self._beyond_limit_since: Optional[int] = None
+        self._beyond_limit_since: int | None = None
         self._failsafe_by_timer = False  # True once the watchdog drives the ramp-down
         self._watchdog_last_ns = 0
 
@@ -183,7 +182,7 @@ class Supervisor:
         return thrust_n
 
     # -- requests ------------------------------------------------------------------
-    def arm(self, enable: bool, problem: Callable[[], Optional[str]]) -> tuple[bool, str]:
+    def arm(self, enable: bool, problem: Callable[[], str | None]) -> tuple[bool, str]:
         """(success, message) of the arm service; problem() tells what stands in the way
         of arming (asked only when the phase allows it)."""
         if not enable:
@@ -200,8 +199,8 @@ class Supervisor:
         self.set_phase(Phase.ARMED, 'armed')
         return True, 'armed'
 
-    def arming_problem(self, sample: Optional[ImuSample], now_ns: int,
-                       range_missing: bool) -> Optional[str]:
+    def arming_problem(self, sample: ImuSample | None, now_ns: int,
+                       range_missing: bool) -> str | None:
         """What keeps a standing robot from arming: a sensor stream missing or stale (the
         rangefinder where the mission needs it and has none), the attitude beyond the limit
         or not upright; None when nothing."""
@@ -221,7 +220,7 @@ class Supervisor:
             return f'attitude beyond {self.config.attitude_limit_deg} deg'
         return tilt_problem(self.config, roll, pitch)
 
-    def takeoff(self, sample: Optional[ImuSample]) -> tuple[bool, str, bool]:
+    def takeoff(self, sample: ImuSample | None) -> tuple[bool, str, bool]:
         """(success, message, start now) of the takeoff service: it starts after
         takeoff_delay_s of standing, counted in IMU stamps from the newest sample's."""
         if self.phase != Phase.ARMED:
@@ -254,7 +253,7 @@ class Supervisor:
             self.set_phase(Phase.EMERGENCY_STOP, 'emergency stop')
 
     # -- the IMU -------------------------------------------------------------------
-    def screen(self, sample: ImuSample, now_ns: int, last: Optional[ImuSample]) -> Optional[Refused]:
+    def screen(self, sample: ImuSample, now_ns: int, last: ImuSample | None) -> Refused | None:
         """A sample with non-finite values or a zero quaternion, a stamp beyond
         imu_stamp_tolerance_s from now_ns, or older than the last is Refused, each kind
         counted apart; None for a sample to step on (or a repeat of the last)."""
@@ -278,7 +277,7 @@ class Supervisor:
         self.last_imu_receive_ns = now_ns
         self.status.counters['imu_samples'] += 1
 
-    def imu_silence_ns(self, now_ns: int) -> Optional[int]:
+    def imu_silence_ns(self, now_ns: int) -> int | None:
         """How long the IMU has been silent when that is beyond imu_timeout_periods, else
         None (also before the first sample: there is no stream to lose yet)."""
         if self.last_imu_receive_ns is None:
@@ -286,7 +285,7 @@ class Supervisor:
         silence_ns = now_ns - self.last_imu_receive_ns
         return silence_ns if silence_ns > self.config.imu_timeout_s * 1e9 else None
 
-    def watchdog(self, now_ns: int) -> Optional[float]:
+    def watchdog(self, now_ns: int) -> float | None:
         """On IMU silence from the takeoff command on: the failsafe, whose ramp then runs
         on the caller's clock. Returns the ramp's time step [s] while it does, else None."""
         if self.phase in IDLE_PHASES:
@@ -315,7 +314,7 @@ class Supervisor:
                       f'attitude roll {math.degrees(roll):.1f} pitch {math.degrees(pitch):.1f} '
                       f'deg beyond {self.config.attitude_limit_deg} deg')
 
-    def check_range(self, range_age_ns: Optional[int], lost: bool) -> None:
+    def check_range(self, range_age_ns: int | None, lost: bool) -> None:
         """The rangefinder lost (the hover mission's height estimator says so) in flight."""
         if lost and self.status.airborne and self.phase in FLYING_PHASES:
             assert range_age_ns is not None  # lost needs a fused reading

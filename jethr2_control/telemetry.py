@@ -10,7 +10,7 @@ the saturation flags of each law and each actuator.
 from __future__ import annotations
 
 import math
-from typing import Any, Optional, Protocol, Union
+from typing import Any, Protocol
 
 from jethr2_control.altitude import AltitudeControl, HeightEstimator
 from jethr2_control.attitude_control import AttitudeControl, StepRecord
@@ -20,7 +20,7 @@ from jethr2_msgs_py import contract
 from jethr2_msgs_py.rotations import euler_from_quaternion, wrap_angle
 from jethr2_msgs_py.samples import ImuSample
 
-Telemetry = dict[str, Union[float, bool, str]]
+Telemetry = dict[str, float | bool | str]
 # each law's terms: (name, the law its flag in laws_run names, unit in the key)
 LAW_TERMS = (('pitch', 'attitude', 'deg'), ('yaw', 'attitude', 'deg'), ('roll', 'roll', 'n'),
              ('height', 'height', 'm_s2'))
@@ -30,7 +30,7 @@ class Observed(Protocol):
     """What telemetry reads of the controller (TvcController has it)."""
     config: ControllerConfig
     status: Status
-    last_sample: Optional[ImuSample]
+    last_sample: ImuSample | None
     step: StepRecord
     commands: Any  # controller.Commands, None before the first step
     thrust_n: float

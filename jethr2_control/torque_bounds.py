@@ -27,44 +27,52 @@ from jethr2_msgs_py.robot_model import (
     PAPER_POSTURE,
     PAPER_POSTURES,
     POSTURES,
+    Posture,
     RobotModel,
     load_postures,
 )
 
 PLOT_PITCH_DEG = np.arange(-30, 31, 2.5)
+# {posture: {method: [(angle [deg], tau_min, tau_max) [N m], ...]}}
+Table = dict[str, dict[str, list[tuple[float, ...]]]]
 
 
-def robot():
+def robot() -> tuple[dict[str, Posture], RobotModel]:
     """(postures, model) of the shipped robot: config/postures.yaml and the URDF."""
     postures, _ = load_postures(resources.config_path('postures.yaml'))
     return postures, RobotModel.from_file(resources.urdf_path())
 
 
-def parameters(posture, waist_fan_spacing=None):
+def parameters(posture: str, waist_fan_spacing: float | None = None) -> ForceModelParameters:
     postures, model = robot()
     return ForceModelParameters.from_robot(model, postures[posture], waist_fan_spacing)
 
 
-def roll_table():
+def _or_nan(bounds: tuple[float, float] | None) -> tuple[float, float]:
+    """NaN where no thrust holds the weight at that angle (a gap in the plot)."""
+    return bounds if bounds is not None else (math.nan, math.nan)
+
+
+def roll_table() -> Table:
     """{posture: {method: [(roll_deg, tau_min, tau_max), ...]}} over the plot's angles."""
     postures, model = robot()
-    return {posture: {method: [(deg, *roll_torque_bounds(model, postures[posture], method,
-                                                         math.radians(deg)))
-                               for deg in PLOT_PITCH_DEG] for method in ROLL_METHODS}
-            for posture in PAPER_POSTURES}
+    return {posture: {method: [(deg, *_or_nan(roll_torque_bounds(
+        model, postures[posture], method, math.radians(deg)))) for deg in PLOT_PITCH_DEG]
+        for method in ROLL_METHODS} for posture in PAPER_POSTURES}
 
 
-def bounds_table(waist_fan_spacing=None):
+def bounds_table(waist_fan_spacing: float | None = None) -> Table:
     """{posture: {method: [(pitch_deg, tau_min, tau_max), ...]}} over the plot's pitches."""
-    table = {}
+    table: Table = {}
     for posture in PAPER_POSTURES:
         params = parameters(posture, waist_fan_spacing)
-        table[posture] = {method: [(deg, *pitch_torque_bounds(params, method, math.radians(deg)))
-                                   for deg in PLOT_PITCH_DEG] for method in METHODS}
+        table[posture] = {method: [
+            (deg, *_or_nan(pitch_torque_bounds(params, method, math.radians(deg))))
+            for deg in PLOT_PITCH_DEG] for method in METHODS}
     return table
 
 
-def plot(path, table, axis='pitch'):
+def plot(path: str, table: Table, axis: str = 'pitch') -> None:
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
@@ -88,7 +96,7 @@ def plot(path, table, axis='pitch'):
     plt.close(figure)
 
 
-def ratio_lines(table):
+def ratio_lines(table: Table) -> list[str]:
     """The bounds of both methods and their ratio; a ratio of minima only where DT can
     make a nose-up torque at all (its minimum below zero)."""
     lines = ['posture  pitch[deg]        DT [N m]           TVC [N m]   TVC/DT max  TVC/DT min']
@@ -102,7 +110,7 @@ def ratio_lines(table):
     return lines
 
 
-def roll_lines(table):
+def roll_lines(table: Table) -> list[str]:
     lines = ['posture  roll[deg]        DT [N m]    hip roll [N m]']
     for posture, methods in table.items():
         for (deg, dt_min, dt_max), (_, hr_min, hr_max) in zip(methods['dt'],
@@ -113,7 +121,7 @@ def roll_lines(table):
     return lines
 
 
-def main(argv=None):
+def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--axis', choices=('pitch', 'roll'), default='pitch')
     parser.add_argument('--posture', choices=POSTURES, default=PAPER_POSTURE)
@@ -144,7 +152,7 @@ def main(argv=None):
     return print_bounds(args, method, args.pitch_deg, bounds)
 
 
-def roll_main(parser, args):
+def roll_main(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     method = args.method or 'dt'
     if method not in ROLL_METHODS:
         parser.error(f'--method for the roll axis is one of {", ".join(ROLL_METHODS)}')
@@ -159,7 +167,8 @@ def roll_main(parser, args):
     return print_bounds(args, method, args.roll_deg, bounds)
 
 
-def print_bounds(args, method, angle_deg, bounds):
+def print_bounds(args: argparse.Namespace, method: str, angle_deg: float,
+                 bounds: tuple[float, float] | None) -> int:
     if bounds is None:
         print(f'no thrust holds the weight at {angle_deg} deg', file=sys.stderr)
         return 1

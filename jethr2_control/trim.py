@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Optional, Protocol
+from typing import Protocol
 
 from jethr2_control.attitude import LowPass, Pid, clamp
 from jethr2_control.config import ControllerConfig
@@ -48,7 +48,7 @@ class Balance:
         """What the trim leaves of what the fans and the lean give (negative: short)."""
         return self.available_n - self.needed_n
 
-    def warning(self) -> Optional[str]:
+    def warning(self) -> str | None:
         left = self.left_n
         if left >= self.margin_n:
             return None
@@ -88,7 +88,7 @@ class PitchTrim:
         about a CoM this far ahead of the model's (eq. 3)."""
         return self.per_newton + self.per_newton_per_m * com_ahead_of_model_m
 
-    def start(self, com_ahead_of_model_m: Optional[float]) -> None:
+    def start(self, com_ahead_of_model_m: float | None) -> None:
         """At the takeoff command: the flight's feed-forward about the CoM measured."""
         self.rate.reset()
         self.learned_n = 0.0

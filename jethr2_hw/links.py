@@ -3,7 +3,10 @@ hands what it reads to a callback; when the device vanishes it says so and reope
 reconnect_period until it is back. A serial port (pyserial) and a CAN bus (python-can)
 share that life; only how they open, read, write and close differs. No ROS here: the nodes
 give the links their callbacks."""
+import contextlib
 import threading
+from collections.abc import Callable, Iterable
+from typing import Any
 
 import can
 import serial
@@ -14,9 +17,11 @@ from jethr2_hw.slcan import BufferedSlcanBus
 class DeviceLink:
     """The reconnecting thread; subclasses say how to open, read, write and close."""
 
-    errors = (OSError,)  # what a vanished device raises
+    errors: tuple[type[BaseException], ...] = (OSError,)  # what a vanished device raises
 
-    def __init__(self, name, on_data, on_state, reconnect_period_s, read_timeout_s):
+    def __init__(self, name: str, on_data: Callable[[Any], None],
+                 on_state: Callable[[bool, str], None], reconnect_period_s: float,
+                 read_timeout_s: float):
         self.name = name
         self.read_timeout_s = read_timeout_s  # a read returns at least this often
         self.on_data = on_data  # called from the link's thread with what _read returned
@@ -25,20 +30,20 @@ class DeviceLink:
         self.connected = False
         self.reconnects = 0
         self.last_error = ''
-        self._device = None
+        self._device: Any = None
         self._write_lock = threading.Lock()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name=name, daemon=True)
 
-    def start(self):
+    def start(self) -> None:
         self._thread.start()
 
-    def stop(self):
+    def stop(self) -> None:
         self._stop.set()
         self._thread.join(timeout=5)
         self._close()
 
-    def write(self, *items):
+    def write(self, *items: Any) -> bool:
         """True if every item went out; False while the device is away or refused one."""
         with self._write_lock:
             if self._device is None:
@@ -51,7 +56,7 @@ class DeviceLink:
         self._write_failed(failure)  # outside the lock: closing takes it again
         return False
 
-    def _run(self):
+    def _run(self) -> None:
         opened_before = False
         while not self._stop.is_set():
             try:
@@ -68,7 +73,7 @@ class DeviceLink:
             self._report(True, f'{self.name} open')
             self._read_until_lost(device)
 
-    def _read_until_lost(self, device):
+    def _read_until_lost(self, device: Any) -> None:
         while not self._stop.is_set() and device is self._device:
             try:
                 data = self._read(device)
@@ -79,27 +84,37 @@ class DeviceLink:
             if data:
                 self.on_data(data)
 
-    def _write_all(self, device, items):
+    def _write_all(self, device: Any, items: Iterable[Any]) -> None:
         for item in items:
             self._write(device, item)
 
-    def _write_failed(self, error):
+    def _write_failed(self, error: BaseException) -> None:
         self._lost(error)
 
-    def _lost(self, error):
+    def _lost(self, error: BaseException) -> None:
         self._close()
         self._report(False, f'{self.name} lost: {error}')
 
-    def _close(self):
+    def _close(self) -> None:
         with self._write_lock:
             device, self._device = self._device, None
         if device is not None:
-            try:
+            with contextlib.suppress(*self.errors):
                 self._shut(device)
-            except self.errors:
-                pass
 
-    def _report(self, connected, message):
+    def _open(self) -> Any:
+        raise NotImplementedError
+
+    def _read(self, device: Any) -> Any:
+        raise NotImplementedError
+
+    def _write(self, device: Any, item: Any) -> None:
+        raise NotImplementedError
+
+    def _shut(self, device: Any) -> None:
+        raise NotImplementedError
+
+    def _report(self, connected: bool, message: str) -> None:
         changed = connected != self.connected or message != self.last_error
         self.connected = connected
         self.last_error = message
@@ -113,21 +128,22 @@ class SerialLink(DeviceLink):
     # TypeError: pyserial's read after a concurrent close
     errors = (serial.SerialException, OSError, TypeError)
 
-    def __init__(self, port, baud, on_data, on_state, reconnect_period_s=1.0,
-                 read_timeout_s=0.05):
+    def __init__(self, port: str, baud: int, on_data: Callable[[bytes], None],
+                 on_state: Callable[[bool, str], None], reconnect_period_s: float = 1.0,
+                 read_timeout_s: float = 0.05):
         super().__init__(port, on_data, on_state, reconnect_period_s, read_timeout_s)
         self.port, self.baud = port, baud
 
-    def _open(self):
+    def _open(self) -> serial.Serial:
         return serial.Serial(self.port, self.baud, timeout=self.read_timeout_s)
 
-    def _read(self, port):
+    def _read(self, port: serial.Serial) -> bytes:
         return port.read(max(1, port.in_waiting))
 
-    def _write(self, port, data):
+    def _write(self, port: serial.Serial, data: bytes) -> None:
         port.write(data)
 
-    def _shut(self, port):
+    def _shut(self, port: serial.Serial) -> None:
         port.close()
 
 
@@ -138,8 +154,9 @@ class CanLink(DeviceLink):
 
     errors = (can.CanError, OSError, ValueError)
 
-    def __init__(self, interface, channel, on_data, on_state, reconnect_period_s=1.0,
-                 read_timeout_s=0.05, **bus_options):
+    def __init__(self, interface: str, channel: str, on_data: Callable[[can.Message], None],
+                 on_state: Callable[[bool, str], None], reconnect_period_s: float = 1.0,
+                 read_timeout_s: float = 0.05, **bus_options: Any):
         super().__init__(f'{interface}:{channel}', on_data, on_state, reconnect_period_s,
                          read_timeout_s)
         self.interface, self.channel, self.bus_options = interface, channel, bus_options
@@ -147,30 +164,30 @@ class CanLink(DeviceLink):
         self.last_send_error = ''
         self.malformed_frames = 0
 
-    def _open(self):
+    def _open(self) -> can.BusABC:
         if self.interface == 'slcan':
             return BufferedSlcanBus(channel=self.channel, **self.bus_options)
         return can.Bus(interface=self.interface, channel=self.channel, **self.bus_options)
 
-    def _read(self, bus):
+    def _read(self, bus: can.BusABC) -> can.Message | None:
         try:
             return bus.recv(self.read_timeout_s)
         except ValueError:
             self.malformed_frames += 1
             return None
 
-    def _write(self, bus, msg):
+    def _write(self, bus: can.BusABC, msg: can.Message) -> None:
         bus.send(msg)
 
-    def _write_all(self, bus, msgs):
+    def _write_all(self, bus: can.BusABC, msgs: Iterable[can.Message]) -> None:
         if isinstance(bus, BufferedSlcanBus):
             bus.send_all(msgs)
         else:
             super()._write_all(bus, msgs)
 
-    def _write_failed(self, error):
+    def _write_failed(self, error: BaseException) -> None:
         self.send_failures += 1
         self.last_send_error = f'{type(error).__name__} {error}'.strip()
 
-    def _shut(self, bus):
+    def _shut(self, bus: can.BusABC) -> None:
         bus.shutdown()

@@ -8,7 +8,7 @@ write (send_all): python-can writes and drains the port for every frame. Everyth
 the lines themselves included, is python-can's.
 """
 from collections.abc import Iterable
-from typing import Any, Optional
+from typing import Any
 
 import can
 import serial
@@ -20,7 +20,7 @@ TERMINATORS = (slcanBus._OK[0], slcanBus._ERROR[0])  # a line ends in CR, or BEL
 
 class BufferedSlcanBus(slcanBus):
     def __init__(self, *args: Any, **kwargs: Any) -> None:
-        self._held: Optional[list[str]] = None  # the lines of a send_all, not yet written
+        self._held: list[str] | None = None  # the lines of a send_all, not yet written
         super().__init__(*args, **kwargs)
 
     def send_all(self, msgs: Iterable[can.Message]) -> None:
@@ -41,7 +41,7 @@ class BufferedSlcanBus(slcanBus):
         else:
             self._held.append(string)
 
-    def _read(self, timeout: Optional[float]) -> Optional[str]:
+    def _read(self, timeout: float | None) -> str | None:
         deadline = serial.Timeout(timeout)
         with error_check('Could not read from serial device'):
             while True:
@@ -55,7 +55,7 @@ class BufferedSlcanBus(slcanBus):
                 elif deadline.expired():
                     return None
 
-    def _take_line(self) -> Optional[str]:
+    def _take_line(self) -> str | None:
         """The first complete line of what was read, terminator included, or None."""
         ends = [i for i in (self._buffer.find(t) for t in TERMINATORS) if i >= 0]
         if not ends:

@@ -5,7 +5,7 @@ ROS parameter declarations with descriptors (jethr2_msgs_py.ros_node).
 """
 from collections.abc import Iterable
 from dataclasses import dataclass
-from typing import Any, Optional
+from typing import Any
 
 
 @dataclass(frozen=True)
@@ -13,8 +13,8 @@ class ParamSpec:
     name: str
     default: Any
     description: str
-    min: Optional[float] = None
-    max: Optional[float] = None
+    min: float | None = None
+    max: float | None = None
     choices: tuple = ()
     read_only: bool = False
     unit: str = ''  # SI or as the device counts ('m', 'N/rad', 'us'); '' for none
@@ -23,7 +23,7 @@ class ParamSpec:
         """The description with its unit, as ROS and the docs show it."""
         return f'{self.description} [{self.unit}]' if self.unit else self.description
 
-    def check(self, value: Any) -> Optional[str]:
+    def check(self, value: Any) -> str | None:
         """The reason value is not acceptable, or None."""
         if self.choices and value not in self.choices:
             return f'{self.name} must be one of {", ".join(map(str, self.choices))}, not {value!r}'

@@ -4,6 +4,7 @@ Installed by colcon, the files are under share/jethr2_control of an ament prefix
 plain venv install they are under <venv>/share/jethr2_control; in an editable install
 they are in the source tree. The first of these that exists wins.
 """
+import contextlib
 import os
 import sys
 from pathlib import Path
@@ -11,14 +12,12 @@ from pathlib import Path
 PACKAGE = 'jethr2_control'
 
 
-def share_dir():
+def share_dir() -> Path:
     candidates = []
     try:
         from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
-        try:
+        with contextlib.suppress(PackageNotFoundError, OSError):  # OSError: AMENT_PREFIX_PATH unset
             candidates.append(Path(get_package_share_directory(PACKAGE)))
-        except (PackageNotFoundError, OSError):  # OSError: AMENT_PREFIX_PATH unset
-            pass
     except ImportError:
         pass
     candidates.append(Path(sys.prefix) / 'share' / PACKAGE)
@@ -31,11 +30,11 @@ def share_dir():
         f'{", ".join(map(str, candidates))}); is the package installed?')
 
 
-def urdf_path():
+def urdf_path() -> Path:
     return share_dir() / 'urdf' / 'jethr2.urdf'
 
 
-def config_path(name):
+def config_path(name: str | Path) -> Path:
     """Path of config/<name>; an absolute or existing path is returned as it is."""
     if os.path.isabs(name) or Path(name).exists():
         return Path(name)

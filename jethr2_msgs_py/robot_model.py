@@ -6,6 +6,7 @@ geometry).
 """
 import math
 import xml.etree.ElementTree as ET
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -41,11 +42,11 @@ class Inertial:
     com: np.ndarray  # in the link frame
 
 
-def _floats(text, default='0 0 0'):
+def _floats(text: str | None, default: str = '0 0 0') -> np.ndarray:
     return np.array([float(v) for v in (text or default).split()])
 
 
-def _rpy_matrix(r, p, y):
+def _rpy_matrix(r: float, p: float, y: float) -> np.ndarray:
     cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
     return np.array([
         [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
@@ -54,7 +55,21 @@ def _rpy_matrix(r, p, y):
     ])
 
 
-def _origin(element):
+def _child(element: ET.Element, tag: str) -> ET.Element:
+    found = element.find(tag)
+    if found is None:
+        raise ValueError(f'URDF: <{element.tag} name="{element.get("name")}"> has no <{tag}>')
+    return found
+
+
+def _attribute(element: ET.Element, name: str) -> str:
+    value = element.get(name)
+    if value is None:
+        raise ValueError(f'URDF: a <{element.tag}> without its {name!r}')
+    return value
+
+
+def _origin(element: ET.Element | None) -> np.ndarray:
     t = np.eye(4)
     if element is not None:
         t[:3, :3] = _rpy_matrix(*_floats(element.get('rpy')))
@@ -62,7 +77,7 @@ def _origin(element):
     return t
 
 
-def _axis_rotation(axis, angle):
+def _axis_rotation(axis: Sequence[float] | np.ndarray, angle: float) -> np.ndarray:
     """4x4 rotation by angle about a unit axis (Rodrigues)."""
     x, y, z = axis
     c, s, v = math.cos(angle), math.sin(angle), 1 - math.cos(angle)
@@ -78,37 +93,39 @@ def _axis_rotation(axis, angle):
 class RobotModel:
     """The URDF's tree with base_link fixed at the origin."""
 
-    def __init__(self, urdf_text):
+    def __init__(self, urdf_text: str):
         root = ET.fromstring(urdf_text)
-        self.inertials = {}
+        self.inertials: dict[str, Inertial] = {}
         for link in root.findall('link'):
             inertial = link.find('inertial')
             if inertial is not None:
                 com = _origin(inertial.find('origin'))[:3, 3]
-                self.inertials[link.get('name')] = Inertial(
-                    float(inertial.find('mass').get('value')), com)
-        self.joints = {}
+                self.inertials[_attribute(link, 'name')] = Inertial(
+                    float(_attribute(_child(inertial, 'mass'), 'value')), com)
+        self.joints: dict[str, Joint] = {}
         for j in root.findall('joint'):
             limit = j.find('limit')
-            self.joints[j.get('name')] = Joint(
-                name=j.get('name'), kind=j.get('type'),
-                parent=j.find('parent').get('link'), child=j.find('child').get('link'),
+            axis = j.find('axis')
+
+            def bound(name: str, limit: ET.Element | None = limit) -> float:
+                return float(limit.get(name, 0)) if limit is not None else 0.0
+            self.joints[_attribute(j, 'name')] = Joint(
+                name=_attribute(j, 'name'), kind=_attribute(j, 'type'),
+                parent=_attribute(_child(j, 'parent'), 'link'),
+                child=_attribute(_child(j, 'child'), 'link'),
                 origin=_origin(j.find('origin')),
-                axis=_floats(j.find('axis').get('xyz') if j.find('axis') is not None else None,
-                             '1 0 0'),
-                lower=float(limit.get('lower', 0)) if limit is not None else 0.0,
-                upper=float(limit.get('upper', 0)) if limit is not None else 0.0,
-                effort=float(limit.get('effort', 0)) if limit is not None else 0.0,
-                velocity=float(limit.get('velocity', 0)) if limit is not None else 0.0,
+                axis=_floats(axis.get('xyz') if axis is not None else None, '1 0 0'),
+                lower=bound('lower'), upper=bound('upper'), effort=bound('effort'),
+                velocity=bound('velocity'),
             )
         self._joint_of_child = {j.child: j for j in self.joints.values()}
         self.total_mass = sum(i.mass for i in self.inertials.values())
 
     @classmethod
-    def from_file(cls, path):
+    def from_file(cls, path: str | Path) -> 'RobotModel':
         return cls(Path(path).read_text())
 
-    def link_transform(self, link, joint_positions):
+    def link_transform(self, link: str, joint_positions: Mapping[str, float]) -> np.ndarray:
         """4x4 pose of a link in base_link for joint angles {name: rad} (missing = 0)."""
         chain = []
         while link != contract.BASE_FRAME:
@@ -122,7 +139,7 @@ class RobotModel:
                 t = t @ _axis_rotation(joint.axis, joint_positions.get(joint.name, 0.0))
         return t
 
-    def center_of_mass(self, joint_positions):
+    def center_of_mass(self, joint_positions: Mapping[str, float]) -> np.ndarray:
         """CoM of the whole robot in base_link."""
         weighted = np.zeros(3)
         for link, inertial in self.inertials.items():
@@ -130,10 +147,10 @@ class RobotModel:
             weighted += inertial.mass * (t[:3, :3] @ inertial.com + t[:3, 3])
         return weighted / self.total_mass
 
-    def position(self, link, joint_positions):
+    def position(self, link: str, joint_positions: Mapping[str, float]) -> np.ndarray:
         return self.link_transform(link, joint_positions)[:3, 3]
 
-    def limits(self, joint_name):
+    def limits(self, joint_name: str) -> tuple[float, float]:
         joint = self.joints[joint_name]
         return joint.lower, joint.upper
 
@@ -143,11 +160,11 @@ class Posture:
     """A takeoff posture: joint angles (rad) for all ten joints, legs alike."""
 
     name: str
-    joint_positions: dict
-    foot_pitch_range: tuple  # rad, the foot's pitch range in base_link (Table 3)
+    joint_positions: dict[str, float]
+    foot_pitch_range: tuple[float, float]  # rad, the foot's pitch range in base_link (Table 3)
 
 
-def load_postures(path):
+def load_postures(path: str | Path) -> tuple[dict[str, Posture], str]:
     data = yaml.safe_load(Path(path).read_text())
     postures = {}
     for name, spec in data['postures'].items():
@@ -158,12 +175,12 @@ def load_postures(path):
         postures[name] = Posture(
             name=name,
             joint_positions={f'{leg}_{j}': a for leg in contract.LEGS for j, a in angles.items()},
-            foot_pitch_range=tuple(math.radians(v) for v in foot_range_deg),
+            foot_pitch_range=(math.radians(foot_range_deg[0]), math.radians(foot_range_deg[1])),
         )
     return postures, data['default_posture']
 
 
-def foot_pitch(joint_positions, leg):
+def foot_pitch(joint_positions: Mapping[str, float], leg: str) -> float:
     """Pitch of a foot in base_link (rad): with hip roll and yaw at 0 the three pitch
     joints share the +y axis, so their angles add."""
     return sum(joint_positions[f'{leg}_{j}'] for j in ('hip_pitch', 'knee', 'ankle_pitch'))

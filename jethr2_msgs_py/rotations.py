@@ -5,11 +5,10 @@ turns the nose down, positive yaw turns counter-clockwise seen from above.
 """
 import math
 from collections.abc import Sequence
-from typing import Union
 
 import numpy as np
 
-Quaternion = Union[Sequence[float], np.ndarray]  # (x, y, z, w)
+Quaternion = Sequence[float] | np.ndarray  # (x, y, z, w)
 
 
 def quaternion_from_euler(roll: float, pitch: float, yaw: float) -> np.ndarray:

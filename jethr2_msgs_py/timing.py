@@ -4,13 +4,11 @@ and the arrival rate. A gap beyond the controller's IMU watchdog ends a flight, 
 figure that matters is the largest, not the mean. No ROS here."""
 from __future__ import annotations
 
-from typing import Optional
-
 
 class ArrivalGaps:
     def __init__(self) -> None:
-        self._last_ns: Optional[int] = None
-        self._window_start_ns: Optional[int] = None
+        self._last_ns: int | None = None
+        self._window_start_ns: int | None = None
         self._window_count = 0
         self._window_max_ns = 0
         self.max_ns = 0  # since start

@@ -19,7 +19,6 @@ Times are nanoseconds: wall_ns on a steady clock, stamp_ns on the simulation clo
 from __future__ import annotations
 
 import enum
-from typing import Optional
 
 from jethr2_msgs_py import contract
 
@@ -45,12 +44,12 @@ class Pacer:
         self.timeout_ns = timeout_ns
         self.counters = {'lockstep_resends': 0, 'lockstep_timeouts': 0,
                          'commands_stamped_ahead': 0}
-        self.awaiting_stamp_ns: Optional[int] = None  # the latest published sample
+        self.awaiting_stamp_ns: int | None = None  # the latest published sample
         self._answered = {topic: -1 for topic in ANSWERED_TOPICS}
         self._ever_answered = False
         self._first_sent_wall_ns = 0  # the timeout runs from here, resends do not restart it
         self._sent_wall_ns = 0
-        self._next_wall_ns: Optional[int] = None  # when realtime steps next
+        self._next_wall_ns: int | None = None  # when realtime steps next
         self._withholding = False
 
     def published(self, stamp_ns: int, wall_ns: int) -> None:

@@ -21,7 +21,7 @@ import xml.etree.ElementTree as ET
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Optional
+from typing import Any
 
 import numpy as np
 import pybullet
@@ -205,7 +205,7 @@ class JetHR2Physics:
     """One PyBullet world with Jet-HR2 standing on the ground in a posture."""
 
     def __init__(self, urdf_path: str | Path, posture_joint_positions: Mapping[str, float],
-                 config: Optional[PlantConfig] = None, seed: int = 0):
+                 config: PlantConfig | None = None, seed: int = 0):
         self.config = config or PlantConfig.as_built()
         cfg = self.config
         self.dt = 1.0 / cfg.physics_rate_hz
@@ -345,7 +345,7 @@ class JetHR2Physics:
         self.fan_commands.update(thrusts_n)
 
     # -- stepping ------------------------------------------------------------------
-    def step(self) -> Optional[ImuSample]:
+    def step(self) -> ImuSample | None:
         """Advance one IMU period. Returns the IMU sample due now (None while the
         latency queue fills)."""
         for _ in range(self.substeps):
@@ -411,7 +411,7 @@ class JetHR2Physics:
                                      computeForwardKinematics=True)
         return np.array(state[4]), tuple(state[5])
 
-    def range_due(self) -> Optional[float]:
+    def range_due(self) -> float | None:
         """The rangefinder's reading when one is due at the current time, else None: it
         keeps its own schedule at range_rate_hz (on the 4 ms IMU grid, stepping from now
         would give 83 Hz of 100)."""

@@ -5,8 +5,10 @@ has it (sim) and from the IMU otherwise; liftoff from ground-truth height, or (h
 from the IMU with the controller's own liftoff detector. Metrics that need ground truth
 are None in a hardware bag, not guessed.
 """
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from rosbags.highlevel import AnyReader
@@ -56,12 +58,12 @@ class Trial:
     imu_vertical_force: Series  # world-vertical specific force [m/s^2]
 
 
-def stamp_s(msg):
+def stamp_s(msg: Any) -> float:
     """A stamped message's header stamp [s]."""
     return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
 
 
-def _series(rows):
+def _series(rows: list[tuple[float, Any]]) -> Series:
     """Rows (stamp, value) in stamp order, each stamp once: a lockstep resend repeats an IMU
     sample and the commands that answer it, and how often depends on the machine's load."""
     if not rows:
@@ -71,16 +73,17 @@ def _series(rows):
     return Series(np.array([r[0] for r in rows]), np.array([r[1] for r in rows], dtype=float))
 
 
-def load_trial(bag_path):
+def load_trial(bag_path: str | Path) -> Trial:
     typestore = get_typestore(Stores.ROS2_JAZZY)
-    rows = {key: [] for key in ('odom', 'odom_z', 'imu', 'imu_z', 'fans', 'feet')}
+    rows: dict[str, list[tuple[float, Any]]] = {
+        key: [] for key in ('odom', 'odom_z', 'imu', 'imu_z', 'fans', 'feet')}
     read = (contract.TOPIC_GROUND_TRUTH, contract.TOPIC_IMU, contract.TOPIC_FAN_COMMANDS,
             contract.TOPIC_JOINT_COMMANDS)
     with AnyReader([Path(bag_path)], default_typestore=typestore) as reader:
         wanted = [c for c in reader.connections if c.topic.endswith(read)]
         for connection, _, raw in reader.messages(connections=wanted):
             topic = connection.topic
-            msg = reader.deserialize(raw, connection.msgtype)
+            msg: Any = reader.deserialize(raw, connection.msgtype)
             t = stamp_s(msg)
             if topic.endswith(contract.TOPIC_GROUND_TRUTH):
                 o = msg.pose.pose.orientation
@@ -109,28 +112,28 @@ def load_trial(bag_path):
     )
 
 
-def standing_time_s(controller_parameters=None):
+def standing_time_s(controller_parameters: Mapping[str, Any] | None = None) -> float:
     """How long tvc_controller stands between the takeoff command and the fans' start
     [s]: its takeoff_delay_s, from controller_parameters or its default."""
     return (controller_parameters or {}).get(
         'takeoff_delay_s', ControllerConfig().takeoff_delay_s)
 
 
-def takeoff_time(trial):
+def takeoff_time(trial: Trial) -> float | None:
     """Stamp of the first fan command above zero thrust, or None."""
     fans = trial.fan_thrust
-    above = np.nonzero(fans.values.max(axis=1) > 0.0)[0] if len(fans.t) else []
+    above: Any = np.nonzero(fans.values.max(axis=1) > 0.0)[0] if len(fans.t) else []
     return float(fans.t[above[0]]) if len(above) else None
 
 
-def _reference(series, takeoff_t):
+def _reference(series: Series, takeoff_t: float) -> Any:
     """The value at the first sample after the takeoff stamp: what came before may be
     missing from a bag (published before the recorder matched), what came after is not."""
     index = np.searchsorted(series.t, takeoff_t, side='right')
-    return series.values[min(index, len(series.t) - 1)]
+    return series.values[min(int(index), len(series.t) - 1)]
 
 
-def liftoff_time(trial, takeoff_t):
+def liftoff_time(trial: Trial, takeoff_t: float) -> tuple[float | None, float | None]:
     if len(trial.height.t):
         ground = float(_reference(trial.height, takeoff_t))
         after = np.nonzero((trial.height.t >= takeoff_t)
@@ -144,17 +147,19 @@ def liftoff_time(trial, takeoff_t):
     return None, None
 
 
-def _value_at(series, t):
+def _value_at(series: Series, t: float) -> float | None:
     index = np.searchsorted(series.t, t)
     return float(series.values[index]) if index < len(series.t) else None
 
 
-def _crop(series, end_t):
+def _crop(series: Series, end_t: float) -> Series:
     keep = series.t <= end_t
     return Series(series.t[keep], series.values[keep])
 
 
-def compute_metrics(trial, duration_s=None, hover_height_m=None, hover_time_s=None):
+def compute_metrics(trial: Trial, duration_s: float | None = None,
+                    hover_height_m: float | None = None,
+                    hover_time_s: float | None = None) -> dict[str, Any]:
     """Metrics of a trial; with duration_s, of the window [takeoff, takeoff + duration_s]
     only, so that what the bag holds past the end does not count. With hover_height_m
     (a hover mission), also how it reached, held and left that height (hover_metrics)."""
@@ -199,13 +204,14 @@ def compute_metrics(trial, duration_s=None, hover_height_m=None, hover_time_s=No
     return metrics
 
 
-def paper_numbers(trial, lift_t, attitude_t, degrees):
+def paper_numbers(trial: Trial, lift_t: float, attitude_t: np.ndarray,
+                  degrees: tuple[np.ndarray, ...]) -> dict[str, Any]:
     """The four numbers the paper gives for its flights with both loops on (Sec. IV), from
     liftoff: the pitch it settles at (mean over 1.5-2.2 s, where the paper reads it), the
     mean foot pitch after 1.3 s (to 2.2 s), and the yaw oscillation (half its peak-to-peak
     from 0.5 to 2.2 s); the height at 2 s is height_at_liftoff_plus_2s_m. None where the
     flight is shorter."""
-    def mean_in(t, values, start, end):
+    def mean_in(t: np.ndarray, values: np.ndarray, start: float, end: float) -> float | None:
         keep = (t >= start) & (t <= end)
         return float(values[keep].mean()) if keep.any() else None
     settled = mean_in(attitude_t, degrees[1], *PAPER_PITCH_WINDOW_S)
@@ -218,7 +224,9 @@ def paper_numbers(trial, lift_t, attitude_t, degrees):
             'yaw_oscillation_deg': yaw}
 
 
-def hover_metrics(trial, lift_t, ground, attitude_t, degrees, hover_height_m, hover_time_s):
+def hover_metrics(trial: Trial, lift_t: float, ground: float | None, attitude_t: np.ndarray,
+                  degrees: tuple[np.ndarray, ...], hover_height_m: float,
+                  hover_time_s: float) -> dict[str, Any]:
     """The last fan command's largest thrust (a landed robot's fans are at 0), and from
     ground truth: when the height first came within HOVER_BAND_M of hover_height_m
     (after liftoff), the RMS height error over the hover_time_s that follow, the touchdown
@@ -245,7 +253,7 @@ def hover_metrics(trial, lift_t, ground, attitude_t, degrees, hover_height_m, ho
         i = down[0]
         end_t = float(t[i])
         metrics['touchdown_time_s'] = end_t - lift_t
-        j = max(0, np.searchsorted(t, end_t - 0.1) - 1)
+        j = max(0, int(np.searchsorted(t, end_t - 0.1)) - 1)
         metrics['touchdown_vertical_speed_m_s'] = float(
             abs(height[i] - height[j]) / max(t[i] - t[j], 1e-9))
     flight = (attitude_t >= lift_t + 1.0) & (attitude_t <= end_t)
@@ -255,7 +263,8 @@ def hover_metrics(trial, lift_t, ground, attitude_t, degrees, hover_height_m, ho
     return metrics
 
 
-def attitude_after_liftoff(trial, takeoff_t, lift_t):
+def attitude_after_liftoff(trial: Trial, takeoff_t: float,
+                           lift_t: float) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
     """(t since liftoff [s], (roll, pitch, yaw) [deg]) from liftoff on; yaw relative to
     the yaw at takeoff, unwrapped so that a spin reads as a spin."""
     att = trial.attitude
@@ -266,7 +275,7 @@ def attitude_after_liftoff(trial, takeoff_t, lift_t):
         np.degrees(v) for v in (att.values[after, 0], att.values[after, 1], yaw))
 
 
-def liftoff_and_takeoff(trial):
+def liftoff_and_takeoff(trial: Trial) -> tuple[float | None, float | None]:
     """(takeoff stamp, liftoff stamp) or Nones."""
     takeoff_t = takeoff_time(trial)
     if takeoff_t is None:

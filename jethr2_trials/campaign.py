@@ -28,92 +28,24 @@ import math
 import os
 import signal
 import sys
-import tempfile
 import time
-from collections.abc import Callable, Generator
+from collections.abc import Generator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import MISSING, asdict, dataclass, fields
 from multiprocessing import get_context
 from pathlib import Path
-from typing import Any, Optional
+from typing import Any
 
 from jethr2_control.config import CONDITIONS, MISSIONS
 from jethr2_trials import uncertainty
-from jethr2_trials.analysis import TakeoffRefused, compute_metrics, standing_time_s
+from jethr2_trials.analysis import TakeoffRefused
+from jethr2_trials.flights import fly_offline, fly_ros_scratch
+from jethr2_trials.success import HOVER_HEIGHT_M, HOVER_TIME_S, RULES
 
-HOVER_HEIGHT_M = 1.0
-HOVER_TIME_S = 3.0
-DURATION_S = {'paper': 4.0, 'hover': 12.0}  # from the fans' start, as takeoff_trial's
 ENGINES = ('local', 'ray')
 TRANSPORTS = ('offline', 'ros')
 WALL_TIME_COLUMN = 'wall_time_s'
 MAX_COM_SHIFT_MM = 100.0  # --com-shift-x-mm: 8 sigma of the CoM tolerance, ample for a what-if
-
-
-@dataclass(frozen=True)
-class Rule:
-    text: str
-    metrics: tuple[str, ...]  # the judged metrics, campaign.csv columns
-    attitude: tuple[str, ...]  # the metrics whose largest is the trial's worst attitude
-    check: Callable[[dict], Optional[str]]  # metrics -> None, or why the trial failed
-
-
-def _paper_failure(m: dict) -> Optional[str]:
-    if m['liftoff_time_s'] is None:
-        return 'no liftoff'
-    if m['failsafes']:
-        return 'failsafe'
-    if m.get('max_height_within_2s_m') is None or m['max_height_within_2s_m'] < 1.0:
-        return 'below 1.0 m 2 s after liftoff'
-    for angle, limit in (('roll', 10.0), ('pitch', 5.0), ('yaw', 10.0)):
-        if m[f'{angle}_abs_max_within_2s_deg'] > limit:
-            return f'|{angle}| beyond {limit:g} deg'
-    return None
-
-
-def _hover_failure(m: dict) -> Optional[str]:
-    if m['liftoff_time_s'] is None:
-        return 'no liftoff'
-    if m['failsafes']:
-        return 'failsafe'
-    if m.get('time_to_hover_height_s') is None or m['time_to_hover_height_s'] > 4.0:
-        return 'not within 5 cm of the height within 4 s'
-    if m['hover_rms_height_error_m'] > 0.05:
-        return 'hover RMS height error beyond 5 cm'
-    if m['touchdown_vertical_speed_m_s'] is None:
-        return 'no touchdown'
-    for angle, limit in (('roll', 2.0), ('pitch', 2.0), ('yaw', 5.0)):
-        if m[f'{angle}_abs_max_flight_deg'] > limit:
-            return f'|{angle}| beyond {limit:g} deg in flight'
-    if m['touchdown_vertical_speed_m_s'] > 0.5:
-        return 'touchdown faster than 0.5 m/s'
-    if abs(m['roll_final_deg']) > 5.0 or abs(m['pitch_final_deg']) > 5.0:
-        return 'not upright at the end'
-    if m['final_fan_thrust_max_n'] != 0.0:
-        return 'fans still running at the end'
-    return None
-
-
-RULES = {
-    'paper': Rule(
-        'at least 1.0 m within 2 s of liftoff; |roll| <= 10 deg, |pitch| <= 5 deg and '
-        '|yaw| <= 10 deg in those 2 s; no failsafe',
-        ('liftoff_time_s', 'max_height_within_2s_m', 'roll_abs_max_within_2s_deg',
-         'pitch_abs_max_within_2s_deg', 'yaw_abs_max_within_2s_deg', 'failsafes'),
-        ('roll_abs_max_within_2s_deg', 'pitch_abs_max_within_2s_deg'),
-        _paper_failure),
-    'hover': Rule(
-        'issue 11: within 5 cm of 1.0 m within 4 s of liftoff; RMS height error <= 5 cm over '
-        'the 3 s hover; |roll|, |pitch| <= 2 deg and |yaw| <= 5 deg from 1 s after liftoff to '
-        'touchdown; touchdown at <= 0.5 m/s; upright (|roll|, |pitch| <= 5 deg) and every fan '
-        'at 0 at the end; no failsafe',
-        ('liftoff_time_s', 'time_to_hover_height_s', 'hover_rms_height_error_m',
-         'roll_abs_max_flight_deg', 'pitch_abs_max_flight_deg', 'yaw_abs_max_flight_deg',
-         'touchdown_vertical_speed_m_s', 'roll_final_deg', 'pitch_final_deg',
-         'final_fan_thrust_max_n', 'failsafes'),
-        ('roll_abs_max_flight_deg', 'pitch_abs_max_flight_deg'),
-        _hover_failure),
-}
 
 
 @dataclass(frozen=True)
@@ -142,19 +74,19 @@ class Campaign:
                 *RULES[self.mission].metrics, 'worst_attitude_deg', WALL_TIME_COLUMN]
 
 
-def run_one(campaign: Campaign, index: int, work_dir: Optional[str] = None) -> dict[str, Any]:
+def run_one(campaign: Campaign, index: int, work_dir: str | None = None) -> dict[str, Any]:
     """Trial `index`: its row of campaign.csv. The one trial function of every engine."""
     started = time.monotonic()
     errors = uncertainty.draw(campaign.seed, index, campaign.spread)
     seed = uncertainty.trial_seed(campaign.seed, index)
     plant = campaign.plant_parameters(errors)
     rule = RULES[campaign.mission]
-    failure: Optional[str]
+    failure: str | None
     try:
         if campaign.transport == 'ros':
-            metrics, failsafes = _fly_ros(campaign, index, seed, plant, work_dir)
+            metrics, failsafes = fly_ros_scratch(campaign, index, seed, plant, work_dir)
         else:
-            metrics, failsafes = _fly_offline(campaign, seed, plant)
+            metrics, failsafes = fly_offline(campaign, seed, plant)
     except TakeoffRefused as refusal:  # the robot never flew: the row says why
         metrics, failure = {}, str(refusal)
     else:
@@ -165,48 +97,6 @@ def run_one(campaign: Campaign, index: int, work_dir: Optional[str] = None) -> d
             'failure': failure or '', **{key: metrics.get(key) for key in rule.metrics},
             'worst_attitude_deg': max(attitude) if attitude else math.inf,
             WALL_TIME_COLUMN: round(time.monotonic() - started, 3)}
-
-
-def _fly_offline(campaign: Campaign, seed: int, plant: dict) -> tuple[dict, int]:
-    """The trial through the offline loop; raises TakeoffRefused."""
-    from jethr2_trials.offline import fly
-    control = campaign.controller_parameters()
-    duration_s = DURATION_S[campaign.mission]
-    trial = fly(campaign.condition, standing_time_s(control) + duration_s, seed=seed,
-                plant=plant, control=control, standing_s=0.0)
-    metrics = compute_metrics(trial.recording(), duration_s,
-                              HOVER_HEIGHT_M if campaign.mission == 'hover' else None,
-                              HOVER_TIME_S)
-    return metrics, trial.controller.status.counters['failsafes']
-
-
-def _fly_ros(campaign: Campaign, index: int, seed: int, plant: dict,
-             work_dir: Optional[str]) -> tuple[dict, int]:
-    """The trial through sim_plant, tvc_controller and the recorder; the failsafes from
-    the controller's log."""
-    with tempfile.TemporaryDirectory(dir=work_dir) as scratch:
-        out = Path(scratch) / f'trial_{index:05d}'
-        metrics, _ = fly_ros(campaign, seed, plant, out, lane=index)
-        log = (out / 'tvc_controller.log').read_text(errors='replace')
-    return metrics, log.count('phase failsafe')
-
-
-def lane_domain(lane: int, ours: int) -> int:
-    """The ROS domain of a flight in lane `lane` beside a process on domain `ours`: one of
-    1-100, never ours, and another for each of 99 lanes in a row (flights side by side)."""
-    return 1 + (ours + lane % 99) % 100
-
-
-def fly_ros(campaign: Campaign, seed: int, plant: dict, out: Path,
-            lane: int) -> tuple[dict, Path]:
-    """(metrics, bag) of a trial through the ROS processes in lockstep, into out, on the
-    domain of its lane (lane_domain): flights side by side take other lanes."""
-    from jethr2_trials.takeoff_trial import run_trial
-    domain = lane_domain(lane, int(os.environ.get('ROS_DOMAIN_ID', '0')))
-    return run_trial(campaign.condition, DURATION_S[campaign.mission], out, seed=seed,
-                     plant_parameters=plant, env=dict(os.environ, ROS_DOMAIN_ID=str(domain)),
-                     mission=campaign.mission, hover_height_m=HOVER_HEIGHT_M,
-                     hover_time_s=HOVER_TIME_S)
 
 
 def wilson_interval(successes: int, trials: int, z: float = 1.959964) -> tuple[float, float]:
@@ -236,7 +126,7 @@ def _local(campaign: Campaign, indices: list[int], workers: int) -> Generator[di
 
 
 def _ray(campaign: Campaign, indices: list[int], workers: int,
-         address: Optional[str]) -> Generator[dict, None, None]:
+         address: str | None) -> Generator[dict, None, None]:
     os.environ.setdefault('RAY_USAGE_STATS_ENABLED', '0')  # no usage report leaves the machine
     if address is None:
         # a local instance: every Ray process on the loopback address
@@ -309,7 +199,7 @@ class Progress:
 
 
 def run(campaign: Campaign, out: Path, workers: int = 1, engine: str = 'local',
-        ray_address: Optional[str] = None, resume: bool = False) -> tuple[list[dict], bool]:
+        ray_address: str | None = None, resume: bool = False) -> tuple[list[dict], bool]:
     """Fly the campaign into out/campaign.csv; (rows, finished). Ctrl-C stops it with
     every finished row written."""
     out.mkdir(parents=True, exist_ok=True)
@@ -370,7 +260,7 @@ def summary(campaign: Campaign, rows: list[dict], wall_time_s: float, finished: 
             'campaign': asdict(campaign)}
 
 
-def main(argv: Optional[list[str]] = None) -> int:
+def main(argv: list[str] | None = None) -> int:
     # Ctrl-C keeps what is done, also when started from a shell that ignores SIGINT for
     # its background jobs
     signal.signal(signal.SIGINT, signal.default_int_handler)

@@ -14,7 +14,9 @@ from typing import Any
 import numpy as np
 
 from jethr2_trials import uncertainty
+from jethr2_trials.flights import fly_ros
 from jethr2_trials.review_trial import PAGE, render
+from jethr2_trials.success import RULES
 
 FIGURE = 'sensitivity.png'
 COMMON_SHOWN = 5  # parameters listed under "what the failures have in common"
@@ -104,8 +106,7 @@ def worst_rows(rows: list[dict], count: int) -> list[dict]:
 
 def reflow(campaign, row: dict, out: Path, lane: int) -> tuple[Path, dict]:
     """Trial `row` once more, through the ROS processes in lockstep, into a bag in out, on
-    the domain of its lane (campaign.lane_domain): (bag, metrics)."""
-    from jethr2_trials.campaign import fly_ros
+    the domain of its lane (flights.lane_domain): (bag, metrics)."""
     metrics, bag = fly_ros(campaign, row['trial_seed'], flown_plant(campaign, row), out, lane)
     return bag, metrics
 
@@ -157,7 +158,6 @@ def write_report(campaign, rows: list[dict], result: dict, out: Path, worst: int
 
 def _write_report(campaign, rows: list[dict], result: dict, out: Path, chosen: list[dict],
                   flown: dict[int, Any]) -> None:
-    from jethr2_trials.campaign import RULES
     rule = RULES[campaign.mission]
     low, high = result['wilson_95']
     lines = [

@@ -3,10 +3,10 @@
 import matplotlib
 
 matplotlib.use('Agg')
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from jethr2_trials.analysis import ANGLES, attitude_after_liftoff, liftoff_and_takeoff  # noqa: E402
+from jethr2_trials.analysis import ANGLES, attitude_after_liftoff, liftoff_and_takeoff
 
 
 def attitude_figure(path, trials_by_condition, angles=('pitch', 'yaw')):

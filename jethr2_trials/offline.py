@@ -2,7 +2,9 @@
 in lockstep. For parameter studies in a notebook, fast tests and benchmarks; the ROS
 trial (takeoff_trial) runs the same two classes behind their nodes."""
 import math
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -11,6 +13,7 @@ from jethr2_control.controller import Commands, TvcController
 from jethr2_msgs_py import contract, resources
 from jethr2_msgs_py.robot_model import DEFAULT_POSTURE, RobotModel, foot_pitch, load_postures
 from jethr2_msgs_py.rotations import euler_from_quaternion, wrap_angle
+from jethr2_msgs_py.samples import ImuSample
 from jethr2_sim.physics import JetHR2Physics, PlantConfig
 from jethr2_trials.analysis import Series, TakeoffRefused, Trial
 
@@ -28,13 +31,13 @@ class OfflineTrial:
     height_estimate: np.ndarray  # m, the controller's
     thrusts: np.ndarray  # N, commanded, one column per fan in contract.FAN_NAMES order
     command_t: np.ndarray  # s since the takeoff command: the stamp of the commands in force
-    liftoff_t: float  # s since takeoff, ground truth (None: never)
+    liftoff_t: float | None  # s since takeoff, ground truth (None: never)
     controller: TvcController
 
-    def after_liftoff(self):
+    def after_liftoff(self) -> np.ndarray:
         return self.t >= self.liftoff_t
 
-    def recording(self):
+    def recording(self) -> Trial:
         """The flight as analysis.Trial, as a bag of it would hold it (ground truth;
         commands at their stamps), so that analysis.compute_metrics judges both alike."""
         sent = np.unique(self.command_t, return_index=True)[1]
@@ -47,8 +50,12 @@ class OfflineTrial:
             imu_vertical_force=Series(np.zeros(0), np.zeros(0)))
 
 
-def fly(condition='pitch_yaw', duration_s=3.0, seed=0, posture=DEFAULT_POSTURE, plant=None, control=None,
-        standing_s=0.5, imu_path=None, fan_path=None):
+def fly(condition: str = 'pitch_yaw', duration_s: float = 3.0, seed: int = 0,
+        posture: str = DEFAULT_POSTURE, plant: Mapping[str, Any] | None = None,
+        control: Mapping[str, Any] | None = None, standing_s: float = 0.5,
+        imu_path: Callable[[ImuSample], ImuSample] | None = None,
+        fan_path: Callable[[dict[str, float], int], dict[str, float]] | None = None,
+        ) -> OfflineTrial:
     """Stand standing_s (the controller sees the sensors, as before a real takeoff), arm,
     take off, fly duration_s; plant and control are parameter overrides. imu_path(sample)
     and fan_path(thrusts {fan: N}, sim time ns) stand for what lies between the plant and
@@ -63,7 +70,7 @@ def fly(condition='pitch_yaw', duration_s=3.0, seed=0, posture=DEFAULT_POSTURE, 
     physics = JetHR2Physics(resources.urdf_path(), postures[posture].joint_positions,
                             PlantConfig.as_built(**(plant or {})), seed=seed)
 
-    def advance():
+    def advance() -> ImuSample | None:
         """One IMU period; the rangefinder's reading and the joint states go in as
         sim_plant publishes them."""
         imu = physics.step()
@@ -74,8 +81,8 @@ def fly(condition='pitch_yaw', duration_s=3.0, seed=0, posture=DEFAULT_POSTURE, 
             controller.range_received(physics.time_ns, distance)
         if imu is not None:  # none before the first IMU sample, as from sim_plant
             states = physics.joint_states()
-            controller.joint_states_received(physics.time_ns, tuple(
-                states[f'{leg}_ankle_pitch'][2] for leg in contract.LEGS), physics.time_ns)
+            left, right = (states[f'{leg}_ankle_pitch'][2] for leg in contract.LEGS)
+            controller.joint_states_received(physics.time_ns, (left, right), physics.time_ns)
         return imu
     try:
         sample = None
@@ -91,10 +98,13 @@ def fly(condition='pitch_yaw', duration_s=3.0, seed=0, posture=DEFAULT_POSTURE, 
         start = physics.body_state()
         t0, z0 = start.stamp_ns, start.position[2]
         yaw0 = euler_from_quaternion(start.orientation)[2]
-        rows, liftoff_t = [], None
-        feet, thrusts = (0.0, 0.0), (0.0,) * len(contract.FAN_NAMES)
+        rows: list[tuple[Any, ...]] = []
+        liftoff_t = None
+        feet: tuple[float, ...] = (0.0, 0.0)
+        thrusts: tuple[float, ...] = (0.0,) * len(contract.FAN_NAMES)
         command_t = 0.0
         while physics.time_ns - t0 < duration_s * 1e9:
+            assert sample is not None  # the plant samples its IMU every step once it has begun
             commands = controller.update(sample, sample.stamp_ns)
             if isinstance(commands, Commands):
                 physics.set_joint_targets(commands.joint_positions)
@@ -116,6 +126,8 @@ def fly(condition='pitch_yaw', duration_s=3.0, seed=0, posture=DEFAULT_POSTURE, 
                          controller.height.height, thrusts, command_t))
     finally:
         physics.close()
-    *columns, thrust_rows, command_t = zip(*rows)
-    return OfflineTrial(*(np.array(c) for c in columns), thrusts=np.array(thrust_rows),
-                        command_t=np.array(command_t), liftoff_t=liftoff_t, controller=controller)
+    *columns, thrust_rows, command_stamps = zip(*rows)
+    a = [np.array(c) for c in columns]  # t, height, roll, pitch, yaw, feet, climb, estimate
+    return OfflineTrial(a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7], a[8],
+                        thrusts=np.array(thrust_rows), command_t=np.array(command_stamps),
+                        liftoff_t=liftoff_t, controller=controller)

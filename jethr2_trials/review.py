@@ -9,7 +9,6 @@ robot's clock otherwise), counted from the bag's first IMU or status stamp.
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Optional
 
 import numpy as np
 from rosbags.highlevel import AnyReader
@@ -135,44 +134,76 @@ def load_flight(bag_path):
     return log
 
 
+def _take_status(log, topic, msg, log_ns):
+    for status in msg.status:
+        values = {kv.key: kv.value for kv in status.values}
+        values.update(level=LEVELS.get(status.level, str(status.level)), message=status.message)
+        log.status.add(stamp_s(msg), values)
+
+
+def _take_parameters(log, topic, msg, log_ns):
+    for status in msg.status:
+        log.parameters = {kv.key: kv.value for kv in status.values}
+
+
+def _take_diagnostics(log, topic, msg, log_ns):
+    for status in msg.status:
+        log.diagnostics.append((stamp_s(msg), status.name,
+                                LEVELS.get(status.level, str(status.level)), status.message,
+                                {kv.key: kv.value for kv in status.values}))
+
+
+def _take_imu(log, topic, msg, log_ns):
+    stamp_ns = ns_from_time(msg.header.stamp)
+    log.imu.add(stamp_ns * 1e-9, None)
+    log.imu_log_ns.setdefault(stamp_ns, log_ns)
+
+
+def _take_joints(log, topic, msg, log_ns):
+    position = dict(zip(msg.name, msg.position))
+    if all(f'{leg}_{joint}' in position for leg in contract.LEGS
+           for joint in ('hip_pitch', 'knee', 'ankle_pitch')):
+        stream = (log.feet_commanded if topic == contract.TOPIC_JOINT_COMMANDS
+                  else log.feet_measured)
+        stream.add(stamp_s(msg), tuple(foot_pitch(position, leg) for leg in contract.LEGS))
+
+
+def _take_fans(log, topic, msg, log_ns):
+    thrusts = dict(zip(msg.name, (float(e) for e in msg.effort)))
+    if topic == contract.TOPIC_FAN_COMMANDS:
+        log.thrust_commanded.add(stamp_s(msg), thrusts)
+        log.commands_log_ns.setdefault(ns_from_time(msg.header.stamp), log_ns)
+    else:
+        log.thrust_produced.add(stamp_s(msg), thrusts)
+
+
+def _take_truth(log, topic, msg, log_ns):
+    log.height_truth.add(stamp_s(msg), msg.pose.pose.position.z)
+
+
+def _take_emergency_stop(log, topic, msg, log_ns):
+    log.emergency_stop.add(log_ns * 1e-9, bool(msg.data))
+
+
+# what a review reads of each topic
+_TAKERS = {
+    contract.TOPIC_CONTROLLER_STATUS: _take_status,
+    contract.TOPIC_CONTROLLER_PARAMETERS: _take_parameters,
+    contract.TOPIC_DIAGNOSTICS: _take_diagnostics,
+    contract.TOPIC_IMU: _take_imu,
+    contract.TOPIC_JOINT_COMMANDS: _take_joints,
+    contract.TOPIC_JOINT_STATES: _take_joints,
+    contract.TOPIC_FAN_COMMANDS: _take_fans,
+    contract.TOPIC_FAN_STATES: _take_fans,
+    contract.TOPIC_GROUND_TRUTH: _take_truth,
+    contract.TOPIC_EMERGENCY_STOP: _take_emergency_stop,
+}
+
+
 def _take(log, topic, msg, log_ns):
-    if topic == contract.TOPIC_CONTROLLER_STATUS:
-        for status in msg.status:
-            values = {kv.key: kv.value for kv in status.values}
-            values.update(level=LEVELS.get(status.level, str(status.level)),
-                          message=status.message)
-            log.status.add(stamp_s(msg), values)
-    elif topic == contract.TOPIC_CONTROLLER_PARAMETERS:
-        for status in msg.status:
-            log.parameters = {kv.key: kv.value for kv in status.values}
-    elif topic == contract.TOPIC_DIAGNOSTICS:
-        for status in msg.status:
-            log.diagnostics.append((stamp_s(msg), status.name,
-                                    LEVELS.get(status.level, str(status.level)), status.message,
-                                    {kv.key: kv.value for kv in status.values}))
-    elif topic == contract.TOPIC_IMU:
-        stamp_ns = ns_from_time(msg.header.stamp)
-        log.imu.add(stamp_ns * 1e-9, None)
-        log.imu_log_ns.setdefault(stamp_ns, log_ns)
-    elif topic in (contract.TOPIC_JOINT_COMMANDS, contract.TOPIC_JOINT_STATES):
-        position = dict(zip(msg.name, msg.position))
-        if all(f'{leg}_{joint}' in position for leg in contract.LEGS
-               for joint in ('hip_pitch', 'knee', 'ankle_pitch')):
-            stream = (log.feet_commanded if topic == contract.TOPIC_JOINT_COMMANDS
-                      else log.feet_measured)
-            stream.add(stamp_s(msg), tuple(foot_pitch(position, leg)
-                                                 for leg in contract.LEGS))
-    elif topic in (contract.TOPIC_FAN_COMMANDS, contract.TOPIC_FAN_STATES):
-        thrusts = dict(zip(msg.name, (float(e) for e in msg.effort)))
-        if topic == contract.TOPIC_FAN_COMMANDS:
-            log.thrust_commanded.add(stamp_s(msg), thrusts)
-            log.commands_log_ns.setdefault(ns_from_time(msg.header.stamp), log_ns)
-        else:
-            log.thrust_produced.add(stamp_s(msg), thrusts)
-    elif topic == contract.TOPIC_GROUND_TRUTH:
-        log.height_truth.add(stamp_s(msg), msg.pose.pose.position.z)
-    elif topic == contract.TOPIC_EMERGENCY_STOP:
-        log.emergency_stop.add(log_ns * 1e-9, bool(msg.data))
+    taker = _TAKERS.get(topic)
+    if taker is not None:
+        taker(log, topic, msg, log_ns)
 
 
 def timeline(log, ground_truth_liftoff_t=None):
@@ -284,5 +315,5 @@ def diagnostic_series(log, name_prefix, key):
     return np.array(times), np.array([by_t[t] for t in times])
 
 
-def first_failsafe(events) -> Optional[Event]:
+def first_failsafe(events) -> Event | None:
     return next((e for e in events if e.what == 'failsafe'), None)

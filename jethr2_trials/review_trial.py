@@ -15,18 +15,18 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use('Agg')
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from jethr2_msgs_py import contract  # noqa: E402
-from jethr2_trials import review  # noqa: E402
-from jethr2_trials.analysis import (  # noqa: E402
+from jethr2_msgs_py import contract
+from jethr2_trials import review
+from jethr2_trials.analysis import (
     ANGLES,
     compute_metrics,
     liftoff_and_takeoff,
     load_trial,
 )
-from jethr2_trials.campaign import RULES  # noqa: E402
+from jethr2_trials.success import RULES
 
 PAGE = 'review.html'
 SOURCE = {True: 'simulation (ground truth present)', False: 'no ground truth: robot or HIL'}

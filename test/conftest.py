@@ -8,15 +8,15 @@ import random
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.setdefault('ROS_DOMAIN_ID', str(random.randint(1, 100)))
 
-import time  # noqa: E402
+import time
 
-import pytest  # noqa: E402
-import rclpy  # noqa: E402
-from rclpy.context import Context  # noqa: E402
+import pytest
+import rclpy
+from rclpy.context import Context
 
-from jethr2_msgs_py import resources  # noqa: E402
-from jethr2_msgs_py.robot_model import RobotModel, load_postures  # noqa: E402
-from jethr2_msgs_py.ros_node import LeanExecutor  # noqa: E402
+from jethr2_msgs_py import resources
+from jethr2_msgs_py.robot_model import RobotModel, load_postures
+from jethr2_msgs_py.ros_node import LeanExecutor
 
 _DOMAINS = itertools.count(random.randint(0, 99))
 

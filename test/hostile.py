@@ -48,7 +48,7 @@ def timed_joint_states(names, field, value):
                                  stamp))
     wrong_frame = joint_state_msg(0, names, **{field: [value] * len(names)})
     wrong_frame.header.frame_id = 'not_a_frame'
-    return messages + [wrong_frame]
+    return [*messages, wrong_frame]
 
 
 def imu_samples(stamp):

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'bench'))
-import bench_latency  # noqa: E402
+import bench_latency
 
 RATE_HZ = 250.0
 FRAMES_PER_FLIP = round(bench_latency.FLIP_PERIOD_S * RATE_HZ)

@@ -18,8 +18,10 @@ import pytest
 from jethr2_msgs_py.params import defaults
 from jethr2_sim.physics import BUILDS, PLANT_PARAMETERS, plant_config
 from jethr2_trials import campaign, offline, uncertainty
-from jethr2_trials.campaign import RULES, Campaign, run, run_one, wilson_interval, write_rows
+from jethr2_trials.campaign import Campaign, run, run_one, wilson_interval, write_rows
 from jethr2_trials.campaign_report import by_balance, worst_rows, write_report
+from jethr2_trials.flights import lane_domain
+from jethr2_trials.success import RULES
 from processes import live_processes
 
 FAST = Campaign(trials=4, seed=3)
@@ -146,7 +148,7 @@ def test_the_hover_rule_names_what_failed(change, reason):
 def test_flights_side_by_side_get_domains_of_their_own_never_ours(ours):
     """A ROS trial's nodes must never join the domain the campaign was started on (a lab's
     robot may live there), nor another flight's: 99 lanes in a row, 99 domains of 1-100."""
-    domains = [campaign.lane_domain(lane, ours) for lane in range(1000)]
+    domains = [lane_domain(lane, ours) for lane in range(1000)]
     assert ours not in domains and all(1 <= d <= 100 for d in domains)
     assert len(set(domains[:99])) == 99
     assert domains[99] == domains[0]  # the 100th lane comes round again
@@ -281,7 +283,7 @@ def test_ctrl_c_keeps_the_finished_trials_and_resume_finishes(tmp_path):
     assert 'interrupted' in child.stderr.read()
     kept = campaign.read_rows(table)
     assert 2 <= len(kept) < 16 and len({r['index'] for r in kept}) == len(kept)
-    done = subprocess.run(command + ['--resume'], capture_output=True, text=True, timeout=300)
+    done = subprocess.run([*command, '--resume'], capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
     rows = campaign.read_rows(table)
     assert [r['index'] for r in rows] == list(range(16))

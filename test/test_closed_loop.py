@@ -97,7 +97,7 @@ def test_the_paper_build_re_balanced_20_mm_back_meets_issue_11():
     20 mm further back, seed 7 meets every hover criterion (README, "The paper build")."""
     from jethr2_sim.physics import BUILDS
     from jethr2_trials.analysis import compute_metrics, standing_time_s
-    from jethr2_trials.campaign import RULES
+    from jethr2_trials.success import RULES
     shipped = BUILDS['paper']['com_offset_m']
     assert shipped == [0.036, 0.0, 0.0]
     control = {'mission': 'hover', 'hover_height_m': 1.0, 'hover_time_s': 3.0}

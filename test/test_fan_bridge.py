@@ -1,6 +1,7 @@
 """fan_bridge through a Maestro emulator on a real pseudo-terminal: pulses, arming, the
 timeout ramp, the e-stop, exits and kills, device errors, parameters, battery compensation
 and hostile inputs; and the emulator itself."""
+import itertools
 import os
 import subprocess
 import sys
@@ -139,7 +140,7 @@ def test_command_timeout_ramps_the_pulses_down(rig):
     ramp = emulator.pulses_since(silence_from, 4)
     pulses = [p for _, p in ramp]
     assert pulses[-1] == 1000.0 and max(pulses) <= CURVES[FANS[0]].pulse_for(30.0) + 1.0
-    assert all(b <= a for a, b in zip(pulses, pulses[1:]))  # only down
+    assert all(b <= a for a, b in itertools.pairwise(pulses))  # only down
     # 30 N at 60 N/s is 0.5 s on the bridge's clock: a ramp, not a cut (a loaded machine
     # only stretches it; how long it takes is no property of the bridge)
     assert ramp[-1][0] - ramp[0][0] >= 0.3
@@ -175,7 +176,7 @@ def test_emergency_stop_cuts_at_once_and_latches(rig):
 def fly_a_bridge_process(rig, thrust):
     """fan_bridge as a process on the rig's Maestro (channels 0-3), armed, at thrust N.
     Returns the process (running) and the fan_commands publisher."""
-    device, emulator, spinner, context = rig
+    device, _emulator, spinner, context = rig
     process = subprocess.Popen(
         [sys.executable, '-m', 'jethr2_hw.fans.node', '--ros-args', '-p', f'port:={device.link}',
          '-p', 'slew_limit_n_per_s:=5000.0'], env=os.environ,
@@ -276,12 +277,12 @@ def test_battery_voltage_compensation_through_the_node(rig):
 def test_hostile_inputs_are_refused_and_the_fans_stay_safe(rig):
     """Bad fan_commands, absurd battery readings and random bytes from the device side:
     refused and counted, the channels idle while disarmed, and the bridge still flies."""
-    bridge, commands, estop, arm = start_bridge(rig, voltage_compensation=True,
+    bridge, commands, _estop, arm = start_bridge(rig, voltage_compensation=True,
                                                 slew_limit_n_per_s=5000.0)
     device, emulator, spinner, context = rig
     battery = spinner.add(Node('battery', context=context)).create_publisher(
         BatteryState, contract.TOPIC_FAN_BATTERY, qos.PUBLISH)
-    bad = hostile.joint_states(FANS, 'effort') + [fan_thrusts_msg(0, {FANS[0]: -1.0})]
+    bad = [*hostile.joint_states(FANS, 'effort'), fan_thrusts_msg(0, {FANS[0]: -1.0})]
     for msg in bad:
         commands.publish(msg)
     spinner.until(lambda: bridge.rejected == len(bad), 10.0,

@@ -1,6 +1,8 @@
 """Fan bridge logic without ROS: Maestro golden bytes, the backend's error register, thrust
 curves and the safety rules (with a property test over any sequence of commands, times and
 e-stops). The node and the Maestro emulator: test_fan_bridge.py."""
+import contextlib
+import itertools
 import math
 
 import pytest
@@ -69,7 +71,7 @@ def test_backend_counts_the_errors_the_device_reports():
 def test_thrust_curve_is_monotone_and_inverts():
     curve = CURVES[contract.LEFT_FOOT_FAN]
     pulses = [curve.pulse_for(t) for t in range(0, 51)]
-    assert all(b >= a for a, b in zip(pulses, pulses[1:]))
+    assert all(b >= a for a, b in itertools.pairwise(pulses))
     for thrust in (0.5, 12.0, 33.3, curve.max_thrust_n):
         assert curve.thrust_at(curve.pulse_for(thrust)) == pytest.approx(thrust)
     assert curve.pulse_for(500.0) == curve.pulse_us[-1]  # clamped to the table
@@ -184,10 +186,8 @@ def test_property_pulses_stay_in_limits_and_never_rise_while_estop_latched(event
     now, latched, previous = 0.0, False, None
     for kind, value in events:
         if kind == 'command':
-            try:
+            with contextlib.suppress(CommandError):
                 s.command(dict(zip(FANS, value)), now)
-            except CommandError:
-                pass
         elif kind == 'wait':
             now += value
         elif kind == 'estop':

@@ -140,9 +140,9 @@ def test_controller_drives_the_hardware_bridges(spinner, ros_context, tmp_path, 
                 maestro.pulse_us(0) or 0) > curve.pulse_for(30.0), 10.0,
                 lambda: f'the thrust profile on the Maestro (controller: {reasons[-1:]})')
             # the posture on the knee, as its axis's encoder reports it over the bus
-            spinner.until(lambda failsafe=watchdog_failsafe: failsafe() or joint_states and abs(
+            spinner.until(lambda failsafe=watchdog_failsafe: failsafe() or (joint_states and abs(
                 named_values(joint_states[-1], 'position', contract.JOINT_NAMES)['left_knee']
-                - KNEE_RAD) < 1e-3, 5.0, 'the posture on the knee axis')
+                - KNEE_RAD) < 1e-3), 5.0, 'the posture on the knee axis')
             if not watchdog_failsafe():
                 break
             # the watchdog did its job: the fans ramp down, the controller disarms

@@ -15,7 +15,9 @@ from jethr2_msgs_py import contract, qos
 from jethr2_msgs_py.convert import fan_thrusts_msg
 from jethr2_sim.hil_node import HilPlantNode
 from jethr2_trials import review_trial
-from jethr2_trials.takeoff_trial import FAN_BRIDGE_ARM, HIL_PLANT_REALTIME_PRIORITY, run_trial
+from jethr2_trials.stacks import HIL_PLANT_REALTIME_PRIORITY
+from jethr2_trials.takeoff_trial import run_trial
+from jethr2_trials.trial_client import FAN_BRIDGE_ARM
 
 IDLE_US = 1000.0  # fan_bridge's pwm_min_us
 

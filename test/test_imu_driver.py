@@ -1,6 +1,7 @@
 """imu_driver against the INS550 emulator on real pseudo-terminals: corrupt frames and
 garbage, an unplugged and replugged device, and 20 s at 250 Hz with the driver as a
 process of its own."""
+import itertools
 import math
 import os
 import subprocess
@@ -103,7 +104,7 @@ def test_unplugged_device_is_an_error_then_the_driver_reconnects(ros_context, sp
     finally:
         emulator.stop()
     stamps = [ns_from_time(m.header.stamp) for m in listener.imu]
-    assert all(b > a for a, b in zip(stamps, stamps[1:]))
+    assert all(b > a for a, b in itertools.pairwise(stamps))
 
 
 def test_no_frame_at_all_reports_why(ros_context, spinner, tmp_path):

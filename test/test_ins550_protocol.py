@@ -126,7 +126,7 @@ def test_level_at_rest_and_heading_east():
     f = parse_one(protocol.encode(frame(heading_deg=90.0)))
     sample = protocol.to_imu_sample(f, 0, protocol.PolledFields())
     assert sample.linear_acceleration[2] == pytest.approx(9.81, abs=0.01)  # +g up, REP-145
-    x, y, z, w = sample.orientation
+    _x, _y, z, w = sample.orientation
     assert 2 * math.atan2(z, w) == pytest.approx(0.0, abs=ANGLE_Q)  # east is ENU yaw 0
     north = protocol.to_imu_sample(parse_one(protocol.encode(frame(heading_deg=0.0))), 0,
                                    protocol.PolledFields())

@@ -11,6 +11,7 @@ The control law, the force model, physics, pacing, analysis, the device codecs, 
 bookkeeping of the bridges import neither rclpy nor any message package, so they run in a
 notebook or a plain test."""
 import ast
+import configparser
 import re
 import subprocess
 import sys
@@ -27,15 +28,19 @@ MAY_IMPORT = {
 }
 MODULE_STRING = re.compile(r'^jethr2_[a-z0-9_]+(\.[a-z0-9_]+)+$')  # 'jethr2_control' alone is the ROS package
 
-PURE_MODULES = [
-    'jethr2_msgs_py.contract', 'jethr2_msgs_py.samples', 'jethr2_msgs_py.rotations',
-    'jethr2_msgs_py.params', 'jethr2_msgs_py.robot_model', 'jethr2_control.attitude',
-    'jethr2_control.takeoff', 'jethr2_control.controller', 'jethr2_trials.analysis',
-    'jethr2_control.model', 'jethr2_sim.physics', 'jethr2_sim.pacing', 'jethr2_trials.offline',
-    'jethr2_hw.links', 'jethr2_hw.ins550.protocol', 'jethr2_hw.odrive.cansimple',
-    'jethr2_hw.odrive.joints', 'jethr2_hw.odrive.axes', 'jethr2_hw.fans.thrust_curve',
-    'jethr2_hw.fans.safety', 'jethr2_hw.fans.maestro', 'jethr2_hw.tfmini.protocol',
-]
+
+
+def module_roles():
+    """The registry of module roles in setup.cfg: (pure, mutated) as module names."""
+    config = configparser.ConfigParser()
+    config.read(ROOT / 'setup.cfg')
+
+    def names(section, key):
+        return ['.'.join(Path(p).with_suffix('').parts) for p in config[section][key].split()]
+    return names('jethr2_module_roles', 'pure'), names('mutmut', 'only_mutate')
+
+
+PURE_MODULES, MUTATED_MODULES = module_roles()
 
 
 def dependencies(source):
@@ -46,9 +51,9 @@ def dependencies(source):
             found.update(alias.name for alias in node.names)
         elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
             found.update(f'{node.module}.{alias.name}' for alias in node.names)
-        elif isinstance(node, ast.Constant) and isinstance(node.value, str):
-            if MODULE_STRING.match(node.value):
-                found.add(node.value)
+        elif (isinstance(node, ast.Constant) and isinstance(node.value, str)
+              and MODULE_STRING.match(node.value)):
+            found.add(node.value)
     return {name for name in found if name.split('.')[0] in PACKAGES}
 
 
@@ -110,3 +115,85 @@ def test_pure_modules_import_no_ros():
             'print(ros)\n')
     result = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, check=True)
     assert result.stdout.strip() == '[]'
+
+
+
+def test_every_mutated_module_is_a_pure_one_and_every_registered_file_exists():
+    assert set(MUTATED_MODULES) <= set(PURE_MODULES)
+    missing = [m for m in PURE_MODULES if not (ROOT / Path(*m.split('.'))).with_suffix('.py').is_file()]
+    assert missing == []
+
+
+def module_of(path, root):
+    parts = path.relative_to(root).with_suffix('').parts
+    return '.'.join(parts[:-1] if parts[-1] == '__init__' else parts)
+
+
+def import_graph(root):
+    """{module: the project modules it imports}, at module level or inside functions (an
+    import inside a function that closes a cycle is a cycle all the same)."""
+    files = {module_of(path, root): path for package in PACKAGES
+             for path in (root / package).rglob('*.py')}
+    graph = {}
+    for module, path in files.items():
+        targets = set()
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                names = [alias.name for alias in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+                names = [f'{node.module}.{alias.name}' for alias in node.names]
+            else:
+                continue
+            for name in names:
+                while name and name not in files:  # an attribute of a module, not a module
+                    name = name.rpartition('.')[0]
+                if name and name != module:
+                    targets.add(name)
+        graph[module] = targets
+    return graph
+
+
+def cycles(graph):
+    """Every strongly connected group of more than one module (Tarjan), sorted."""
+    index, low, stack, on_stack, found = {}, {}, [], set(), []
+
+    def visit(node):
+        index[node] = low[node] = len(index)
+        stack.append(node)
+        on_stack.add(node)
+        for target in graph.get(node, ()):
+            if target not in index:
+                visit(target)
+                low[node] = min(low[node], low[target])
+            elif target in on_stack:
+                low[node] = min(low[node], index[target])
+        if low[node] == index[node]:
+            group = set()
+            while True:
+                member = stack.pop()
+                on_stack.discard(member)
+                group.add(member)
+                if member == node:
+                    break
+            if len(group) > 1:
+                found.append(sorted(group))
+    for node in sorted(graph):
+        if node not in index:
+            visit(node)
+    return sorted(found)
+
+
+def test_no_import_cycle_anywhere():
+    assert cycles(import_graph(ROOT)) == []
+
+
+def test_an_import_cycle_is_found_also_through_an_import_inside_a_function(tmp_path):
+    package = tmp_path / 'jethr2_trials'
+    package.mkdir()
+    (package / '__init__.py').write_text('')
+    (package / 'campaign.py').write_text('from jethr2_trials.report import write\n')
+    (package / 'report.py').write_text('def write():\n    from jethr2_trials import review\n')
+    (package / 'review.py').write_text('from jethr2_trials.campaign import run\n')
+    (package / 'alone.py').write_text('import jethr2_trials.campaign\n')
+    assert cycles(import_graph(tmp_path)) == [
+        ['jethr2_trials.campaign', 'jethr2_trials.report', 'jethr2_trials.review']]

@@ -200,7 +200,7 @@ def test_property_no_frame_on_the_bus_breaks_the_book(firmware, frames):
             book.report(name, now)
             book.failure(name, book.live(now))
         book.keepalive(now, 0.05)
-        names, positions, velocities, efforts, _ = book.joint_sample(now, 0.3)
+        _names, positions, velocities, _efforts, _ = book.joint_sample(now, 0.3)
         assert all(math.isfinite(v) for v in positions + velocities)
     for axis in (KNEE, ANKLE):
         status = book.status[axis.name]
@@ -314,7 +314,7 @@ def test_staleness_estimates_and_iq_at_exactly_their_limits():
     assert not book.stale('left_knee', 1.25) and book.stale('left_knee', 1.2500001)
     feed(book, cs.encode_encoder_estimates(ANKLE.node_id, 1.0, 0.5), 1.0)  # knee: none
     feed(book, cs.encode_iq(ANKLE.node_id, 0.0, 2.0), 1.0)
-    names, positions, velocities, efforts, newest = book.joint_sample(1.25, iq_age_limit_s=0.25)
+    names, _positions, velocities, efforts, newest = book.joint_sample(1.25, iq_age_limit_s=0.25)
     assert names == ['left_ankle_pitch'] and newest == 1.0
     assert efforts == [pytest.approx(ANKLE.joint_torque_from_iq(2.0))]  # exactly 0.25 s old
     assert velocities == [pytest.approx(ANKLE.to_joint_velocity(0.5))]

@@ -257,7 +257,7 @@ def test_hostile_commands_and_frames_leave_the_axes_where_they_are(harness):
     held = {name: book.status[name].setpoint_turns for name in harness.axes}  # enable's hold
     bad = hostile.joint_states(contract.JOINT_NAMES, 'position')
     outside = joint_state_msg(0, ['left_knee'], position=[10.0])  # beyond the joint limits
-    for msg in bad + [outside]:
+    for msg in [*bad, outside]:
         harness.commands.publish(msg)
     harness.spinner.until(lambda: harness.bridge.rejected == len(bad) + 1, 10.0,
                           lambda: f'{len(bad) + 1} refusals, not {harness.bridge.rejected}')

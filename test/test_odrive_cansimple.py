@@ -70,7 +70,7 @@ def test_error_fields_are_unsigned_and_ids_bounded():
 
 def test_requests_are_rtr_and_controller_error_needs_056():
     assert cs.get_request(2, cs.Cmd.GET_ENCODER_COUNT) == (2 << 5 | 0x0A, b'', True)
-    with pytest.raises(ValueError, match='0.5.6'):
+    with pytest.raises(ValueError, match=r'0\.5\.6'):
         cs.get_request(2, cs.Cmd.GET_CONTROLLER_ERROR, '0.5.5')
     with pytest.raises(ValueError):
         cs.get_request(2, cs.Cmd.SET_INPUT_POS)
@@ -160,7 +160,7 @@ FLOAT32 = st.floats(width=32, allow_nan=False)
 
 @given(st.integers(0, 63), FLOAT32, st.floats(-1e6, 1e6), st.floats(-1e6, 1e6))
 def test_property_set_input_pos_round_trips_and_clamps(node, position, velocity_ff, torque_ff):
-    arbitration, data, rtr = cs.set_input_pos(node, position, velocity_ff, torque_ff)
+    arbitration, data, _rtr = cs.set_input_pos(node, position, velocity_ff, torque_ff)
     assert cs.split_id(arbitration) == (node, cs.Cmd.SET_INPUT_POS) and len(data) == 8
     got_position, got_velocity, got_torque = cs.decode_set_input_pos(data)
     assert got_position == position

@@ -1,5 +1,6 @@
 """trial_recorder takes what arrived on a timer: each message is still logged at its
 arrival, not at the take."""
+import itertools
 import time
 
 import rclpy
@@ -40,5 +41,5 @@ def test_messages_taken_together_keep_their_own_arrival_times(tmp_path, spinner,
     with AnyReader([bag]) as reader:
         logged = [t for _, t, _ in reader.messages()]
     assert logged == sorted(logged)
-    assert all(b - a > 100_000_000 for a, b in zip(logged, logged[1:])), (logged, published)
+    assert all(b - a > 100_000_000 for a, b in itertools.pairwise(logged)), (logged, published)
     assert logged[0] >= published[0] - 1_000_000  # not before it was sent (1 ms of clocks)

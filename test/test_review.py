@@ -9,8 +9,8 @@ import browser
 from bags import rewrite_bag
 from jethr2_msgs_py import contract
 from jethr2_trials import review, review_trial
-from jethr2_trials.campaign import RULES
 from jethr2_trials.review import Event, FlightLog
+from jethr2_trials.success import RULES
 from jethr2_trials.takeoff_trial import run_trial
 
 DROPOUT_START_S = 1.5  # sim time: about 0.3 s after liftoff

@@ -19,7 +19,7 @@ def reference_bytes(distance, strength, temperature):
     d = distance & 0xFFFF
     body = [0x59, 0x59, d & 0xFF, d >> 8, strength & 0xFF, strength >> 8,
             temperature & 0xFF, temperature >> 8]
-    return bytes(body + [sum(body) & 0xFF])
+    return bytes([*body, sum(body) & 255])
 
 
 @settings(max_examples=500, deadline=None)

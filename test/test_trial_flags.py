@@ -3,6 +3,7 @@ parameter, and a parameter with a flag of its own refused, not passed twice."""
 import pytest
 
 from jethr2_trials import takeoff_trial
+from jethr2_trials.stacks import HIL_PLANT_REALTIME_PRIORITY, HilStack
 
 
 @pytest.fixture
@@ -50,7 +51,7 @@ def test_the_scheduling_parameters_are_flags_too(flown):
 
 
 @pytest.mark.parametrize('backend, given, expected', [
-    ('hil', {}, takeoff_trial.HIL_PLANT_REALTIME_PRIORITY),
+    ('hil', {}, HIL_PLANT_REALTIME_PRIORITY),
     ('hil', {'realtime_priority': 0}, 0),
     ('sim', {}, None),
 ])
@@ -89,9 +90,8 @@ def test_the_stack_priority_reaches_every_node_of_the_hardware_stack(monkeypatch
     class Client:
         def wait_for(self, *args):
             pass  # for the plant's devices
-    takeoff_trial.start_hil_stack(takeoff_trial.Processes(tmp_path, {}), Client(), tmp_path,
-                                  {'realtime_priority': 10}, {'realtime_priority': 5},
-                                  stack_priority=30)
+    HilStack(stack_priority=30).start(takeoff_trial.Processes(tmp_path, {}), Client(), tmp_path,
+                                      {'realtime_priority': 10}, {'realtime_priority': 5})
     priority = {name: [a for a in args if a.startswith('realtime_priority:=')]
                 for name, args in started.items()}
     assert priority == {'hil_plant': ['realtime_priority:=10'],

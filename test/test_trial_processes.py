@@ -18,7 +18,7 @@ from rosbags.highlevel import AnyReader
 from jethr2_msgs_py import contract
 from jethr2_msgs_py.params import defaults
 from jethr2_sim.physics import PLANT_PARAMETERS
-from jethr2_trials.campaign import RULES
+from jethr2_trials.success import RULES
 from jethr2_trials.takeoff_trial import TrialError, run_trial
 
 pytestmark = pytest.mark.slow  # processes of many seconds: `pytest -m "not slow"` skips them

@@ -8,7 +8,7 @@ from types import SimpleNamespace
 import pytest
 
 from jethr2_control.supervisor import ARM_REFUSALS_WAITING_CURES, IMU_STALE
-from jethr2_trials.takeoff_trial import TrialRefused, call_until_success, unchanged_for_s
+from jethr2_trials.trial_client import TrialRefused, call_until_success, unchanged_for_s
 from processes import live_processes
 
 
@@ -23,7 +23,7 @@ def test_counts_are_unchanged_from_the_first_of_the_equal_reports_that_end_them(
 def test_counts_that_move_again_start_their_stillness_over():
     """A repair that lands after a pause in the counts (samples held behind a lost one)."""
     still = [(t * 0.5, {'range': 225}) for t in range(6)]
-    repaired = still + [(3.0, {'range': 372}), (3.5, {'range': 372})]
+    repaired = [*still, (3.0, {'range': 372}), (3.5, {'range': 372})]
     assert unchanged_for_s(still) == 2.5
     assert unchanged_for_s(repaired) == 0.5
 
@@ -53,7 +53,7 @@ def test_an_arm_refused_for_the_robot_itself_ends_at_once():
     """A tilted robot stays tilted while the runner asks: the trial says so at once (it
     asked for 60 s before)."""
     client = Answers('not standing upright: roll 10.4 deg, pitch 0.3 deg', None)
-    with pytest.raises(TrialRefused, match='^arm refused: not standing upright'):
+    with pytest.raises(TrialRefused, match=r'^arm refused: not standing upright'):
         call_until_success(client, 'arm', None, None, 'arm', TrialRefused,
                            ARM_REFUSALS_WAITING_CURES)
     assert client.calls == 1
@@ -69,7 +69,7 @@ def test_without_the_cures_every_refusal_is_asked_again():
 RUNNER = '''
 import os, sys, time
 from pathlib import Path
-from jethr2_trials.takeoff_trial import Processes
+from jethr2_trials.processes import Processes
 processes = Processes(Path(sys.argv[1]), dict(os.environ, PYTHONPATH=sys.argv[1]))
 processes.start('idle', 'idle_node', ['--ros-args'])
 print(processes.children['idle'].pid, flush=True)

@@ -11,7 +11,6 @@
 import enum
 import math
 from collections.abc import Mapping
-from typing import Optional
 
 from jethr2_hw.fans.thrust_curve import ThrustCurve
 from jethr2_msgs_py.samples import CommandError
@@ -41,10 +40,10 @@ class FanSafety:
         self.reason = 'not armed yet'
         self.target_n = {fan: 0.0 for fan in self.curves}
         self.output_n = {fan: 0.0 for fan in self.curves}
-        self.last_command_s: Optional[float] = None
+        self.last_command_s: float | None = None
         self.emergency_stop_active = False
-        self.battery_voltage_v: Optional[float] = None
-        self._last_step_s: Optional[float] = None
+        self.battery_voltage_v: float | None = None
+        self._last_step_s: float | None = None
 
     # -- inputs ----------------------------------------------------------------------------
     def command(self, thrusts_n: Mapping[str, float], now: float) -> None:

@@ -6,10 +6,10 @@ is exact. Voltage compensation: a duty-cycle ESC gives thrust ~ (V u)^2, so at b
 voltage V the pulse for thrust T is the table's pulse for T (V_ref / V)^2.
 """
 import bisect
+import itertools
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Optional
 
 import yaml
 
@@ -24,7 +24,7 @@ class ThrustCurve:
         if len(self.pulse_us) != len(self.thrust_n) or len(self.pulse_us) < 2:
             raise ValueError('a calibration needs as many pulses as thrusts, at least two')
         for name, values in (('pulse_us', self.pulse_us), ('thrust_n', self.thrust_n)):
-            if any(b <= a for a, b in zip(values, values[1:])):
+            if any(b <= a for a, b in itertools.pairwise(values)):
                 raise ValueError(f'calibration {name} must rise strictly')
         if self.thrust_n[0] != 0.0:
             raise ValueError('the first calibration point must be zero thrust (the idle pulse)')
@@ -37,13 +37,13 @@ class ThrustCurve:
     def idle_pulse_us(self) -> float:
         return self.pulse_us[0]
 
-    def pulse_for(self, thrust_n: float, battery_voltage_v: Optional[float] = None) -> float:
+    def pulse_for(self, thrust_n: float, battery_voltage_v: float | None = None) -> float:
         """Pulse width for a thrust, clamped to the table (never beyond its last pulse)."""
         if battery_voltage_v:
             thrust_n *= (self.reference_voltage_v / battery_voltage_v) ** 2
         return _interpolate(self.thrust_n, self.pulse_us, thrust_n)
 
-    def thrust_at(self, pulse_us: float, battery_voltage_v: Optional[float] = None) -> float:
+    def thrust_at(self, pulse_us: float, battery_voltage_v: float | None = None) -> float:
         thrust = _interpolate(self.pulse_us, self.thrust_n, pulse_us)
         if battery_voltage_v:
             thrust *= (battery_voltage_v / self.reference_voltage_v) ** 2

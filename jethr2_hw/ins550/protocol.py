@@ -15,7 +15,6 @@ import struct
 from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Optional
 
 import numpy as np
 
@@ -62,7 +61,7 @@ class Ins550Frame:
     poll_data: tuple[int, int, int]
     time_of_week_s: float
     poll_type: int
-    gps_week: Optional[int] = None
+    gps_week: int | None = None
     length: int = 58
 
 
@@ -143,7 +142,7 @@ class FrameParser:
         if frame_length not in (0, *FRAME_LENGTHS):
             raise ValueError(f'frame_length must be 0 (auto), 58 or 63, not {frame_length}')
         self.frame_length = frame_length
-        self.locked_length: Optional[int] = frame_length or None
+        self.locked_length: int | None = frame_length or None
         self.buffer = bytearray()
         self.frames = 0
         self.checksum_failures = 0
@@ -259,11 +258,11 @@ class FrameParser:
 class PolledFields:
     """The latest value of each rotating polled field; None until reported."""
 
-    position_sigma_m: Optional[tuple[float, ...]] = None
-    velocity_sigma_m_s: Optional[tuple[float, ...]] = None
-    attitude_sigma_deg: Optional[tuple[float, ...]] = None  # roll, pitch, yaw
-    temperature_c: Optional[float] = None
-    solution: Optional[dict[str, int]] = field(default=None)
+    position_sigma_m: tuple[float, ...] | None = None
+    velocity_sigma_m_s: tuple[float, ...] | None = None
+    attitude_sigma_deg: tuple[float, ...] | None = None  # roll, pitch, yaw
+    temperature_c: float | None = None
+    solution: dict[str, int] | None = field(default=None)
 
     def update(self, frame: Ins550Frame) -> None:
         d1, d2, d3 = frame.poll_data
@@ -340,9 +339,9 @@ class DeviceClock:
         self.window_frames = window_frames
         self.max_slew_ns = max_slew_ns
         self.jump_ns = jump_ns
-        self.offset_ns: Optional[int] = None
+        self.offset_ns: int | None = None
         self.last_device_ns = 0
-        self.last_stamp_ns: Optional[int] = None
+        self.last_stamp_ns: int | None = None
         self.resets = 0
         self._frames = 0  # since the last start
         # (frame, host - device) with rising offsets: the window's least is the first

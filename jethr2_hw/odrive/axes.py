@@ -7,8 +7,7 @@ from __future__ import annotations
 
 import math
 import threading
-from collections.abc import Iterable, Mapping, Sequence
-from typing import Optional
+from collections.abc import Callable, Iterable, Mapping, Sequence
 
 from jethr2_hw.odrive import cansimple as cs
 from jethr2_hw.odrive.cansimple import AxisState, Cmd
@@ -21,18 +20,18 @@ class AxisStatus:
     """What is known of one axis; written under the book's lock."""
 
     def __init__(self) -> None:
-        self.heartbeat: Optional[cs.Heartbeat] = None
-        self.heartbeat_s: Optional[float] = None
-        self.position_turns: Optional[float] = None
+        self.heartbeat: cs.Heartbeat | None = None
+        self.heartbeat_s: float | None = None
+        self.position_turns: float | None = None
         self.velocity_turns_s = 0.0
-        self.estimate_s: Optional[float] = None
-        self.iq_a: Optional[float] = None  # measured Iq [A]
-        self.iq_s: Optional[float] = None  # and when it came
+        self.estimate_s: float | None = None
+        self.iq_a: float | None = None  # measured Iq [A]
+        self.iq_s: float | None = None  # and when it came
         self.seen_closed_loop = False
         self.motor_error = self.encoder_error = self.controller_error = 0
         self.enabled = False  # by enable; dropped when the axis leaves closed loop
         self.reported_stale = False
-        self.setpoint_turns: Optional[float] = None
+        self.setpoint_turns: float | None = None
         self.sent_s = 0.0
 
     def errors(self) -> list[str]:
@@ -61,7 +60,7 @@ class AxisBook:
         self.foreign_frames = 0  # from a node id that is none of our axes
         self.invalid_frames = 0  # ours, but a length or value no firmware sends
         self._frames: dict[int, int] = {}  # payload bytes -> frames, both directions
-        self._frames_since_s: Optional[float] = None
+        self._frames_since_s: float | None = None
 
     # -- frames ------------------------------------------------------------------------------
     def count_frame(self, payload_bytes: int, now: float) -> None:
@@ -89,39 +88,60 @@ class AxisBook:
         data = bytes(data)
         with self.lock:
             self._count(len(data), now)
-            status = self.status[axis.name]
-            if cmd == Cmd.HEARTBEAT and len(data) >= 5:
-                return [cs.get_request(node, request, self.firmware)
-                        for request in self._heartbeat(status, data, now)]
-            if cmd == Cmd.GET_ENCODER_ESTIMATES and len(data) == 8:
-                position, velocity = cs.decode_encoder_estimates(data)
-                if not (math.isfinite(position) and math.isfinite(velocity)):
-                    self.invalid_frames += 1
-                # 0.5.6 reads 0 here until the axis has been in closed loop once
-                elif status.seen_closed_loop or self.firmware != '0.5.6':
-                    status.position_turns, status.velocity_turns_s = position, velocity
-                    status.estimate_s = now
-            elif cmd == Cmd.GET_ENCODER_COUNT and len(data) == 8:
-                if not status.seen_closed_loop:
-                    shadow, _ = cs.decode_encoder_count(data)
-                    status.position_turns = shadow / axis.encoder_cpr
-                    status.velocity_turns_s, status.estimate_s = 0.0, now
-            elif cmd == Cmd.GET_IQ and len(data) == 8:
-                measured = cs.decode_iq(data, self.firmware).iq_measured
-                if measured is not None and not math.isfinite(measured):
-                    self.invalid_frames += 1
-                else:  # None on 0.5.4, which sends no measurement: the effort is NaN
-                    status.iq_a, status.iq_s = measured, now
-            elif cmd == Cmd.GET_MOTOR_ERROR and len(data) == 8:
-                self._set_error(status, 'motor_error', cs.decode_motor_error(data))
-            elif cmd == Cmd.GET_ENCODER_ERROR and len(data) >= 4:
-                self._set_error(status, 'encoder_error', cs.decode_u32(data))
-            elif cmd == Cmd.GET_CONTROLLER_ERROR and len(data) >= 4:
-                self._set_error(status, 'controller_error', cs.decode_u32(data))
-            elif cmd in (Cmd.HEARTBEAT, Cmd.GET_ENCODER_ESTIMATES, Cmd.GET_ENCODER_COUNT,
-                         Cmd.GET_IQ, Cmd.GET_MOTOR_ERROR, Cmd.GET_ENCODER_ERROR,
-                         Cmd.GET_CONTROLLER_ERROR):
+            answer = ANSWERS.get(cmd)
+            if answer is None:
+                return []
+            length, exact, read = answer
+            if len(data) != length if exact else len(data) < length:
                 self.invalid_frames += 1  # too short for what it says it is
+                return []
+            return [cs.get_request(node, request, self.firmware)
+                    for request in read(self, axis, self.status[axis.name], data, now)]
+
+    def _read_heartbeat(self, axis: JointAxis, status: AxisStatus, data: bytes,
+                        now: float) -> list[Cmd]:
+        return self._heartbeat(status, data, now)
+
+    def _read_estimates(self, axis: JointAxis, status: AxisStatus, data: bytes,
+                        now: float) -> list[Cmd]:
+        position, velocity = cs.decode_encoder_estimates(data)
+        if not (math.isfinite(position) and math.isfinite(velocity)):
+            self.invalid_frames += 1
+        # 0.5.6 reads 0 here until the axis has been in closed loop once
+        elif status.seen_closed_loop or self.firmware != '0.5.6':
+            status.position_turns, status.velocity_turns_s = position, velocity
+            status.estimate_s = now
+        return []
+
+    def _read_count(self, axis: JointAxis, status: AxisStatus, data: bytes,
+                    now: float) -> list[Cmd]:
+        if not status.seen_closed_loop:
+            shadow, _ = cs.decode_encoder_count(data)
+            status.position_turns = shadow / axis.encoder_cpr
+            status.velocity_turns_s, status.estimate_s = 0.0, now
+        return []
+
+    def _read_iq(self, axis: JointAxis, status: AxisStatus, data: bytes, now: float) -> list[Cmd]:
+        measured = cs.decode_iq(data, self.firmware).iq_measured
+        if measured is not None and not math.isfinite(measured):
+            self.invalid_frames += 1
+        else:  # None on 0.5.4, which sends no measurement: the effort is NaN
+            status.iq_a, status.iq_s = measured, now
+        return []
+
+    def _read_motor_error(self, axis: JointAxis, status: AxisStatus, data: bytes,
+                          now: float) -> list[Cmd]:
+        self._set_error(status, 'motor_error', cs.decode_motor_error(data))
+        return []
+
+    def _read_encoder_error(self, axis: JointAxis, status: AxisStatus, data: bytes,
+                            now: float) -> list[Cmd]:
+        self._set_error(status, 'encoder_error', cs.decode_u32(data))
+        return []
+
+    def _read_controller_error(self, axis: JointAxis, status: AxisStatus, data: bytes,
+                               now: float) -> list[Cmd]:
+        self._set_error(status, 'controller_error', cs.decode_u32(data))
         return []
 
     def _heartbeat(self, status: AxisStatus, data: bytes, now: float) -> list[Cmd]:
@@ -183,7 +203,7 @@ class AxisBook:
             for name in names:
                 self.status[name].enabled = enabled
 
-    def hold_position(self, name: str, now: float) -> Optional[float]:
+    def hold_position(self, name: str, now: float) -> float | None:
         """Setpoint where the axis is (enable must not make it jump); the turns, or None."""
         with self.lock:
             status = self.status[name]
@@ -222,16 +242,16 @@ class AxisBook:
                     due.append((name, status.setpoint_turns))
         return changes, due
 
-    def joint_sample(self, now: float, iq_age_limit_s: Optional[float] = None
+    def joint_sample(self, now: float, iq_age_limit_s: float | None = None
                      ) -> tuple[list[str], list[float], list[float], list[float],
-                                Optional[float]]:
+                                float | None]:
         """(names, positions rad, velocities rad/s, efforts N m, newest estimate time) of the
         axes with fresh estimates. Efforts only with iq_age_limit_s: NaN where Iq is older."""
         names: list[str] = []
         positions: list[float] = []
         velocities: list[float] = []
         efforts: list[float] = []
-        newest: Optional[float] = None
+        newest: float | None = None
         with self.lock:
             for name, axis in self.axes.items():
                 status = self.status[name]
@@ -242,9 +262,9 @@ class AxisBook:
                 positions.append(axis.to_joint_angle(status.position_turns))
                 velocities.append(axis.to_joint_velocity(status.velocity_turns_s))
                 if iq_age_limit_s is not None:
-                    fresh = (status.iq_a is not None and status.iq_s is not None
-                             and now - status.iq_s <= iq_age_limit_s)
-                    efforts.append(axis.joint_torque_from_iq(status.iq_a) if fresh else math.nan)
+                    iq = (status.iq_a if status.iq_s is not None
+                          and now - status.iq_s <= iq_age_limit_s else None)
+                    efforts.append(math.nan if iq is None else axis.joint_torque_from_iq(iq))
                 newest = max(newest or 0.0, status.estimate_s)
         return names, positions, velocities, efforts, newest
 
@@ -285,3 +305,16 @@ class AxisBook:
             if status.errors():
                 return 'ERROR', ', '.join(status.errors()), values
             return 'OK', state, values
+
+
+# The answers the book reads: (payload length, whether exactly that long or at least, reader).
+Reader = Callable[[AxisBook, JointAxis, AxisStatus, bytes, float], list[Cmd]]
+ANSWERS: dict[int, tuple[int, bool, Reader]] = {
+    Cmd.HEARTBEAT: (5, False, AxisBook._read_heartbeat),
+    Cmd.GET_ENCODER_ESTIMATES: (8, True, AxisBook._read_estimates),
+    Cmd.GET_ENCODER_COUNT: (8, True, AxisBook._read_count),
+    Cmd.GET_IQ: (8, True, AxisBook._read_iq),
+    Cmd.GET_MOTOR_ERROR: (8, True, AxisBook._read_motor_error),
+    Cmd.GET_ENCODER_ERROR: (4, False, AxisBook._read_encoder_error),
+    Cmd.GET_CONTROLLER_ERROR: (4, False, AxisBook._read_controller_error),
+}

@@ -9,7 +9,6 @@ import enum
 import struct
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Optional
 
 Frame = tuple[int, bytes, bool]  # (arbitration id, data, remote): one CAN frame to send
 
@@ -277,8 +276,8 @@ def encode_iq(node: int, setpoint: float, measured: float) -> Frame:
 @dataclass
 class IqReply:
     iq_setpoint: float  # A
-    iq_measured: Optional[float] = None  # A; None where the firmware does not send it
-    id_setpoint: Optional[float] = None  # A; 0.5.4 only
+    iq_measured: float | None = None  # A; None where the firmware does not send it
+    id_setpoint: float | None = None  # A; 0.5.4 only
 
 
 def decode_iq(data: bytes, firmware: str = '0.5.6') -> IqReply:
@@ -296,7 +295,7 @@ def encode_bus_voltage_current(node: int, vbus: float, ibus: float,
     return arbitration_id(node, Cmd.GET_BUS_VOLTAGE_CURRENT), data, False
 
 
-def decode_bus_voltage_current(data: bytes) -> tuple[float, Optional[float]]:
+def decode_bus_voltage_current(data: bytes) -> tuple[float, float | None]:
     """(vbus [V], ibus [A] or None): 0.5.2-0.5.5 send vbus only."""
     vbus = struct.unpack_from('<f', data)[0]
     return vbus, struct.unpack_from('<f', data, 4)[0] if len(data) >= 8 else None

@@ -1,5 +1,6 @@
 """Joint angles at the joint (rad) <-> motor turns on the bus, per config/joints.yaml."""
 import math
+from collections.abc import Collection, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -13,44 +14,49 @@ class JointAxis:
     gear_ratio: float  # motor turns per joint turn
     direction: int
     zero_offset_turns: float
-    limits: tuple  # rad
+    limits: tuple[float, float]  # rad
     encoder_cpr: int
-    torque_constant_nm_per_a: float = None  # motor torque per A of Iq; None: effort unknown
+    torque_constant_nm_per_a: float | None = None  # motor torque per A of Iq; None: effort unknown
 
-    def to_motor_turns(self, angle_rad):
+    def to_motor_turns(self, angle_rad: float) -> float:
         return self.zero_offset_turns + self.direction * self.gear_ratio * angle_rad / (2 * math.pi)
 
-    def to_joint_angle(self, motor_turns):
+    def to_joint_angle(self, motor_turns: float) -> float:
         return self.direction * (motor_turns - self.zero_offset_turns) * 2 * math.pi / self.gear_ratio
 
-    def to_joint_velocity(self, motor_turns_s):
+    def to_joint_velocity(self, motor_turns_s: float) -> float:
         return self.direction * motor_turns_s * 2 * math.pi / self.gear_ratio
 
-    def to_motor_velocity(self, joint_rad_s):
+    def to_motor_velocity(self, joint_rad_s: float) -> float:
         """Motor turns/s of a joint velocity: the inverse of to_joint_velocity."""
         return self.direction * self.gear_ratio * joint_rad_s / (2 * math.pi)
 
-    def to_joint_torque(self, motor_torque_nm):
+    def to_joint_torque(self, motor_torque_nm: float) -> float:
         return self.direction * motor_torque_nm * self.gear_ratio
 
-    def joint_torque_from_iq(self, iq_a):
+    def joint_torque_from_iq(self, iq_a: float) -> float:
         """Joint torque [N m] from the measured Iq [A]; NaN without a torque constant."""
         if self.torque_constant_nm_per_a is None:
             return math.nan
         return self.to_joint_torque(self.torque_constant_nm_per_a * iq_a)
 
-    def iq_for_joint_torque(self, torque_nm):
+    def iq_for_joint_torque(self, torque_nm: float) -> float:
         """The Iq [A] that makes torque_nm at the joint (the inverse of joint_torque_from_iq);
         0 without a torque constant."""
         if not self.torque_constant_nm_per_a:
             return 0.0
         return torque_nm / (self.direction * self.torque_constant_nm_per_a * self.gear_ratio)
 
-    def within_limits(self, angle_rad):
+    def within_limits(self, angle_rad: float) -> bool:
         return self.limits[0] <= angle_rad <= self.limits[1]
 
 
-def load_joint_axes(path, known_joints):
+def _limits_rad(limits_deg: Sequence[float]) -> tuple[float, float]:
+    low, high = limits_deg  # a ValueError unless two
+    return math.radians(low), math.radians(high)
+
+
+def load_joint_axes(path: str | Path, known_joints: Collection[str]) -> dict[str, JointAxis]:
     """{joint name: JointAxis}; raises ValueError with the reason for a bad file."""
     data = yaml.safe_load(Path(path).read_text())
     axes = {}
@@ -62,7 +68,7 @@ def load_joint_axes(path, known_joints):
                 name=name, node_id=int(spec['node_id']), gear_ratio=float(spec['gear_ratio']),
                 direction=int(spec['direction']),
                 zero_offset_turns=float(spec.get('zero_offset_turns', 0.0)),
-                limits=tuple(math.radians(v) for v in spec['limits_deg']),
+                limits=_limits_rad(spec['limits_deg']),
                 encoder_cpr=int(spec.get('encoder_cpr', 16384)),
                 torque_constant_nm_per_a=(None if spec.get('torque_constant_nm_per_a') is None
                                           else float(spec['torque_constant_nm_per_a'])))

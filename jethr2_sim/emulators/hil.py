@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Mapping
-from typing import Any, Optional
+from typing import Any
 
 from jethr2_hw.fans.thrust_curve import load_curves
 from jethr2_hw.odrive.cansimple import AxisState
@@ -64,7 +64,7 @@ def load_calibrations(joints_path, fans_path) -> tuple[dict[str, Any], dict[str,
             load_curves(fans_path, contract.FAN_NAMES))
 
 
-def thrust_of_pulse(curve: Any, pulse_us: Optional[float]) -> float:
+def thrust_of_pulse(curve: Any, pulse_us: float | None) -> float:
     """The thrust [N] a fan makes on a Maestro channel's pulse (None: no pulses): the inverse
     of its curve, nothing at or below the ESC's idle pulse."""
     if pulse_us is None or pulse_us <= curve.idle_pulse_us:
@@ -75,7 +75,7 @@ def thrust_of_pulse(curve: Any, pulse_us: Optional[float]) -> float:
 class HilDevices:
     def __init__(self, physics: Any, ins: Any, odrives: Any, maestro: Any,
                  joint_axes: Mapping[str, Any], fan_channels: Mapping[str, int],
-                 curves: Mapping[str, Any], tfmini: Optional[Any] = None):
+                 curves: Mapping[str, Any], tfmini: Any | None = None):
         self.physics = physics
         self.ins, self.odrives, self.maestro, self.tfmini = ins, odrives, maestro, tfmini
         self.joint_axes = dict(joint_axes)
@@ -97,7 +97,7 @@ class HilDevices:
         return {fan: thrust_of_pulse(self.curves[fan], self.maestro.pulse_us(channel))
                 for fan, channel in self.fan_channels.items()}
 
-    def step(self) -> Optional[ImuSample]:
+    def step(self) -> ImuSample | None:
         """One IMU period: devices in, physics, devices out. The sample, if one is due."""
         self.physics.set_fan_commands(self.fan_thrusts())
         targets = {}

@@ -114,28 +114,34 @@ class OdriveEmulator:
         if cmd == Cmd.SET_INPUT_POS and len(data) >= 8:
             axis.input_pos = cs.decode_set_input_pos(data)[0]
         elif cmd == Cmd.SET_AXIS_REQUESTED_STATE:
-            requested = int.from_bytes(data[:4], 'little', signed=True)
-            if requested == AxisState.CLOSED_LOOP_CONTROL and not axis.axis_error:
-                axis.state = AxisState.CLOSED_LOOP_CONTROL
-                axis.entered_closed_loop = True
-                axis.input_pos = axis.position  # the ODrive holds where it is
-            elif requested == AxisState.IDLE:
-                axis.state = AxisState.IDLE
+            self._request_state(axis, int.from_bytes(data[:4], 'little', signed=True))
         elif cmd == Cmd.SET_CONTROLLER_MODES:
             axis.control_mode = int.from_bytes(data[:4], 'little', signed=True)
             axis.input_mode = int.from_bytes(data[4:8], 'little', signed=True)
         elif cmd == Cmd.ESTOP:
             axis.fail(0x4000)
         elif cmd == Cmd.CLEAR_ERRORS:
-            board = node // 2  # both axes of the board
-            for other in self.axes.values():
-                if other.node_id // 2 == board:
-                    other.axis_error = other.motor_error = other.encoder_error = 0
-                    other.controller_error = 0
+            self._clear_errors(node // 2)
         elif msg.is_remote_frame or (not data and self.firmware != '0.5.4'):
             reply = self._reply(axis, cmd)
         if reply is not None:
             self._send(reply)
+
+    @staticmethod
+    def _request_state(axis, requested):
+        if requested == AxisState.CLOSED_LOOP_CONTROL and not axis.axis_error:
+            axis.state = AxisState.CLOSED_LOOP_CONTROL
+            axis.entered_closed_loop = True
+            axis.input_pos = axis.position  # the ODrive holds where it is
+        elif requested == AxisState.IDLE:
+            axis.state = AxisState.IDLE
+
+    def _clear_errors(self, board):
+        """Clear_Errors clears both axes of the board."""
+        for other in self.axes.values():
+            if other.node_id // 2 == board:
+                other.axis_error = other.motor_error = other.encoder_error = 0
+                other.controller_error = 0
 
     def _reply(self, axis, cmd):
         node = axis.node_id

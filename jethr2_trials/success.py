@@ -1,0 +1,77 @@
+"""What counts as a successful flight in a campaign: one rule per mission, judged from the
+metrics of jethr2_trials.analysis (ground truth), and the missions' fixed setpoints that
+the rules are written for. No ROS here."""
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+HOVER_HEIGHT_M = 1.0
+HOVER_TIME_S = 3.0
+DURATION_S = {'paper': 4.0, 'hover': 12.0}  # from the fans' start, as takeoff_trial's
+
+
+@dataclass(frozen=True)
+class Rule:
+    text: str
+    metrics: tuple[str, ...]  # the judged metrics, campaign.csv columns
+    attitude: tuple[str, ...]  # the metrics whose largest is the trial's worst attitude
+    check: Callable[[dict], str | None]  # metrics -> None, or why the trial failed
+
+
+def _paper_failure(m: dict) -> str | None:
+    if m['liftoff_time_s'] is None:
+        return 'no liftoff'
+    if m['failsafes']:
+        return 'failsafe'
+    if m.get('max_height_within_2s_m') is None or m['max_height_within_2s_m'] < 1.0:
+        return 'below 1.0 m 2 s after liftoff'
+    for angle, limit in (('roll', 10.0), ('pitch', 5.0), ('yaw', 10.0)):
+        if m[f'{angle}_abs_max_within_2s_deg'] > limit:
+            return f'|{angle}| beyond {limit:g} deg'
+    return None
+
+
+def _hover_failure(m: dict) -> str | None:
+    if m['liftoff_time_s'] is None:
+        return 'no liftoff'
+    if m['failsafes']:
+        return 'failsafe'
+    if m.get('time_to_hover_height_s') is None or m['time_to_hover_height_s'] > 4.0:
+        return 'not within 5 cm of the height within 4 s'
+    if m['hover_rms_height_error_m'] > 0.05:
+        return 'hover RMS height error beyond 5 cm'
+    if m['touchdown_vertical_speed_m_s'] is None:
+        return 'no touchdown'
+    for angle, limit in (('roll', 2.0), ('pitch', 2.0), ('yaw', 5.0)):
+        if m[f'{angle}_abs_max_flight_deg'] > limit:
+            return f'|{angle}| beyond {limit:g} deg in flight'
+    if m['touchdown_vertical_speed_m_s'] > 0.5:
+        return 'touchdown faster than 0.5 m/s'
+    if abs(m['roll_final_deg']) > 5.0 or abs(m['pitch_final_deg']) > 5.0:
+        return 'not upright at the end'
+    if m['final_fan_thrust_max_n'] != 0.0:
+        return 'fans still running at the end'
+    return None
+
+
+RULES = {
+    'paper': Rule(
+        'at least 1.0 m within 2 s of liftoff; |roll| <= 10 deg, |pitch| <= 5 deg and '
+        '|yaw| <= 10 deg in those 2 s; no failsafe',
+        ('liftoff_time_s', 'max_height_within_2s_m', 'roll_abs_max_within_2s_deg',
+         'pitch_abs_max_within_2s_deg', 'yaw_abs_max_within_2s_deg', 'failsafes'),
+        ('roll_abs_max_within_2s_deg', 'pitch_abs_max_within_2s_deg'),
+        _paper_failure),
+    'hover': Rule(
+        'issue 11: within 5 cm of 1.0 m within 4 s of liftoff; RMS height error <= 5 cm over '
+        'the 3 s hover; |roll|, |pitch| <= 2 deg and |yaw| <= 5 deg from 1 s after liftoff to '
+        'touchdown; touchdown at <= 0.5 m/s; upright (|roll|, |pitch| <= 5 deg) and every fan '
+        'at 0 at the end; no failsafe',
+        ('liftoff_time_s', 'time_to_hover_height_s', 'hover_rms_height_error_m',
+         'roll_abs_max_flight_deg', 'pitch_abs_max_flight_deg', 'yaw_abs_max_flight_deg',
+         'touchdown_vertical_speed_m_s', 'roll_final_deg', 'pitch_final_deg',
+         'final_fan_thrust_max_n', 'failsafes'),
+        ('roll_abs_max_flight_deg', 'pitch_abs_max_flight_deg'),
+        _hover_failure),
+}
