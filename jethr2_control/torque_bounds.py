@@ -23,6 +23,7 @@ from jethr2_control.model import (
     roll_torque_bounds,
 )
 from jethr2_msgs_py import resources
+from jethr2_msgs_py.cli import HelpFormatter
 from jethr2_msgs_py.robot_model import (
     PAPER_POSTURE,
     PAPER_POSTURES,
@@ -122,15 +123,18 @@ def roll_lines(table: Table) -> list[str]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    parser.add_argument('--axis', choices=('pitch', 'roll'), default='pitch')
-    parser.add_argument('--posture', choices=POSTURES, default=PAPER_POSTURE)
-    parser.add_argument('--method', choices=METHODS + ROLL_METHODS,
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0],
+                                     formatter_class=HelpFormatter)
+    parser.add_argument('--axis', choices=('pitch', 'roll'), default='pitch',
+                        help='the torque axis')
+    parser.add_argument('--posture', choices=POSTURES, default=PAPER_POSTURE,
+                        help='the posture whose bounds to compute')
+    parser.add_argument('--method', choices=tuple(dict.fromkeys(METHODS + ROLL_METHODS)),
                         help='pitch: dt or tvc (default tvc); roll: dt or hip_roll (default dt)')
-    parser.add_argument('--pitch-deg', type=float, default=0.0)
-    parser.add_argument('--roll-deg', type=float, default=0.0)
+    parser.add_argument('--pitch-deg', type=float, default=0.0, help='body pitch [deg]')
+    parser.add_argument('--roll-deg', type=float, default=0.0, help='body roll [deg]')
     parser.add_argument('--waist-fan-spacing', type=float, metavar='M',
-                        help='L in m (default: the URDF waist-fan spacing)')
+                        help='L in m (none: the URDF waist-fan spacing)')
     parser.add_argument('--json', action='store_true', help='print {"tau_min", "tau_max"}')
     parser.add_argument('--plot', metavar='FILE.png', help='draw Fig. 5 and print TVC/DT ratios')
     args = parser.parse_args(argv)

@@ -6,16 +6,17 @@ import json
 import sys
 from pathlib import Path
 
+from jethr2_msgs_py.cli import HelpFormatter
 from jethr2_trials.analysis import compute_metrics, load_trial
 from jethr2_trials.figures import attitude_figure, feet_figure
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0], formatter_class=HelpFormatter)
     parser.add_argument('bag', help='bag directory (or a bare .mcap / .db3 file)')
-    parser.add_argument('--out', help='folder for the figures (default: next to the bag)')
+    parser.add_argument('--out', help='folder for the figures (none: next to the bag)')
     parser.add_argument('--duration', type=float,
-                        help='only the first S seconds after the takeoff command')
+                        help='only the first S seconds after the takeoff command (none: all)')
     args = parser.parse_args(argv)
     bag = Path(args.bag)
     try:

@@ -37,6 +37,7 @@ from pathlib import Path
 from typing import Any
 
 from jethr2_control.config import CONDITIONS, MISSIONS
+from jethr2_msgs_py.cli import HelpFormatter
 from jethr2_trials import uncertainty
 from jethr2_trials.analysis import TakeoffRefused
 from jethr2_trials.flights import fly_offline, fly_ros_scratch
@@ -264,27 +265,34 @@ def main(argv: list[str] | None = None) -> int:
     # Ctrl-C keeps what is done, also when started from a shell that ignores SIGINT for
     # its background jobs
     signal.signal(signal.SIGINT, signal.default_int_handler)
-    parser = argparse.ArgumentParser(prog='trial_campaign', description=__doc__.split('\n')[0])
-    parser.add_argument('--trials', type=int, required=True)
-    parser.add_argument('--seed', type=int, required=True)
-    parser.add_argument('--mission', choices=MISSIONS, default='paper')
-    parser.add_argument('--condition', choices=tuple(CONDITIONS), default='pitch_yaw')
+    parser = argparse.ArgumentParser(prog='trial_campaign', description=__doc__.split('\n')[0],
+                                     formatter_class=HelpFormatter)
+    parser.add_argument('--trials', type=int, required=True, help='how many robots to fly')
+    parser.add_argument('--seed', type=int, required=True,
+                        help='the campaign seed: trial i flies uncertainty.draw(seed, i)')
+    parser.add_argument('--mission', choices=MISSIONS, default='paper',
+                        help="paper: the paper's open-loop thrust; hover: climb, hold, land")
+    parser.add_argument('--condition', choices=tuple(CONDITIONS), default='pitch_yaw',
+                        help='which of the pitch and yaw loops are on')
     parser.add_argument('--spread', type=float, default=1.0,
-                        help='scale of every tolerance (default 1)')
-    parser.add_argument('--workers', type=int, default=os.cpu_count() or 1)
-    parser.add_argument('--engine', choices=ENGINES, default='local')
-    parser.add_argument('--ray-address', help='a Ray cluster (default: a local instance)')
-    parser.add_argument('--transport', choices=TRANSPORTS, default='offline')
+                        help='scale of every tolerance')
+    parser.add_argument('--workers', type=int, default=os.cpu_count() or 1,
+                        help='trials flown at once')
+    parser.add_argument('--engine', choices=ENGINES, default='local',
+                        help='local: a process pool here; ray: Ray tasks')
+    parser.add_argument('--ray-address', help='a Ray cluster (none: a local instance)')
+    parser.add_argument('--transport', choices=TRANSPORTS, default='offline',
+                        help='offline: the loop without ROS; ros: the node processes')
     parser.add_argument('--com-shift-x-mm', type=float, default=0.0,
                         help='what-if: every robot\'s CoM this far forward (negative: back) '
-                        'of its drawn offset, as moving mass on the robot would (README '
-                        '"Campaigns"; default 0)')
+                        'of its drawn offset, as moving mass on the robot would')
     parser.add_argument('--worst', type=int, default=3,
                         help='worst trials flown again through ROS for the report, --workers '
-                        'of them at a time (default 3)')
+                        'of them at a time')
     parser.add_argument('--resume', action='store_true',
                         help='go on from DIR/campaign.csv')
-    parser.add_argument('--out', type=Path, required=True)
+    parser.add_argument('--out', type=Path, required=True, metavar='DIR',
+                        help='the campaign folder')
     args = parser.parse_args(argv)
     if args.trials < 1 or args.workers < 1 or args.spread < 0:
         parser.error('--trials and --workers must be >= 1, --spread >= 0')

@@ -13,6 +13,7 @@ import sys
 from pathlib import Path
 
 from jethr2_control.config import CONDITIONS
+from jethr2_msgs_py.cli import HelpFormatter
 from jethr2_msgs_py.robot_model import PAPER_POSTURE
 from jethr2_sim.physics import BUILDS
 from jethr2_trials.analysis import compute_metrics, load_trial
@@ -144,14 +145,14 @@ def write_outputs(out, trials, rows):
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0], formatter_class=HelpFormatter)
     parser.add_argument('--repetitions', type=int, default=3, help='per condition (paper: 3)')
     parser.add_argument('--out', required=True, help='experiment folder')
     parser.add_argument('--duration', type=float, default=3.0,
                         help='seconds of sim time after each takeoff command')
     parser.add_argument('--seed', type=int, default=0, help='seed of the first repetition')
     parser.add_argument('--build', choices=tuple(BUILDS), default='paper',
-                        help="the plant's as-built error set (default paper)")
+                        help="the plant's as-built error set")
     parser.add_argument('--reanalyze', action='store_true',
                         help='do not fly: redraw figures and tables from the bags in --out')
     args = parser.parse_args(argv)

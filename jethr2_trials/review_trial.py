@@ -19,6 +19,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from jethr2_msgs_py import contract
+from jethr2_msgs_py.cli import HelpFormatter
 from jethr2_trials import review
 from jethr2_trials.analysis import (
     ANGLES,
@@ -402,9 +403,10 @@ def render(bag, out_dir):
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0],
+                                     formatter_class=HelpFormatter)
     parser.add_argument('bag', help='bag directory (or a bare .mcap / .db3 file)')
-    parser.add_argument('--out', help='folder for review.html (default: the bag\'s folder)')
+    parser.add_argument('--out', help='folder for review.html (none: the bag\'s folder)')
     args = parser.parse_args(argv)
     bag = Path(args.bag)
     if not bag.exists():

@@ -195,8 +195,11 @@ def recover(path):
 def main(argv=None):
     import argparse
     import json
+
+    from jethr2_msgs_py.cli import HelpFormatter
     parser = argparse.ArgumentParser(
-        description='bag_recover: make a bag left by a killed trial_recorder readable again')
+        description='bag_recover: make a bag left by a killed trial_recorder readable again',
+        formatter_class=HelpFormatter)
     parser.add_argument('path', help='the bag directory')
     args = parser.parse_args(argv)
     try:

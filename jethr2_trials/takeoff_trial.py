@@ -22,6 +22,7 @@ from std_srvs.srv import SetBool, Trigger
 from jethr2_control.config import CONDITIONS, MISSIONS, PARAMETERS
 from jethr2_control.supervisor import ARM_REFUSALS_WAITING_CURES
 from jethr2_msgs_py import contract
+from jethr2_msgs_py.cli import HelpFormatter
 from jethr2_msgs_py.params import SCHEDULING_PARAMETERS
 from jethr2_msgs_py.robot_model import DEFAULT_POSTURE, POSTURES
 from jethr2_msgs_py.scheduling import priority_argument
@@ -136,31 +137,36 @@ def _overrides(parser, flag, items, specs, node, own_flags):
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    parser.add_argument('--condition', choices=tuple(CONDITIONS), default='pitch_yaw')
-    parser.add_argument('--duration', type=float, default=3.0,
-                        help='seconds of sim time from the fans\' start (default 3); the '
-                        'controller first stands still for its takeoff_delay_s')
-    parser.add_argument('--out', help='output directory (default trials/<date>-<condition>)')
-    parser.add_argument('--seed', type=int, default=0)
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0], formatter_class=HelpFormatter)
+    parser.add_argument('--condition', choices=tuple(CONDITIONS), default='pitch_yaw',
+                        help='which of the pitch and yaw loops are on (the paper\'s three)')
+    parser.add_argument('--duration', type=float, default=3.0, metavar='S',
+                        help='seconds of sim time from the fans\' start; the controller first '
+                        'stands still for its takeoff_delay_s')
+    parser.add_argument('--out', metavar='DIR',
+                        help='output directory (none: trials/<date>-<condition>)')
+    parser.add_argument('--seed', type=int, default=0, help="the plant's IMU noise and bias")
     parser.add_argument('--pacing', choices=MODES, default='lockstep',
-                        help='sim backend: how sim time advances (default lockstep)')
+                        help='sim backend: how sim time advances')
     parser.add_argument('--backend', choices=BACKENDS, default='sim',
-                        help='sim: sim_plant and the controller over ROS topics (default); hil: '
+                        help='sim: sim_plant and the controller over ROS topics; hil: '
                         'hil_plant behind the devices\' wire protocols, flown by imu_driver, '
                         'range_driver, odrive_bridge, fan_bridge and the controller, in real time')
-    parser.add_argument('--posture', choices=POSTURES, default=DEFAULT_POSTURE)
+    parser.add_argument('--posture', choices=POSTURES, default=DEFAULT_POSTURE,
+                        help='the takeoff posture (P0 balanced, P1-P3 the paper\'s)')
     parser.add_argument('--mission', choices=MISSIONS, default='paper',
-                        help="paper: the paper's open-loop thrust (default); hover: climb to "
+                        help="paper: the paper's open-loop thrust; hover: climb to "
                         '--hover-height, hold it --hover-time, land and disarm')
     parser.add_argument('--build', choices=tuple(BUILDS), default='nominal',
-                        help="the plant's as-built error set (default nominal; paper: "
-                        "calibrated to the paper's flights)")
-    parser.add_argument('--hover-height', type=float, default=1.0, metavar='M')
-    parser.add_argument('--hover-time', type=float, default=3.0, metavar='S')
+                        help="the plant's as-built error set (paper: calibrated to the paper's "
+                        'flights)')
+    parser.add_argument('--hover-height', type=float, default=1.0, metavar='M',
+                        help='hover mission: the height held [m]')
+    parser.add_argument('--hover-time', type=float, default=3.0, metavar='S',
+                        help='hover mission: how long it is held [s]')
     parser.add_argument('--controller-param', action='append', default=[], metavar='NAME=VALUE',
-                        help="a tvc_controller parameter other than its default (repeatable), "
-                        "e.g. imu_timeout_periods=25")
+                        help='a tvc_controller parameter other than its default (repeatable), '
+                        'e.g. imu_timeout_periods=25')
     parser.add_argument('--plant-param', action='append', default=[], metavar='NAME=VALUE',
                         help='a sim_plant (or, with --backend hil, hil_plant) parameter other '
                         'than its default (repeatable), e.g. an injected IMU dropout: '
@@ -169,7 +175,7 @@ def main(argv=None):
                         help='with --backend hil: run imu_driver, range_driver, odrive_bridge, '
                         'fan_bridge and tvc_controller at SCHED_FIFO N (1-99; above the '
                         f"plant's {HIL_PLANT_REALTIME_PRIORITY}), as on a robot's computer set "
-                        'up for it; 0 (default): their defaults')
+                        'up for it; 0: their defaults')
     args = parser.parse_args(argv)
     if args.duration <= 0:
         parser.error('--duration must be positive')

@@ -72,12 +72,12 @@ TOLERANCES = (
               'control).', -20.0, 20.0),
     *(Tolerance(column, 'normal', 0.0, 0.03,
                 f'Thrust of the {name} against its curve: fan-to-fan spread of 90 mm EDFs and '
-                'their ESCs\' calibration. The battery sag is taken out by fan_bridge\'s '
-                'compensation, and what is left is a few %. The paper build has +3 % on every '
-                'fan.', -0.3, 0.3)
+                'their ESCs\' calibration, a few %. The pack\'s voltage sag is not drawn here: '
+                'the plant has no battery yet, and fan_bridge\'s compensation is off by '
+                'default. The paper build has +3 % on every fan.', -0.3, 0.3)
       for column, name in zip(FAN_COLUMNS, contract.FAN_NAMES)),
     Tolerance('fan_time_constant_s', 'uniform', 0.095, 0.055,
-              'Spool-up time constant: "plausible 40-150 ms for 90 mm EDFs" (reference, fans '
+              'Spool-up time constant: "plausible 40-150 ms for 90 mm EDFs" (docs/hardware, fans '
               'and ESCs). Not yet measured on this robot.', 0.005, 1.0),
     Tolerance('fan_reaction_torque_m', 'uniform', 0.02, 0.01,
               'Rotor reaction torque per newton of thrust: it depends on the rotor and the duct. '

@@ -76,13 +76,14 @@ def test_the_feet_do_not_chatter_in_a_hover_with_slow_sensors_and_joints():
     its trial 6 in P1: at the old 15 Hz rate filter the pitch loop swung its feet +-10 deg at
     about 23 Hz; at the default it does not. (In P0 neither filter makes it chatter.)"""
     from jethr2_trials import campaign, uncertainty
+    from jethr2_trials.analysis import standing_time_s
     plant = uncertainty.plant_parameters(uncertainty.draw(3, 6, 1.0))
     assert plant['imu_latency_s'] > 0.006 and plant['joint_latency_s'] > 0.008
     steps = {}
     for hz in (15.0, None):
         control = {**campaign.Campaign(1, 3, 'hover').controller_parameters(),
                    **({'rate_filter_hz': hz} if hz else {})}
-        trial = fly('pitch_yaw', campaign.standing_time_s(control) + 6.0,
+        trial = fly('pitch_yaw', standing_time_s(control) + 6.0,
                     seed=uncertainty.trial_seed(3, 6), posture=PAPER_POSTURE, plant=plant,
                     control=control, standing_s=0.0)
         hover = (trial.t > trial.liftoff_t + 3.0) & (trial.t < trial.liftoff_t + 5.0)

@@ -237,7 +237,7 @@ def test_device_clock_resets_on_jumps_and_never_goes_back():
 
 
 # -- the whole value range of every field, both lengths, both byte orders ----------------
-# The layout of shared/reference/ins550-serial.md, written out here on its own so that the
+# The layout of docs/hardware/ins550.md, written out here on its own so that the
 # codec is checked against the table, not against itself.
 REFERENCE_LAYOUT = '3s9h3i3hB6s3hIB'  # header .. poll type (bytes 0..56)
 I16 = st.integers(-2**15, 2**15 - 1)

@@ -1,7 +1,7 @@
 """The ASENSING INS550 "BD DB 0B" fused-output frame: parsing, encoding, conversion.
 
 Layout (little-endian), as read by the open drivers of the INS550D/INS570D family; see
-shared/reference/ins550-serial.md. One vendor script claims big-endian for the INS550D, so
+docs/hardware/ins550.md. One vendor script claims big-endian for the INS550D, so
 the byte order is a choice until a hex dump of the real unit settles it. 58-byte frames
 (INS550D) end with an XOR checksum at 57; 63-byte frames (INS570D) add the GPS week at 58
 and the checksum at 62. Polled fields rotate, one type per frame, and are cached.

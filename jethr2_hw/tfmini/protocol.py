@@ -1,6 +1,6 @@
 """The Benewake TFmini-S standard output frame: parsing, encoding, REP-117 conversion.
 
-Nine bytes, multi-byte values little-endian (shared/reference/tfmini-s.md):
+Nine bytes, multi-byte values little-endian (docs/hardware/tfmini-s.md, from the manual):
 59 59, distance (int16, cm), signal strength (uint16), chip temperature (uint16,
 deg C = raw / 8 - 256), checksum = low byte of the sum of bytes 0-7. The sensor marks an
 unreliable reading with a negative distance: -1 weak signal (strength <= 100), -2 signal

@@ -1,0 +1,145 @@
+"""The supervisor alone: the phase it decides, every failsafe trigger and its action, the
+arming refusals, the IMU screen and the missions' events; no controller around it."""
+import math
+
+import pytest
+
+from jethr2_control.config import ControllerConfig
+from jethr2_control.supervisor import (
+    ACTION_RAMPS,
+    FAILSAFES,
+    IMU_STALE,
+    NO_IMU_YET,
+    NO_JOINT_STATES,
+    NO_RANGE_YET,
+    TRANSITIONS,
+    Action,
+    MissionEvent,
+    Phase,
+    Refusal,
+    Supervisor,
+    Trigger,
+)
+from jethr2_msgs_py.rotations import quaternion_from_euler
+from jethr2_msgs_py.samples import ImuSample
+
+PERIOD_NS = 4_000_000
+CONFIG = ControllerConfig(joint_states_timeout_s=0.0, takeoff_delay_s=0.0)
+
+
+def sample(k=0, roll=0.0, pitch=0.0):
+    return ImuSample(k * PERIOD_NS, tuple(quaternion_from_euler(roll, pitch, 0.0)),
+                     (0.0, 0.0, 0.0), (0.0, 0.0, 9.81))
+
+
+def flying(config=CONFIG):
+    s = Supervisor(config)
+    s.accepted(0)
+    assert s.arm(True, lambda: None) == (True, 'armed')
+    s.set_phase(Phase.TAKEOFF, 'takeoff')
+    s.status.airborne = True
+    return s
+
+
+def test_every_trigger_has_an_action_and_every_action_a_ramp():
+    assert set(FAILSAFES) == set(Trigger)
+    assert set(ACTION_RAMPS) == set(Action)
+    assert {ACTION_RAMPS[f.action](CONFIG) for f in FAILSAFES.values()} == {40.0, 400.0}
+
+
+def test_imu_silence_beyond_the_timeout_fails_safe_and_the_ramp_runs_on_the_callers_clock():
+    s = flying()
+    timeout_ns = round(CONFIG.imu_timeout_s * 1e9)
+    assert s.watchdog(timeout_ns) is None  # exactly the timeout: not beyond it
+    assert s.watchdog(timeout_ns + 1) == 0.0
+    assert s.phase == Phase.FAILSAFE and s.failsafe_ramp_n_per_s == 40.0
+    assert s.status.failsafe_reason == 'no IMU sample for 12.0 ms'
+    assert s.watchdog(timeout_ns + 1 + PERIOD_NS) == pytest.approx(0.004)
+    assert s.status.counters['failsafes'] == 1  # entered once
+    assert s.ramp_failsafe(0.1, 0.004) == 0.0 and s.phase == Phase.DISARMED
+
+
+def test_the_watchdog_is_quiet_standing_and_before_a_stream():
+    s = Supervisor(CONFIG)
+    assert s.watchdog(10**12) is None  # no stream to lose yet
+    s.accepted(0)
+    assert s.watchdog(10**12) is None and s.phase == Phase.DISARMED
+
+
+def test_the_attitude_beyond_its_limit_for_its_time_cuts():
+    s = flying()
+    beyond = math.radians(CONFIG.attitude_limit_deg + 1.0)
+    s.check_attitude(beyond, 0.0, 0)
+    s.check_attitude(beyond, 0.0, 99_000_000)
+    assert s.phase == Phase.TAKEOFF  # not for attitude_limit_time_s yet
+    s.check_attitude(0.0, 0.0, 99_500_000)  # back within: the count starts again
+    s.check_attitude(0.0, beyond, 100_000_000)
+    s.check_attitude(0.0, beyond, 200_000_000)
+    assert s.phase == Phase.FAILSAFE and s.failsafe_ramp_n_per_s == 400.0
+    assert s.status.reason.startswith('failsafe: attitude roll 0.0 pitch 46.0 deg')
+
+
+def test_a_lost_rangefinder_fails_safe_only_airborne_in_a_flying_phase():
+    s = flying()
+    s.status.airborne = False
+    s.check_range(400_000_000, True)
+    assert s.phase == Phase.TAKEOFF
+    s.status.airborne = True
+    s.check_range(400_000_000, False)
+    assert s.phase == Phase.TAKEOFF
+    s.check_range(400_000_000, True)
+    assert s.phase == Phase.FAILSAFE and s.status.failsafe_reason == (
+        'no altimeter/range reading for 400 ms')
+
+
+@pytest.mark.parametrize('event, phase', sorted(TRANSITIONS.items(), key=lambda e: e[0].value))
+def test_each_mission_event_leads_where_the_table_says(event, phase):
+    s = flying()
+    s.mission_event(event, 'why')
+    assert s.phase == phase and s.status.reason == 'why'
+    assert s.status.airborne == (phase not in (Phase.DISARMED, Phase.ARMED))
+
+
+def test_arming_refusals_in_order():
+    s = Supervisor(ControllerConfig(joint_states_timeout_s=0.5))
+    assert s.arming_problem(None, 0, False) == NO_IMU_YET
+    s.accepted(0)
+    assert s.arming_problem(sample(), 10**9, False) == IMU_STALE
+    assert s.arming_problem(sample(), 0, False).startswith(NO_JOINT_STATES)
+    s.last_joint_states_ns = 0
+    assert s.arming_problem(sample(), 0, True).startswith(NO_RANGE_YET)
+    assert s.arming_problem(sample(roll=0.9), 0, False) == 'attitude beyond 45.0 deg'
+    assert s.arming_problem(sample(pitch=0.2), 0, False).startswith('not standing upright')
+    assert s.arming_problem(sample(), 0, False) is None
+
+
+def test_the_e_stop_latches_and_arming_waits_for_its_release():
+    s = flying()
+    s.set_emergency_stop(True)
+    assert s.phase == Phase.EMERGENCY_STOP and not s.status.airborne
+    assert s.arm(True, lambda: None) == (False, 'emergency stop is active: release it first')
+    s.set_emergency_stop(False)
+    assert s.phase == Phase.EMERGENCY_STOP  # released, still latched until armed again
+    assert s.arm(True, lambda: None) == (True, 'armed')
+
+
+def test_takeoff_counts_down_in_stamps_and_land_needs_a_flight():
+    s = Supervisor(ControllerConfig(joint_states_timeout_s=0.0, takeoff_delay_s=0.5))
+    assert s.land() == (False, 'land needs the takeoff or hover phase, not disarmed')
+    s.accepted(0)
+    s.arm(True, lambda: None)
+    assert s.takeoff(sample(10)) == (True, 'takeoff in 0.5 s: standing still meanwhile', False)
+    assert s.takeoff(sample(11)) == (True, 'takeoff already counting down', False)
+    assert not s.takeoff_due(10 * PERIOD_NS + 499_999_999) and s.takeoff_due(10 * PERIOD_NS + 5 * 10**8)
+    s.set_phase(Phase.TAKEOFF, 'takeoff')
+    assert s.takeoff_due_ns is None and s.land() == (True, 'landing')
+
+
+def test_the_screen_refuses_and_counts_each_kind():
+    s = Supervisor(CONFIG)
+    bad = ImuSample(0, (0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 9.81))
+    assert s.screen(bad, 0, None).kind == Refusal.INVALID
+    assert s.screen(sample(1000), 0, None).kind == Refusal.STAMP
+    assert s.screen(sample(1), PERIOD_NS, sample(2)).kind == Refusal.OUT_OF_ORDER
+    assert s.screen(sample(2), 2 * PERIOD_NS, sample(2)) is None  # a repeat steps again
+    assert [s.status.counters[k.value] for k in Refusal] == [1, 1, 1]
