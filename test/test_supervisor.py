@@ -14,7 +14,6 @@ from jethr2_control.supervisor import (
     NO_RANGE_YET,
     TRANSITIONS,
     Action,
-    MissionEvent,
     Phase,
     Refusal,
     Supervisor,

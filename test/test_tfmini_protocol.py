@@ -1,5 +1,6 @@
 """The TFmini-S frame codec and parser against the reference layout
-(docs/hardware/tfmini-s.md, from Benewake's manual), written out here byte by byte, over every field's range."""
+(docs/hardware/tfmini-s.md, from Benewake's manual),
+written out here byte by byte, over every field's range."""
 import math
 
 import pytest

@@ -2,8 +2,9 @@
 
 Arbitration ID = node_id << 5 | cmd_id, standard 11-bit frames only (an ODrive drops
 frames whose IDE flag does not match). Every field is little-endian. See
-docs/hardware/odrive.md (from the firmware sources of fw-v0.5.1 to fw-v0.5.6). Frames are (arbitration_id, data, is_rtr) so
-that this module needs no CAN library; the bridge wraps them in python-can messages.
+docs/hardware/odrive.md (from the firmware sources of fw-v0.5.1 to fw-v0.5.6). Frames
+are (arbitration_id, data, is_rtr) so that this module needs no CAN library; the bridge
+wraps them in python-can messages.
 """
 import enum
 import struct
