@@ -108,4 +108,4 @@ def test_the_paper_build_re_balanced_20_mm_back_meets_issue_11():
     metrics = compute_metrics(trial.recording(), 12.0, 1.0, 3.0)
     metrics['failsafes'] = trial.controller.status.counters['failsafes']
     assert RULES['hover'].check(metrics) is None, metrics
-    assert trial.controller.balance(shipped[0]).warning() is not None
+    assert trial.controller.attitude.trim.balance(shipped[0]).warning() is not None
