@@ -56,7 +56,7 @@ def virtual_bridge(channel):
     emulator = OdriveEmulator(can.Bus(interface='virtual', channel=channel), range(10))
     emulator.start()
     print(emulator._thread.native_id, flush=True)
-    main(['--ros-args', '-p', 'can_interface:=virtual', '-p', f'can_channel:={channel}'])
+    main(['odrive_bridge', '--ros-args', '-p', 'can_interface:=virtual', '-p', f'can_channel:={channel}'])
     emulator.stop()
 
 

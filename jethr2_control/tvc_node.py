@@ -25,6 +25,7 @@ from jethr2_msgs_py.convert import (
     named_values,
     ns_from_time,
 )
+from jethr2_msgs_py.node_cli import NodeInfo
 from jethr2_msgs_py.robot_model import RobotModel, load_postures
 from jethr2_msgs_py.ros_node import (
     LEVELS,
@@ -46,6 +47,21 @@ PHASE_LEVELS = {Phase.FAILSAFE: 'ERROR', Phase.EMERGENCY_STOP: 'ERROR'}
 
 
 class TvcControllerNode(LeanNode):
+    INFO = NodeInfo(
+        'tvc_controller', __doc__.split('\n')[0].partition(': ')[2], PARAMETERS,
+        publishes=((contract.TOPIC_JOINT_COMMANDS, 'sensor_msgs/JointState', 'position targets [rad]'),
+                   (contract.TOPIC_FAN_COMMANDS, 'sensor_msgs/JointState', 'effort = thrust [N]'),
+                   (contract.TOPIC_CONTROLLER_STATUS, 'diagnostic_msgs/DiagnosticArray', 'every step'),
+                   (contract.TOPIC_CONTROLLER_PARAMETERS, 'diagnostic_msgs/DiagnosticArray', 'latched'),
+                   (contract.TOPIC_DIAGNOSTICS, 'diagnostic_msgs/DiagnosticArray', '1 Hz')),
+        subscribes=((contract.TOPIC_IMU, 'sensor_msgs/Imu', 'steps the loop'),
+                    (contract.TOPIC_RANGE, 'sensor_msgs/Range', 'the height estimate'),
+                    (contract.TOPIC_JOINT_STATES, 'sensor_msgs/JointState', 'arming, standing CoM'),
+                    (contract.TOPIC_EMERGENCY_STOP, 'std_msgs/Bool', 'latched zero thrust')),
+        services=((contract.SERVICE_ARM, 'std_srvs/SetBool', 'arm; false disarms'),
+                  (contract.SERVICE_TAKEOFF, 'std_srvs/Trigger', 'start the mission'),
+                  (contract.SERVICE_LAND, 'std_srvs/Trigger', 'land')))
+
     def __init__(self, **node_options):
         super().__init__('tvc_controller', **node_options)
         config = ControllerConfig.from_mapping(

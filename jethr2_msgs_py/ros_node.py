@@ -22,6 +22,7 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.subscription import Subscription
 from rclpy.timer import Timer
 
+from jethr2_msgs_py.node_cli import check_arguments
 from jethr2_msgs_py.params import SCHEDULING_PARAMETERS
 from jethr2_msgs_py.scheduling import set_cpu_affinity, set_realtime_priority
 
@@ -306,14 +307,22 @@ def run_node(node_factory, args=None, drain_progress=None):
               None if drain_progress is None else lambda nodes: drain_progress(nodes[0]))
 
 
-def run_nodes(node_factories, args=None, drain_progress=None):
+def run_nodes(node_factories, args=None, drain_progress=None, own_options=None):
     """run_node for several nodes in one process and one executor (a composition: the
     messages between them cross no process boundary). They are made in the order given and
     destroyed in the reverse one, so that a controller made last stops commanding before
-    the bridges made before it put their devices in the safe state."""
+    the bridges made before it put their devices in the safe state. First the command line
+    (each factory's INFO, node_cli): --help, a wrong argument or parameter end the process
+    before any node or device exists."""
+    argv = sys.argv if args is None else args
+    verdict = check_arguments([factory.INFO for factory in node_factories], argv, own_options)
+    if verdict is not None:
+        status, text = verdict
+        print(text, file=sys.stdout if status == 0 else sys.stderr)
+        sys.exit(status)
     # rclpy's own SIGINT handler would invalidate the context before destroy_node runs;
     # with ours the nodes still log and reach their devices there.
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     # Explicit, since a process started in the background inherits SIGINT ignored.
     stop = StopRequest()
     signal.signal(signal.SIGINT, stop)

@@ -18,6 +18,7 @@ from rclpy.clock import Clock, ClockType
 
 from jethr2_msgs_py import contract, qos, resources
 from jethr2_msgs_py.convert import odometry_msg
+from jethr2_msgs_py.node_cli import NodeInfo
 from jethr2_msgs_py.params import ParamSpec
 from jethr2_msgs_py.robot_model import DEFAULT_POSTURE, POSTURES, load_postures
 from jethr2_msgs_py.ros_node import LeanNode, declare_parameters, diagnostic_array, run_node
@@ -54,6 +55,11 @@ DIAGNOSTICS_PERIOD_S = 1.0
 
 
 class HilPlantNode(LeanNode):
+    INFO = NodeInfo(
+        'hil_plant', __doc__.split('\n')[0].partition(': ')[2], NODE_PARAMETERS + PLANT_PARAMETERS,
+        publishes=((contract.TOPIC_GROUND_TRUTH, 'nav_msgs/Odometry', 'base_link in the world'),
+                   (contract.TOPIC_DIAGNOSTICS, 'diagnostic_msgs/DiagnosticArray', '1 Hz')))
+
     def __init__(self, **node_options):
         super().__init__('hil_plant', **node_options)
         values = declare_parameters(self, NODE_PARAMETERS + PLANT_PARAMETERS)

@@ -24,6 +24,7 @@ from jethr2_msgs_py.convert import (
     range_msg,
     time_from_ns,
 )
+from jethr2_msgs_py.node_cli import NodeInfo
 from jethr2_msgs_py.params import ParamSpec
 from jethr2_msgs_py.robot_model import DEFAULT_POSTURE, POSTURES, load_postures
 from jethr2_msgs_py.ros_node import (
@@ -66,6 +67,20 @@ PAUSED_RANGE_PERIOD_S = 0.1
 
 
 class SimPlantNode(LeanNode):
+    INFO = NodeInfo(
+        'sim_plant', __doc__.split('\n')[0].partition(': ')[2], NODE_PARAMETERS + PLANT_PARAMETERS,
+        publishes=((contract.TOPIC_CLOCK, 'rosgraph_msgs/Clock', 'sim time'),
+                   (contract.TOPIC_IMU, 'sensor_msgs/Imu', '250 Hz'),
+                   (contract.TOPIC_RANGE, 'sensor_msgs/Range', 'the downward rangefinder'),
+                   (contract.TOPIC_JOINT_STATES, 'sensor_msgs/JointState', 'drive side'),
+                   (contract.TOPIC_FAN_STATES, 'sensor_msgs/JointState', 'thrust after the lag'),
+                   (contract.TOPIC_GROUND_TRUTH, 'nav_msgs/Odometry', 'base_link in the world'),
+                   (contract.TOPIC_DIAGNOSTICS, 'diagnostic_msgs/DiagnosticArray', '1 Hz')),
+        subscribes=((contract.TOPIC_JOINT_COMMANDS, 'sensor_msgs/JointState', 'position targets'),
+                    (contract.TOPIC_FAN_COMMANDS, 'sensor_msgs/JointState', 'thrust [N]'),
+                    (contract.TOPIC_EMERGENCY_STOP, 'std_msgs/Bool', 'latched')),
+        services=((contract.SERVICE_PAUSE, 'std_srvs/SetBool', 'true pauses, false runs'),))
+
     def __init__(self, **node_options):
         super().__init__('sim_plant', **node_options)
         values = declare_parameters(self, NODE_PARAMETERS + PLANT_PARAMETERS)

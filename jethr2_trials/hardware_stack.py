@@ -40,11 +40,12 @@ def node_names(text):
 
 def main(args=None):
     argv = sys.argv if args is None else args
-    parser = argparse.ArgumentParser(prog='hardware_stack', description=__doc__.split('\n')[0])
-    parser.add_argument('--nodes', type=node_names, default=list(NODES),
-                        help=f'the nodes to run (default: all, {",".join(NODES)})')
-    options = parser.parse_args(remove_ros_args(argv)[1:])
-    run_nodes([NODES[name] for name in NODES if name in options.nodes], argv)
+    # --help and every other argument are run_nodes' (node_cli): it knows the nodes chosen
+    parser = argparse.ArgumentParser(prog='hardware_stack', add_help=False)
+    parser.add_argument('--nodes', type=node_names, default=list(NODES))
+    options, _ = parser.parse_known_args(remove_ros_args(argv)[1:])
+    run_nodes([NODES[name] for name in NODES if name in options.nodes], argv,
+              own_options={'--nodes': f'the nodes to run, comma-separated (all: {",".join(NODES)})'})
 
 
 if __name__ == '__main__':

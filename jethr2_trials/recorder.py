@@ -17,6 +17,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
 
 from jethr2_msgs_py import contract, qos
+from jethr2_msgs_py.node_cli import NodeInfo
 from jethr2_msgs_py.params import ParamSpec
 from jethr2_msgs_py.ros_node import (
     LeanNode,
@@ -63,6 +64,12 @@ def message_class(type_name):
 
 
 class TrialRecorderNode(LeanNode):
+    INFO = NodeInfo(
+        'trial_recorder', __doc__.split('\n')[0].partition(': ')[2], PARAMETERS,
+        publishes=((contract.TOPIC_DIAGNOSTICS, 'diagnostic_msgs/DiagnosticArray',
+                    'counts per topic, 1 Hz'),),
+        subscribes=(('topics', 'as published', 'the contract\'s by default'),))
+
     def __init__(self, **node_options):
         super().__init__('trial_recorder', **node_options)
         values = declare_parameters(self, PARAMETERS)

@@ -19,6 +19,7 @@ from jethr2_hw.fans.thrust_curve import load_curves
 from jethr2_hw.links import SerialLink
 from jethr2_msgs_py import contract, qos, resources
 from jethr2_msgs_py.convert import JointStateWriter, named_values, time_from_ns
+from jethr2_msgs_py.node_cli import NodeInfo
 from jethr2_msgs_py.params import ParamSpec
 from jethr2_msgs_py.ros_node import (
     LeanNode,
@@ -67,6 +68,15 @@ PLAUSIBLE_BATTERY_FRACTION = (0.5, 1.5)
 
 
 class FanBridgeNode(LeanNode):
+    INFO = NodeInfo(
+        'fan_bridge', __doc__.split('\n')[0].partition(': ')[2], PARAMETERS,
+        publishes=((contract.TOPIC_FAN_STATES, 'sensor_msgs/JointState', 'thrust after every limit'),
+                   (contract.TOPIC_DIAGNOSTICS, 'diagnostic_msgs/DiagnosticArray', '1 Hz')),
+        subscribes=((contract.TOPIC_FAN_COMMANDS, 'sensor_msgs/JointState', 'effort = thrust [N]'),
+                    (contract.TOPIC_EMERGENCY_STOP, 'std_msgs/Bool', 'idle at once, latched'),
+                    (contract.TOPIC_FAN_BATTERY, 'sensor_msgs/BatteryState', 'with voltage_compensation')),
+        services=((contract.SERVICE_FAN_BRIDGE_ARM, 'std_srvs/SetBool', 'arm at zero thrust, disarm'),))
+
     def __init__(self, **node_options):
         super().__init__('fan_bridge', **node_options)
         self.values = declare_parameters(self, PARAMETERS)

@@ -14,6 +14,7 @@ from jethr2_hw.ins550 import protocol
 from jethr2_hw.serial_node import SerialSensorNode
 from jethr2_msgs_py import contract, qos
 from jethr2_msgs_py.convert import imu_to_msg, time_from_ns
+from jethr2_msgs_py.node_cli import NodeInfo
 from jethr2_msgs_py.params import ParamSpec
 from jethr2_msgs_py.ros_node import declare_parameters, diagnostic_array, run_node
 
@@ -47,6 +48,14 @@ DIAGNOSTICS_PERIOD_S = 1.0
 
 
 class ImuDriverNode(SerialSensorNode):
+    INFO = NodeInfo(
+        'imu_driver', __doc__.split('\n')[0].partition(': ')[2], PARAMETERS,
+        publishes=((contract.TOPIC_IMU, 'sensor_msgs/Imu', 'REP-145 in frame_id, 250 Hz'),
+                   (contract.TOPIC_INS_VELOCITY, 'geometry_msgs/TwistWithCovarianceStamped',
+                    'ENU, with publish_velocity'),
+                   (contract.TOPIC_INS_FIX, 'sensor_msgs/NavSatFix', 'with publish_fix'),
+                   (contract.TOPIC_DIAGNOSTICS, 'diagnostic_msgs/DiagnosticArray', '1 Hz')))
+
     def __init__(self, **node_options):
         super().__init__('imu_driver', **node_options)
         self.values = declare_parameters(self, PARAMETERS)

@@ -27,6 +27,7 @@ from jethr2_hw.odrive.cansimple import AxisState, Cmd
 from jethr2_hw.odrive.joints import load_joint_axes
 from jethr2_msgs_py import contract, qos, resources
 from jethr2_msgs_py.convert import joint_state_msg, named_values, time_from_ns
+from jethr2_msgs_py.node_cli import NodeInfo
 from jethr2_msgs_py.params import ParamSpec
 from jethr2_msgs_py.ros_node import (
     LeanNode,
@@ -68,6 +69,15 @@ COUNT_POLL_S = 0.1  # Get_Encoder_Count while the estimates read 0 (the 0.5.6 tr
 
 
 class OdriveBridgeNode(LeanNode):
+    INFO = NodeInfo(
+        'odrive_bridge', __doc__.split('\n')[0].partition(': ')[2], PARAMETERS,
+        publishes=((contract.TOPIC_JOINT_STATES, 'sensor_msgs/JointState', 'publish_rate_hz'),
+                   (contract.TOPIC_DIAGNOSTICS, 'diagnostic_msgs/DiagnosticArray', 'axes, errors, CAN load')),
+        subscribes=((contract.TOPIC_JOINT_COMMANDS, 'sensor_msgs/JointState', 'position [rad]'),
+                    (contract.TOPIC_EMERGENCY_STOP, 'std_msgs/Bool', 'Estop to every axis, latched')),
+        services=((contract.SERVICE_ODRIVE_ENABLE, 'std_srvs/SetBool',
+                   'closed loop on every axis; false: IDLE (a standing robot collapses)'),))
+
     def __init__(self, **node_options):
         super().__init__('odrive_bridge', **node_options)
         self.values = declare_parameters(self, PARAMETERS)

@@ -15,6 +15,7 @@ from jethr2_hw.serial_node import SerialSensorNode
 from jethr2_hw.tfmini import protocol
 from jethr2_msgs_py import contract, qos
 from jethr2_msgs_py.convert import range_msg, time_from_ns
+from jethr2_msgs_py.node_cli import NodeInfo
 from jethr2_msgs_py.params import ParamSpec
 from jethr2_msgs_py.ros_node import declare_parameters, diagnostic_array, run_node
 
@@ -38,6 +39,11 @@ DIAGNOSTICS_PERIOD_S = 1.0
 
 
 class RangeDriverNode(SerialSensorNode):
+    INFO = NodeInfo(
+        'range_driver', __doc__.split('\n')[0].partition(': ')[2], PARAMETERS,
+        publishes=((contract.TOPIC_RANGE, 'sensor_msgs/Range', 'REP-117, 100 Hz'),
+                   (contract.TOPIC_DIAGNOSTICS, 'diagnostic_msgs/DiagnosticArray', '1 Hz')))
+
     def __init__(self, **node_options):
         super().__init__('range_driver', **node_options)
         self.values = declare_parameters(self, PARAMETERS)
