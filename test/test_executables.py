@@ -111,8 +111,8 @@ def test_every_executable_answers_help_and_refuses_what_it_does_not_take(watched
             if name in NODES:
                 prefix = 'fan_bridge:' if name == 'hardware_stack' else ''
                 bad = run(name, ros_args(parameters, ['-p', f'{prefix}realtime_priority:=100']), env)
-                assert bad.returncode == 2 and 'realtime_priority = 100 is above its maximum 99' in bad.stderr, (
-                    name, bad.stderr)
+                assert bad.returncode == 2, (name, bad.stderr)
+                assert 'realtime_priority = 100 is above its maximum 99' in bad.stderr, name
                 assert 'parameters (-p NAME:=VALUE' in asked.stdout, name
     finally:
         appeared = names.close()
