@@ -3,9 +3,11 @@
 Pure modules define their parameters with these; node shells turn them into
 ROS parameter declarations with descriptors (jethr2_msgs_py.ros_node).
 """
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
+
+import yaml
 
 
 @dataclass(frozen=True)
@@ -37,6 +39,33 @@ class ParamSpec:
 
 def defaults(specs: Iterable[ParamSpec]) -> dict[str, Any]:
     return {spec.name: spec.default for spec in specs}
+
+
+def parse_overrides(items: Sequence[str], specs: Iterable[ParamSpec], node: str,
+                    own_flags: Mapping[str, str]) -> dict[str, Any]:
+    """{name: value} of command-line NAME=VALUE items, each checked against its node's
+    ParamSpec and typed like its default; a ValueError names what is wrong. A parameter
+    that has a flag of its own (own_flags: name -> flag) is refused."""
+    by_name = {spec.name: spec for spec in specs}
+    values = {}
+    for item in items:
+        name, _, text = item.partition('=')
+        if name not in by_name:
+            raise ValueError(f'{node} has no parameter {name!r}')
+        if name in own_flags:
+            raise ValueError(f'{item}: {name} is set with {own_flags[name]}')
+        default = by_name[name].default
+        try:
+            value = yaml.safe_load(text)
+            value = ([type(default[0])(v) for v in value] if isinstance(default, (list, tuple))
+                     else type(default)(value))
+        except (TypeError, ValueError, yaml.YAMLError):
+            raise ValueError(f'{item}: not a {type(default).__name__}') from None
+        problem = by_name[name].check(value)
+        if problem:
+            raise ValueError(f'{item}: {problem}')
+        values[name] = value
+    return values
 
 
 # Every node process's own scheduling (jethr2_msgs_py.ros_node.run_node applies them): knobs

@@ -2,8 +2,8 @@
 
   trial_campaign --trials N --seed S [--mission paper|hover] [--condition pitch_yaw|...]
                  [--spread K] [--workers W] [--engine local|ray] [--ray-address ADDR]
-                 [--transport offline|ros] [--com-shift-x-mm D] [--worst K] [--resume]
-                 --out DIR
+                 [--transport offline|ros] [--com-shift-x-mm D] [--controller-param N=V ...]
+                 [--worst K] [--resume] --out DIR
 
 Trial i of campaign S flies the error set uncertainty.draw(S, i, K) with its own plant
 seed, whatever the worker count or engine. It is judged by one rule per mission (RULES)
@@ -31,13 +31,14 @@ import sys
 import time
 from collections.abc import Generator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from dataclasses import MISSING, asdict, dataclass, fields
+from dataclasses import MISSING, asdict, dataclass, field, fields
 from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
-from jethr2_control.config import CONDITIONS, MISSIONS
+from jethr2_control.config import CONDITIONS, MISSIONS, PARAMETERS
 from jethr2_msgs_py.cli import HelpFormatter
+from jethr2_msgs_py.params import parse_overrides
 from jethr2_trials import uncertainty
 from jethr2_trials.analysis import TakeoffRefused
 from jethr2_trials.flights import fly_offline, fly_ros_scratch
@@ -46,6 +47,10 @@ from jethr2_trials.success import HOVER_HEIGHT_M, HOVER_TIME_S, RULES
 ENGINES = ('local', 'ray')
 TRANSPORTS = ('offline', 'ros')
 WALL_TIME_COLUMN = 'wall_time_s'
+# the controller parameters a campaign sets from its own flags and rules
+OWN_FLAGS = {'mission': '--mission', 'enable_pitch_control': '--condition',
+             'enable_yaw_control': '--condition', 'hover_height_m': "the mission's rule",
+             'hover_time_s': "the mission's rule"}
 MAX_COM_SHIFT_MM = 100.0  # --com-shift-x-mm: 8 sigma of the CoM tolerance, ample for a what-if
 
 
@@ -59,6 +64,8 @@ class Campaign:
     spread: float = 1.0
     transport: str = 'offline'
     com_shift_x_m: float = 0.0  # the design what-if of --com-shift-x-mm
+    # --controller-param: tvc_controller parameters other than their defaults
+    controller_overrides: dict[str, Any] = field(default_factory=dict, hash=False)
 
     def plant_parameters(self, errors: dict[str, float]) -> dict[str, Any]:
         """sim_plant parameters of a trial's error set, the CoM shift added."""
@@ -68,7 +75,7 @@ class Campaign:
 
     def controller_parameters(self) -> dict:
         return {'mission': self.mission, 'hover_height_m': HOVER_HEIGHT_M,
-                'hover_time_s': HOVER_TIME_S}
+                'hover_time_s': HOVER_TIME_S, **self.controller_overrides}
 
     def columns(self) -> list[str]:
         return ['index', 'trial_seed', *uncertainty.NAMES, 'success', 'failure',
@@ -199,6 +206,18 @@ class Progress:
               file=sys.stderr, flush=True)
 
 
+def _defaults() -> dict[str, Any]:
+    """Every field's default, a factory's made: what a field added since a campaign began
+    holds there."""
+    made = {}
+    for f in fields(Campaign):
+        if f.default is not MISSING:
+            made[f.name] = f.default
+        elif f.default_factory is not MISSING:
+            made[f.name] = f.default_factory()
+    return made
+
+
 def run(campaign: Campaign, out: Path, workers: int = 1, engine: str = 'local',
         ray_address: str | None = None, resume: bool = False) -> tuple[list[dict], bool]:
     """Fly the campaign into out/campaign.csv; (rows, finished). Ctrl-C stops it with
@@ -210,8 +229,7 @@ def run(campaign: Campaign, out: Path, workers: int = 1, engine: str = 'local',
         if not spec.exists() or not table.exists():
             raise SystemExit(f'--resume: no campaign in {out}')
         # a field added since the campaign began holds its default there
-        stored = {**{f.name: f.default for f in fields(Campaign) if f.default is not MISSING},
-                  **json.loads(spec.read_text())}
+        stored = {**_defaults(), **json.loads(spec.read_text())}
         if stored != asdict(campaign):
             raise SystemExit(f'--resume: {spec} describes another campaign: '
                              f'{spec.read_text().strip()}')
@@ -289,6 +307,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--worst', type=int, default=3,
                         help='worst trials flown again through ROS for the report, --workers '
                         'of them at a time')
+    parser.add_argument('--controller-param', action='append', default=[], metavar='NAME=VALUE',
+                        help='a tvc_controller parameter other than its default, for every '
+                        'trial (repeatable); part of the campaign: a --resume must give the same')
     parser.add_argument('--resume', action='store_true',
                         help='go on from DIR/campaign.csv')
     parser.add_argument('--out', type=Path, required=True, metavar='DIR',
@@ -300,8 +321,13 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f'--com-shift-x-mm must be within +-{MAX_COM_SHIFT_MM:g} mm')
     if args.ray_address and args.engine != 'ray':
         parser.error('--ray-address needs --engine ray')
+    try:
+        overrides = parse_overrides(args.controller_param, PARAMETERS, 'tvc_controller',
+                                    OWN_FLAGS)
+    except ValueError as error:
+        parser.error(f'--controller-param: {error}')
     campaign = Campaign(args.trials, args.seed, args.mission, args.condition, args.spread,
-                        args.transport, args.com_shift_x_mm * 1e-3)
+                        args.transport, args.com_shift_x_mm * 1e-3, overrides)
     started = time.monotonic()
     rows, finished = run(campaign, args.out, args.workers, args.engine, args.ray_address,
                          args.resume)

@@ -16,14 +16,13 @@ import sys
 from datetime import datetime
 from pathlib import Path
 
-import yaml
 from std_srvs.srv import SetBool, Trigger
 
 from jethr2_control.config import CONDITIONS, MISSIONS, PARAMETERS
 from jethr2_control.supervisor import ARM_REFUSALS_WAITING_CURES
 from jethr2_msgs_py import contract
 from jethr2_msgs_py.cli import HelpFormatter
-from jethr2_msgs_py.params import SCHEDULING_PARAMETERS
+from jethr2_msgs_py.params import SCHEDULING_PARAMETERS, parse_overrides
 from jethr2_msgs_py.robot_model import DEFAULT_POSTURE, POSTURES
 from jethr2_msgs_py.scheduling import priority_argument
 from jethr2_sim import hil_node, plant_node
@@ -112,28 +111,11 @@ OWN_FLAGS = {
 
 
 def _overrides(parser, flag, items, specs, node, own_flags):
-    """{name: value} of NAME=VALUE items, each checked against its node's ParamSpec; a
-    parameter that has a flag of its own (own_flags: name -> flag) is refused."""
-    specs = {spec.name: spec for spec in specs}
-    values = {}
-    for item in items:
-        name, _, text = item.partition('=')
-        if name not in specs:
-            parser.error(f'{flag}: {node} has no parameter {name!r}')
-        if name in own_flags:
-            parser.error(f'{flag} {item}: {name} is set with {own_flags[name]}')
-        default = specs[name].default
-        try:
-            value = yaml.safe_load(text)
-            value = ([type(default[0])(v) for v in value] if isinstance(default, (list, tuple))
-                     else type(default)(value))
-        except (TypeError, ValueError, yaml.YAMLError):
-            parser.error(f'{flag} {item}: not a {type(default).__name__}')
-        problem = specs[name].check(value)
-        if problem:
-            parser.error(f'{flag} {item}: {problem}')
-        values[name] = value
-    return values
+    """parse_overrides, a problem as the parser's error (exit 2)."""
+    try:
+        return parse_overrides(items, specs, node, own_flags)
+    except ValueError as error:
+        parser.error(f'{flag}: {error}')
 
 
 def main(argv=None):

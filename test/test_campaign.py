@@ -228,10 +228,32 @@ def test_a_com_shift_beyond_its_range_is_refused(shift, tmp_path, capsys):
     assert not (tmp_path / 'out').exists()
 
 
+def test_a_controller_parameter_flies_every_trial_and_is_part_of_the_campaign(tmp_path, capsys):
+    """--controller-param: a gain tried across robots before it goes on the real one."""
+    tried = Campaign(trials=2, seed=3, controller_overrides={'enable_roll_control': False})
+    assert tried.controller_parameters()['enable_roll_control'] is False
+    row = run_one(tried, 0)
+    assert not row['success'] and row['roll_abs_max_within_2s_deg'] > 10.0  # it rolls over
+    assert run_one(Campaign(trials=2, seed=3), 0)['roll_abs_max_within_2s_deg'] < 10.0
+    out = tmp_path / 'out'
+    argv = ['--trials', '1', '--seed', '3', '--worst', '0', '--out', str(out)]
+    assert campaign.main([*argv, '--controller-param', 'roll_kp=200']) == 0
+    assert json.loads((out / 'campaign.json').read_text())['controller_overrides'] == {
+        'roll_kp': 200.0}
+    with pytest.raises(SystemExit, match='another campaign'):
+        campaign.main([*argv, '--controller-param', 'roll_kp=190', '--resume'])
+    for wrong, reason in (('no_such=1', "has no parameter 'no_such'"),
+                          ('roll_kp=9000', 'above its maximum'), ('roll_kp=fast', 'not a float'),
+                          ('mission=hover', 'is set with --mission')):
+        with pytest.raises(SystemExit):
+            campaign.main([*argv, '--controller-param', wrong])
+        assert reason in capsys.readouterr().err
+
+
 def test_resume_reads_a_campaign_from_before_a_field_was_added(tmp_path):
-    """campaign.json of a campaign begun before com_shift_x_m existed."""
+    """campaign.json of a campaign begun before com_shift_x_m and controller_overrides existed."""
     stored = asdict(FAST)
-    del stored['com_shift_x_m']
+    del stored['com_shift_x_m'], stored['controller_overrides']
     (tmp_path / 'campaign.json').write_text(json.dumps(stored))
     write_rows(tmp_path / 'campaign.csv', FAST.columns(),
                [{**{c: None for c in FAST.columns()}, 'index': i} for i in range(FAST.trials)])
