@@ -22,6 +22,7 @@ EXECUTABLES = {
     'review_trial': 'jethr2_trials.review_trial:main',
     'paper_experiment': 'jethr2_trials.paper_experiment:main',
     'trial_campaign': 'jethr2_trials.campaign:main',
+    'estop': 'jethr2_ops.estop:main',
 }
 
 setup(

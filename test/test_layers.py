@@ -3,7 +3,8 @@
 - jethr2_msgs_py is the ground: it imports no other project package.
 - jethr2_hw and jethr2_control stand side by side on it and import nothing of each other.
 - jethr2_sim stands on the ground; its emulators may use jethr2_hw's codecs (never a node).
-- jethr2_trials is on top and may use everything.
+- jethr2_trials is on top and may use everything below it; jethr2_ops (what runs beside
+  the real robot: estop, and the operator's tools) stands on all of them.
 A module path in a string (a process started with `python -m jethr2_sim.plant_node`)
 counts as an import: it is a dependency all the same.
 
@@ -18,13 +19,15 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = ('jethr2_msgs_py', 'jethr2_hw', 'jethr2_control', 'jethr2_sim', 'jethr2_trials')
+PACKAGES = ('jethr2_msgs_py', 'jethr2_hw', 'jethr2_control', 'jethr2_sim', 'jethr2_trials',
+            'jethr2_ops')
 MAY_IMPORT = {
     'jethr2_msgs_py': {'jethr2_msgs_py'},
     'jethr2_hw': {'jethr2_msgs_py', 'jethr2_hw'},
     'jethr2_control': {'jethr2_msgs_py', 'jethr2_control'},
     'jethr2_sim': {'jethr2_msgs_py', 'jethr2_sim', 'jethr2_hw'},
-    'jethr2_trials': set(PACKAGES),
+    'jethr2_trials': set(PACKAGES) - {'jethr2_ops'},
+    'jethr2_ops': set(PACKAGES),
 }
 MODULE_STRING = re.compile(r'^jethr2_[a-z0-9_]+(\.[a-z0-9_]+)+$')  # 'jethr2_control' alone is the ROS package
 
