@@ -25,17 +25,20 @@ def test_estop_latches_and_releases_every_subscriber(ros_context, spinner):
     node.create_subscription(Bool, contract.TOPIC_EMERGENCY_STOP,
                              lambda msg: received.append(msg.data), qos.LATCHED)
     for arguments, state in (((), True), (('--release',), False)):
-        result = {}
-        thread = threading.Thread(target=lambda a=arguments: result.update(done=estop(*a)))
-        thread.start()
-        spinner.until(lambda s=state: s in received[-1:] or 'done' in result, 120.0,
-                      f'e-stop {state}')
-        thread.join(120)
-        done = result['done']
-        spinner.until(lambda s=state: s in received[-1:], 10.0,
-                      lambda: f'e-stop {state} (estop said: {done.stdout} {done.stderr})')
+        done = run_beside(spinner, arguments)
         assert done.returncode == 0, done.stderr
         assert 'by 1: /fan_bridge' in done.stdout
+        spinner.until(lambda s=state: s in received[-1:], 10.0, f'e-stop {state}')
+
+
+def run_beside(spinner, arguments):
+    """estop with these arguments, the spinner spinning meanwhile; its CompletedProcess."""
+    result = {}
+    thread = threading.Thread(target=lambda: result.update(done=estop(*arguments)))
+    thread.start()
+    spinner.until(lambda: 'done' in result, 120.0, 'estop to end')
+    thread.join()
+    return result['done']
 
 
 def test_estop_with_nobody_listening_fails_and_says_so():
