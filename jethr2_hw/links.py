@@ -40,7 +40,8 @@ class DeviceLink:
 
     def stop(self) -> None:
         self._stop.set()
-        self._thread.join(timeout=5)
+        if self._thread.ident is not None:  # a link never started has no thread to end
+            self._thread.join(timeout=5)
         self._close()
 
     def write(self, *items: Any) -> bool:

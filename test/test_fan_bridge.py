@@ -255,7 +255,8 @@ def test_an_out_of_range_parameter_stops_the_bridge_with_a_clear_error(tmp_path)
          '-p', f'port:={tmp_path / "none"}', '-p', 'pwm_max_us:=2500.0'],
         env=os.environ, capture_output=True, text=True, timeout=60)
     assert result.returncode == 2
-    assert 'pwm_max_us out of range' in result.stderr and 'Traceback' not in result.stderr
+    assert 'pwm_max_us = 2500.0 is above its maximum 2200.0' in result.stderr
+    assert 'Traceback' not in result.stderr
 
 
 def test_battery_voltage_compensation_through_the_node(rig):
@@ -298,3 +299,22 @@ def test_hostile_inputs_are_refused_and_the_fans_stay_safe(rig):
     assert all(emulator.pulse_us(c) == 1000.0 for c in (4, 5, 6, 7))
     assert bridge.safety.phase == FanPhase.DISARMED
     arm_and_fly(rig, commands, arm, 10.0)  # and it still flies, exactly
+
+
+def test_a_second_fan_bridge_refuses_and_never_opens_the_port(rig, tmp_path):
+    """Two bridges writing to one Maestro would fight over the fans: the second sees the
+    first in the domain and never opens its port; arm says why."""
+    device, _, spinner, context = rig
+    first = spinner.add(FanBridgeNode(context=context, parameter_overrides=[
+        Parameter('port', value=str(device.link))]))
+    spinner.until(lambda: first.link.connected, 10.0, 'the first bridge on its port')
+    twin = spinner.add(FanBridgeNode(context=context, parameter_overrides=[
+        Parameter('port', value=str(tmp_path / 'maestro_2'))]))
+    spinner.until(lambda: twin.refusal is not None, 10.0, 'the twin to refuse')
+    assert 'runs in this ROS domain' in twin.refusal
+    assert twin.link._thread.ident is None  # the port was never opened
+    assert twin.on_arm(SetBool.Request(data=True), SetBool.Response()).message.startswith('refused: ')
+    spinner.executor.remove_node(twin)
+    spinner.nodes.remove(twin)
+    twin.destroy_node()
+    assert first.refusal is None and first.link.connected

@@ -224,6 +224,7 @@ def test_a_silent_axis_is_stale_and_not_commanded(harness):
 
 def test_executor_keeps_serving_while_enable_waits(harness):
     harness.wait_heartbeats()
+    harness.spinner.until(lambda: harness.states, 5.0, 'joint_states')  # after the listening
     harness.emulator.inject_motor_error(harness.axes['left_knee'].node_id, 0x8)
     harness.emulator.silence(harness.axes['left_knee'].node_id)  # it will not come up
     future = harness.enable_client.call_async(SetBool.Request(data=True))
@@ -282,3 +283,34 @@ def test_hostile_commands_and_frames_leave_the_axes_where_they_are(harness):
     harness.command({'left_knee': 0.3})
     harness.spinner.until(lambda: abs(harness.latest().get('left_knee', 9) - 0.3) < 1e-3, 10.0,
                           'the knee to follow again')
+
+
+def second_bridge(harness, context, **options):
+    return harness.spinner.add(OdriveBridgeNode(context=context, parameter_overrides=[
+        Parameter('can_interface', value='virtual'), Parameter('can_channel', value=harness.channel),
+        Parameter('joints_file', value=str(harness.path))], **options))
+
+
+@pytest.mark.parametrize('how', ['the graph', 'the bus'])
+def test_a_second_bridge_beside_a_running_one_refuses_and_leaves_every_axis(harness, ros_context,
+                                                                           how):
+    """Found by its twin's name in the domain, or, renamed, by the frames on the bus that
+    only a host sends (the running bridge's keepalives and polls); either way it never sends
+    a frame, and on exit no axis goes IDLE."""
+    harness.wait_heartbeats()
+    assert harness.enable().success
+    renamed = {'graph': {}, 'bus': {'cli_args': ['--ros-args', '-r', '__node:=odrive_bridge_2']}}
+    twin = second_bridge(harness, ros_context, **renamed[how.split()[1]])
+    harness.spinner.until(lambda: twin.refusal is not None or not twin.listening, 10.0,
+                          'the twin to decide')
+    expected = 'runs in this ROS domain' if how == 'the graph' else 'a second bridge on the bus'
+    assert twin.refusal is not None and expected in twin.refusal, twin.refusal
+    harness.spinner.executor.remove_node(twin)
+    harness.spinner.nodes.remove(twin)
+    twin.destroy_node()
+    time.sleep(0.2)
+    assert set(harness.emulator.states().values()) == {AxisState.CLOSED_LOOP_CONTROL}
+    assert not harness.bridge.refusal  # the running bridge commands on
+    harness.command({'left_knee': 0.5})
+    harness.spinner.until(lambda: abs(harness.latest().get('left_knee', 9) - 0.5) < 1e-3, 5.0,
+                          'the running bridge to move the knee')

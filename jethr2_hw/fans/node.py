@@ -6,6 +6,7 @@ fan_states: thrust actually commanded after every limit), diagnostics. An e-stop
 written out at once, not at the next period; on exit every channel gets the minimum pulse.
 """
 import threading
+import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
@@ -67,6 +68,9 @@ DIAGNOSTICS_PERIOD_S = 1.0
 PLAUSIBLE_BATTERY_FRACTION = (0.5, 1.5)
 
 
+TWIN_LISTEN_S = 1.0  # at start-up, how long it looks for another fan_bridge before it opens
+TWIN_CHECK_S = 0.1
+
 class FanBridgeNode(LeanNode):
     INFO = NodeInfo(
         'fan_bridge', __doc__.split('\n')[0].partition(': ')[2], PARAMETERS,
@@ -121,16 +125,34 @@ class FanBridgeNode(LeanNode):
         self._output_timer = self.create_timer(1.0 / self.values['output_rate_hz'],
                                                self.on_output_timer, clock=self._wall)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics, clock=self._wall)
-        self.link.start()
+        # The port opens only once no twin showed in the domain for TWIN_LISTEN_S: two
+        # bridges writing pulses to one Maestro would fight over the fans.
+        self.refusal = None
+        self._listen_until_s = time.monotonic() + TWIN_LISTEN_S
+        self._twin_timer = self.create_timer(TWIN_CHECK_S, self.check_twin, clock=self._wall)
+
+    def check_twin(self):
+        me = (self.get_name(), self.get_namespace())
+        if self.get_node_names_and_namespaces().count(me) > 1:
+            self.refusal = f'another {self.get_fully_qualified_name()} runs in this ROS domain'
+            self.get_logger().error(f'refusing to open {self.values["port"]}: {self.refusal}; '
+                                    'the fans are left as they are')
+        elif time.monotonic() < self._listen_until_s:
+            return
+        else:
+            self.link.start()
+        self.destroy_timer(self._twin_timer)
 
     def _now(self):
         return self._wall.now().nanoseconds * 1e-9
 
     def destroy_node(self):
-        """Every channel to the minimum pulse before the port closes."""
+        """Every channel to the minimum pulse before the port closes (a bridge that refused
+        never opened it)."""
         self.backend.write({fan: pulse for fan, (_, pulse) in self.safety.idle().items()})
         self.link.stop()
-        self.get_logger().info('every channel set to the minimum pulse')
+        if self.refusal is None:
+            self.get_logger().info('every channel set to the minimum pulse')
         super().destroy_node()
 
     # -- inputs ------------------------------------------------------------------------------
@@ -180,6 +202,10 @@ class FanBridgeNode(LeanNode):
         self.safety.battery_voltage_v = msg.voltage
 
     def on_arm(self, request, response):
+        if self.refusal is not None and request.data:
+            response.success, response.message = False, f'refused: {self.refusal}'
+            self.get_logger().warn(f'arm refused: {response.message}')
+            return response
         with self.lock:
             response.success, response.message = self.safety.arm(request.data, self._now())
         if response.success:
@@ -219,7 +245,9 @@ class FanBridgeNode(LeanNode):
         if new:
             self.get_logger().warn(f'{self.backend.name} reported: {", ".join(new)} (on any '
                                    f'error it sends every channel to its home position)')
-        if not self.link.connected:
+        if self.refusal is not None:
+            level, message = 'ERROR', f'refuses to drive the fans: {self.refusal}'
+        elif not self.link.connected:
             level, message = 'ERROR', self.link.last_error or 'not connected'
         elif phase in (FanPhase.EMERGENCY_STOP, FanPhase.TIMEOUT_RAMP):
             level, message = 'ERROR' if phase == FanPhase.EMERGENCY_STOP else 'WARN', self.safety.reason

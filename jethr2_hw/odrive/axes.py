@@ -58,6 +58,9 @@ class AxisBook:
         self.lock = threading.Lock()
         self.urgent = False  # an axis changed state or errors: report at once
         self.foreign_frames = 0  # from a node id that is none of our axes
+        # what another host sent our axes (a command, a request): a second bridge on the bus
+        self.other_host_frames = 0
+        self.other_host_last: tuple[int, str] | None = None  # (node id, command name)
         self.invalid_frames = 0  # ours, but a length or value no firmware sends
         self._frames: dict[int, int] = {}  # payload bytes -> frames, both directions
         self._frames_since_s: float | None = None
@@ -83,9 +86,13 @@ class AxisBook:
         if axis is None:
             self.foreign_frames += 1
             return []
-        if remote:
-            return []  # a request of another host on the bus, not an answer
         data = bytes(data)
+        if remote or cmd in HOST_COMMANDS or (not data and cmd in ANSWERS and cmd != Cmd.HEARTBEAT):
+            # an axis never sends these, and a host does not hear its own frames
+            with self.lock:
+                self.other_host_frames += 1
+                self.other_host_last = (node, _command_name(cmd))
+            return []
         with self.lock:
             self._count(len(data), now)
             answer = ANSWERS.get(cmd)
@@ -305,6 +312,17 @@ class AxisBook:
             if status.errors():
                 return 'ERROR', ', '.join(status.errors()), values
             return 'OK', state, values
+
+
+# What only a host sends an axis (a remote frame or an empty data frame for a Get_* is a
+# request too): the book's own bridge never hears its own frames on the bus.
+HOST_COMMANDS = frozenset({Cmd.ESTOP, Cmd.SET_AXIS_NODE_ID, Cmd.SET_AXIS_REQUESTED_STATE,
+                           Cmd.SET_CONTROLLER_MODES, Cmd.SET_INPUT_POS, Cmd.SET_INPUT_VEL,
+                           Cmd.SET_INPUT_TORQUE, Cmd.SET_LIMITS, Cmd.REBOOT, Cmd.CLEAR_ERRORS})
+
+
+def _command_name(cmd: int) -> str:
+    return Cmd(cmd).name if cmd in Cmd._value2member_map_ else f'0x{cmd:02X}'
 
 
 # The answers the book reads: (payload length, whether exactly that long or at least, reader).

@@ -68,6 +68,9 @@ URGENT_CHECK_S = 0.02
 COUNT_POLL_S = 0.1  # Get_Encoder_Count while the estimates read 0 (the 0.5.6 trap)
 
 
+TWIN_LISTEN_S = 1.0  # at start-up it sends nothing for this long: another bridge would show
+TWIN_CHECK_S = 0.1
+
 class OdriveBridgeNode(LeanNode):
     INFO = NodeInfo(
         'odrive_bridge', __doc__.split('\n')[0].partition(': ')[2], PARAMETERS,
@@ -116,16 +119,53 @@ class OdriveBridgeNode(LeanNode):
         # socketcan and virtual take no bitrate: the interface's own configuration sets it
         options = {} if interface in ('socketcan', 'virtual') else {
             'bitrate': self.values['can_bitrate']}
+        # First it listens, sending nothing, for a twin: another host commanding these axes
+        # on the bus, or another odrive_bridge in the domain. With one it refuses for good.
+        self.listening, self.refusal = True, None
+        self._listen_until_s = time.monotonic() + TWIN_LISTEN_S
+        self._twin_log = Throttled(self.get_logger(), 5.0)
+        self.create_timer(TWIN_CHECK_S, self.check_twin, clock=self._wall)
         self.link = CanLink(interface, self.values['can_channel'], self.on_frame,
                             self.on_link_state, self.values['reconnect_period'], **options)
         self.link.start()
 
     def destroy_node(self):
-        """Every axis to IDLE before the bus closes."""
+        """Every axis to IDLE before the bus closes; a bridge that refused leaves them."""
         self._idle_every_axis()
         self.link.stop()
-        self.get_logger().info('every axis set to IDLE')
+        if self.refusal is None:
+            self.get_logger().info('every axis set to IDLE')
+        else:
+            self.get_logger().info('every axis left as it was: this bridge commanded none')
         super().destroy_node()
+
+    # -- a twin ------------------------------------------------------------------------------
+    def _twins(self):
+        """Why another bridge commands these axes, or None."""
+        me = (self.get_name(), self.get_namespace())
+        if self.get_node_names_and_namespaces().count(me) > 1:
+            return f'another {self.get_fully_qualified_name()} runs in this ROS domain'
+        if self.book.other_host_frames:
+            node, command = self.book.other_host_last
+            return (f'another host sends {command} to node {node} on '
+                    f'{self.values["can_channel"]}: a second bridge on the bus')
+        return None
+
+    def check_twin(self):
+        """While listening, a twin makes this bridge refuse; later it is reported, since
+        the axes this bridge holds must not drop (their watchdogs) while the other runs."""
+        if self.refusal is not None:
+            return
+        reason = self._twins()
+        if self.listening and reason:
+            self.listening, self.refusal = False, reason
+            self.get_logger().error(f'refusing to command any axis: {reason}; every axis is '
+                                    'left as it was. Stop the other bridge, then this one')
+            self.book.urgent = True
+        elif self.listening and time.monotonic() >= self._listen_until_s:
+            self.listening = False
+        elif reason:
+            self._twin_log.error(f'{reason}: stop the other one (this bridge commands on)')
 
     # -- CAN ---------------------------------------------------------------------------------
     def on_link_state(self, connected, message):
@@ -138,7 +178,10 @@ class OdriveBridgeNode(LeanNode):
                                     f'{self.values["reconnect_period"]} s')
 
     def _send(self, *frames):
-        """The frames onto the bus, in one write where the link can (slcan)."""
+        """The frames onto the bus, in one write where the link can (slcan); none while it
+        listens for a twin or after it refused."""
+        if self.listening or self.refusal is not None:
+            return False
         if not frames:
             return True
         msgs = [can.Message(arbitration_id=arbitration, data=data, is_extended_id=False,
@@ -202,6 +245,10 @@ class OdriveBridgeNode(LeanNode):
             return response
         if self.emergency_stop:
             response.success, response.message = False, 'emergency stop is active'
+            return response
+        await self._wait_until(lambda: not self.listening, TWIN_LISTEN_S + 1.0)
+        if self.refusal is not None:
+            response.success, response.message = False, f'refused: {self.refusal}'
             return response
         # just after start-up no heartbeat has come yet: give the axes a moment to speak
         await self._wait_until(self.book.all_heard, self.values['enable_timeout'] / 2)
@@ -292,7 +339,9 @@ class OdriveBridgeNode(LeanNode):
         rate = self.book.traffic(now, DIAGNOSTICS_PERIOD_S)
         bitrate = self.values['can_bitrate']
         typical, worst = cs.bus_load(rate, bitrate, 'typical'), cs.bus_load(rate, bitrate, 'worst')
-        if not self.link.connected:
+        if self.refusal is not None:
+            level, message = 'ERROR', f'refuses to command any axis: {self.refusal}'
+        elif not self.link.connected:
             level, message = 'ERROR', self.link.last_error or 'not open yet'
         else:
             level = 'WARN' if worst > 0.8 else 'OK'
@@ -310,6 +359,7 @@ class OdriveBridgeNode(LeanNode):
                           'malformed_frames': self.link.malformed_frames,
                           'invalid_frames': self.book.invalid_frames,
                           'foreign_frames': self.book.foreign_frames,
+                          'other_host_frames': self.book.other_host_frames,
                           'rejected_commands': self.rejected,
                           'emergency_stop': self.emergency_stop}))
         self.diagnostics_pub.publish(diagnostic_array(
