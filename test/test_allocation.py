@@ -87,3 +87,15 @@ def test_ankle_targets_pitch_each_foot_as_asked_within_the_ankle_limits(postures
     assert far['left_ankle_pitch'] == limits['left_ankle_pitch'][1]
     assert feet_limited(far, (3.0, 0.0)) == (True, False)
     assert feet_limited(far, None) == (False, False)
+
+
+def test_the_differences_act_from_the_first_newton_and_a_fan_goes_down_to_zero():
+    thrusts = fan_thrusts(0.5, 0.2, 0.1, TOP)
+    assert differences(thrusts) == (pytest.approx(0.2), pytest.approx(0.1))
+    low = fan_thrusts(2.0, -3.0, 0.0, TOP)
+    assert low[LEFT] == 0.0 and low[RIGHT] == pytest.approx(5.0)
+
+
+def test_the_collective_at_the_edge_of_the_room_is_saturated():
+    assert collective_saturation(TOP - 2.0, 2.0, 2.0, TOP) == 1  # exactly at the headroom
+    assert collective_saturation(2.0, 2.0, 2.0, TOP) == -1

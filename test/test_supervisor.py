@@ -14,6 +14,7 @@ from jethr2_control.supervisor import (
     NO_RANGE_YET,
     TRANSITIONS,
     Action,
+    MissionEvent,
     Phase,
     Refusal,
     Supervisor,
@@ -142,3 +143,25 @@ def test_the_screen_refuses_and_counts_each_kind():
     assert s.screen(sample(1), PERIOD_NS, sample(2)).kind == Refusal.OUT_OF_ORDER
     assert s.screen(sample(2), 2 * PERIOD_NS, sample(2)) is None  # a repeat steps again
     assert [s.status.counters[k.value] for k in Refusal] == [1, 1, 1]
+
+
+def test_an_idle_phase_clears_the_differences_and_the_watchdog_needs_a_stream():
+    s = flying()
+    s.status.roll_differential_n, s.status.pitch_trim_n = 3.0, -2.0
+    s.mission_event(MissionEvent.HOVER_DONE, 'landing')  # a flying phase keeps them
+    assert (s.status.roll_differential_n, s.status.pitch_trim_n) == (3.0, -2.0)
+    s.mission_event(MissionEvent.TOUCHED_DOWN, 'landed')
+    assert (s.status.roll_differential_n, s.status.pitch_trim_n) == (0.0, 0.0)
+    fresh = Supervisor(CONFIG)
+    fresh.set_phase(Phase.TAKEOFF, 'takeoff')
+    assert fresh.watchdog(10**12) is None  # no sample ever: no stream to lose
+
+
+def test_the_countdown_ends_on_the_stamp_to_the_nanosecond_and_upright_includes_the_limit():
+    s = Supervisor(ControllerConfig(joint_states_timeout_s=0.0, takeoff_delay_s=0.7))
+    s.accepted(0)
+    s.arm(True, lambda: None)
+    s.takeoff(sample(0))
+    assert s.takeoff_due_ns == 700_000_000
+    limit = math.radians(CONFIG.max_standing_tilt_deg)
+    assert s.arming_problem(sample(roll=limit), 0, False) is None
