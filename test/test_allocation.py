@@ -87,6 +87,9 @@ def test_ankle_targets_pitch_each_foot_as_asked_within_the_ankle_limits(postures
     assert far['left_ankle_pitch'] == limits['left_ankle_pitch'][1]
     assert feet_limited(far, (3.0, 0.0)) == (True, False)
     assert feet_limited(far, None) == (False, False)
+    reach = foot_pitch(far, 'left')  # as far as the ankle goes: a little more is cut too
+    assert feet_limited(ankle_targets(posture, (reach + 0.1, 0.0), limits), (reach + 0.1, 0.0)) == (
+        True, False)
 
 
 def test_the_differences_act_from_the_first_newton_and_a_fan_goes_down_to_zero():

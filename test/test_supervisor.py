@@ -162,6 +162,6 @@ def test_the_countdown_ends_on_the_stamp_to_the_nanosecond_and_upright_includes_
     s.accepted(0)
     s.arm(True, lambda: None)
     s.takeoff(sample(0))
-    assert s.takeoff_due_ns == 700_000_000
+    assert s.takeoff_due_ns == 700_000_000 and s.status.reason == 'armed: takeoff in 0.7 s'
     limit = math.radians(CONFIG.max_standing_tilt_deg)
     assert s.arming_problem(sample(roll=limit), 0, False) is None
