@@ -7,12 +7,14 @@ import math
 from dataclasses import dataclass, field
 
 from jethr2_control.allocation import feet_within_reach
+from jethr2_control.altitude import AltitudeControl, HeightEstimator
 from jethr2_control.attitude import attitude_laws, euler_rates
 from jethr2_control.config import ControllerConfig
 from jethr2_control.drift import DriftDamper
 from jethr2_control.missions import Mission
 from jethr2_control.model import ForceModelParameters
 from jethr2_control.supervisor import AIRBORNE_PHASES, FLYING_PHASES, Phase, Status
+from jethr2_control.takeoff import GroundClearance
 from jethr2_control.trim import PitchTrim
 from jethr2_msgs_py.rotations import euler_from_quaternion
 from jethr2_msgs_py.samples import ImuSample
@@ -30,8 +32,12 @@ class StepRecord:
 
 class AttitudeControl:
     def __init__(self, config: ControllerConfig, mission: Mission, foot_range: tuple[float, float],
-                 force_model: ForceModelParameters, total_mass_kg: float):
+                 force_model: ForceModelParameters, total_mass_kg: float,
+                 height: HeightEstimator, clearance: GroundClearance, altitude: AltitudeControl):
+        """height, clearance, altitude: the estimators it reads where it needs them (the
+        feet's reach in the air, the weight shown there for the trim's lift margin)."""
         self.config, self.mission = config, mission
+        self.height, self.clearance, self.altitude = height, clearance, altitude
         self.law, self.roll_law = attitude_laws(config, mission.max_differential_foot_pitch_deg,
                                                 foot_range, mission.roll_lead_s)
         self.trim = PitchTrim(config, force_model, total_mass_kg)
@@ -50,10 +56,10 @@ class AttitudeControl:
             part.reset()
 
     def update(self, status: Status, step: StepRecord, sample: ImuSample,
-               attitude: tuple[float, float, float], dt: float, thrust_n: float,
-               foot_reach_rad: float, flying_mass_kg: float) -> tuple[float, float]:
+               attitude: tuple[float, float, float], dt: float,
+               thrust_n: float) -> tuple[float, float]:
         """The feet's pitch (left, right) [rad], returned; the roll difference and the trim
-        [N] go into status, what ran into step. foot_reach_rad: how far the feet may pitch."""
+        [N] go into status, what ran into step."""
         cfg, mission = self.config, self.mission
         roll, pitch, yaw = attitude
         feet = (0.0, 0.0)
@@ -74,7 +80,7 @@ class AttitudeControl:
             mission.learn_trim(self.trim, foot, dt)
             step.laws_run.add('attitude')
             step.feet_wanted = (foot.common + foot.differential, foot.common - foot.differential)
-            feet = feet_within_reach(foot, foot_reach_rad)
+            feet = feet_within_reach(foot, mission.foot_reach(self.height, self.clearance))
         step.attitude_setpoint = (roll_setpoint, pitch_setpoint)
         if cfg.enable_roll_control and status.phase in FLYING_PHASES:
             # from the takeoff command on, as the pitch trim: a robot light on its feet
@@ -84,6 +90,7 @@ class AttitudeControl:
         if status.phase in FLYING_PHASES:
             status.pitch_trim_n = self.trim.update(
                 mission, pitch - pitch_setpoint, pitch_rate, dt, thrust_n,
-                status.roll_differential_n, waist_share, status.airborne, flying_mass_kg)
+                status.roll_differential_n, waist_share, status.airborne,
+                self.altitude.flying_mass_kg)
             step.laws_run.add('trim')
         return feet

@@ -57,9 +57,6 @@ class TvcController:
         self.mission = make_mission(cfg)
         self.supervisor = Supervisor(cfg)
         self.status = self.supervisor.status
-        self.attitude = AttitudeControl(cfg, self.mission, self.posture.foot_pitch_range,
-                                        ForceModelParameters.from_robot(model, self.posture),
-                                        model.total_mass)
         self.height = HeightEstimator(cfg.height_accel_noise_m_s2, cfg.range_noise_m,
                                       cfg.range_outlier_m, cfg.range_timeout_s)
         sensor = model.link_transform(contract.RANGE_FRAME, {})
@@ -70,6 +67,10 @@ class TvcController:
         self.profile = ThrustProfile(cfg.takeoff_thrust_n, cfg.thrust_ramp_time_s)
         self.liftoff = LiftoffDetector(cfg.liftoff_accel_margin_m_s2, cfg.liftoff_confirm_samples)
         self.clearance = GroundClearance(cfg.foot_half_length_m)
+        self.attitude = AttitudeControl(cfg, self.mission, self.posture.foot_pitch_range,
+                                        ForceModelParameters.from_robot(model, self.posture),
+                                        model.total_mass, self.height, self.clearance,
+                                        self.altitude)
         self._ankle_limits = {f'{leg}_ankle_pitch': model.limits(f'{leg}_ankle_pitch')
                               for leg in contract.LEGS}
         self.thrust_n = 0.0
@@ -185,8 +186,7 @@ class TvcController:
         self.step = StepRecord()
         self._update_thrust(sample, vertical, dt)
         feet = self._feet = self.attitude.update(
-            self.status, self.step, sample, (roll, pitch, yaw), dt, self.thrust_n,
-            self.mission.foot_reach(self.height, self.clearance), self.altitude.flying_mass_kg())
+            self.status, self.step, sample, (roll, pitch, yaw), dt, self.thrust_n)
         self.commands = self._make_commands(sample.stamp_ns, feet)
         return self.commands
 

@@ -9,7 +9,7 @@ controller asks the mission, never which mission it is. No ROS here.
 """
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 
 from jethr2_control.altitude import AltitudeControl, HeightEstimator, lift_per_fan_newton
 from jethr2_control.attitude import FootPitch, clamp
@@ -67,7 +67,8 @@ class PaperMission:
     def waist_trim(self, trim_n: float, learned_n: float, waist_share: float) -> float:
         return trim_n * waist_share
 
-    def spare_lift_n(self, airborne: bool, thrust_n: float, flying_mass_kg: float) -> float:
+    def spare_lift_n(self, airborne: bool, thrust_n: float,
+                     flying_mass_kg: Callable[[], float]) -> float:
         """Lift the trim may spend: none; the feet take the trim over, as the paper argues."""
         return 0.0
 
@@ -125,13 +126,14 @@ class HoverMission:
     def waist_trim(self, trim_n: float, learned_n: float, waist_share: float) -> float:
         return trim_n + learned_n
 
-    def spare_lift_n(self, airborne: bool, thrust_n: float, flying_mass_kg: float) -> float:
+    def spare_lift_n(self, airborne: bool, thrust_n: float,
+                     flying_mass_kg: Callable[[], float]) -> float:
         """In the air, lift beyond 105 % of the weight the robot shows there (weak fans at
         the takeoff thrust would otherwise never leave the ground with the trim paid)."""
         if not airborne:
             return 0.0
         return (len(contract.FAN_NAMES) * thrust_n
-                - TRIM_LIFT_MARGIN * (flying_mass_kg * GRAVITY))
+                - TRIM_LIFT_MARGIN * (flying_mass_kg() * GRAVITY))
 
     def foot_feedforward(self, trim: PitchTrim, waist_share: float) -> float:
         return 0.0

@@ -10,6 +10,7 @@ hover needs. No ROS here.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -25,7 +26,8 @@ class TrimMission(Protocol):
 
     def waist_trim(self, trim_n: float, learned_n: float, waist_share: float) -> float: ...
 
-    def spare_lift_n(self, airborne: bool, thrust_n: float, flying_mass_kg: float) -> float: ...
+    def spare_lift_n(self, airborne: bool, thrust_n: float,
+                     flying_mass_kg: Callable[[], float]) -> float: ...
 
 
 @dataclass(frozen=True)
@@ -108,10 +110,11 @@ class PitchTrim:
 
     def update(self, mission: TrimMission, pitch_error: float, pitch_rate: float, dt: float,
                thrust_n: float, roll_differential_n: float, waist_share: float,
-               airborne: bool, flying_mass_kg: float) -> float:
+               airborne: bool, flying_mass_kg: Callable[[], float]) -> float:
         """The trim [N] for this step. It is free up to what the front fan and the foot fans
         have left (what the waist pair cannot carry goes to the feet: allocation); beyond,
-        each newton of trim costs two of lift, which only the mission's spare lift may pay."""
+        each newton of trim costs two of lift, which only the mission's spare lift may pay
+        (flying_mass_kg(): the mass the fans carry in the air, asked only where it counts)."""
         cfg = self.config
         trim = 0.0
         if cfg.pitch_feedforward:

@@ -439,7 +439,7 @@ def pitch_trim(controller, pitch_error, pitch_rate, dt, waist_share):
     return controller.attitude.trim.update(
         controller.mission, pitch_error, pitch_rate, dt, controller.thrust_n,
         controller.status.roll_differential_n, waist_share, controller.status.airborne,
-        controller.altitude.flying_mass_kg())
+        controller.altitude.flying_mass_kg)
 
 
 def hover_controller(postures, robot_model, **config):
