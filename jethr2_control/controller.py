@@ -181,8 +181,7 @@ class TvcController:
             self._start_takeoff(sample)
         self.supervisor.check_attitude(roll, pitch, sample.stamp_ns)
         if self.mission.needs_range:
-            self.supervisor.check_range(self.height.range_age_ns(sample.stamp_ns),
-                                        self.height.range_lost(sample.stamp_ns))
+            self.supervisor.check_range(self.height, sample.stamp_ns)
         self.step = StepRecord()
         self._update_thrust(sample, vertical, dt)
         feet = self._feet = self.attitude.update(

@@ -12,12 +12,21 @@ import enum
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Protocol
 
 from jethr2_control.attitude import FootPitch
 from jethr2_control.config import ControllerConfig
 from jethr2_control.takeoff import ramp_down
 from jethr2_msgs_py.rotations import euler_from_quaternion
 from jethr2_msgs_py.samples import ImuSample
+
+
+class RangeHealth(Protocol):
+    """What the range trigger asks of the height estimator (altitude.HeightEstimator)."""
+
+    def range_lost(self, now_ns: int) -> bool: ...
+
+    def range_age_ns(self, now_ns: int) -> int | None: ...
 
 
 class Phase(enum.Enum):
@@ -314,9 +323,9 @@ class Supervisor:
                       f'attitude roll {math.degrees(roll):.1f} pitch {math.degrees(pitch):.1f} '
                       f'deg beyond {self.config.attitude_limit_deg} deg')
 
-    def check_range(self, range_age_ns: int | None, lost: bool) -> None:
-        """The rangefinder lost (the hover mission's height estimator says so) in flight."""
-        if lost and self.status.airborne and self.phase in FLYING_PHASES:
-            assert range_age_ns is not None  # lost needs a fused reading
-            self.fail(Trigger.RANGE_LOST, f'no altimeter/range reading for '
-                      f'{range_age_ns * 1e-6:.0f} ms')
+    def check_range(self, height: RangeHealth, stamp_ns: int) -> None:
+        """The rangefinder lost in flight, as the height estimator tells (asked only then)."""
+        if self.status.airborne and self.phase in FLYING_PHASES and height.range_lost(stamp_ns):
+            age_ns = height.range_age_ns(stamp_ns)
+            assert age_ns is not None  # lost needs a fused reading
+            self.fail(Trigger.RANGE_LOST, f'no altimeter/range reading for {age_ns * 1e-6:.0f} ms')

@@ -79,15 +79,28 @@ def test_the_attitude_beyond_its_limit_for_its_time_cuts():
     assert s.status.reason.startswith('failsafe: attitude roll 0.0 pitch 46.0 deg')
 
 
+class Range:
+    """A height estimator's range health, as the test sets it."""
+
+    def __init__(self, lost):
+        self.lost = lost
+
+    def range_lost(self, now_ns):
+        return self.lost
+
+    def range_age_ns(self, now_ns):
+        return 400_000_000
+
+
 def test_a_lost_rangefinder_fails_safe_only_airborne_in_a_flying_phase():
     s = flying()
     s.status.airborne = False
-    s.check_range(400_000_000, True)
+    s.check_range(Range(True), 0)
     assert s.phase == Phase.TAKEOFF
     s.status.airborne = True
-    s.check_range(400_000_000, False)
+    s.check_range(Range(False), 0)
     assert s.phase == Phase.TAKEOFF
-    s.check_range(400_000_000, True)
+    s.check_range(Range(True), 0)
     assert s.phase == Phase.FAILSAFE and s.status.failsafe_reason == (
         'no altimeter/range reading for 400 ms')
 
