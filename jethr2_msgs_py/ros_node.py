@@ -206,6 +206,13 @@ class LeanNode(Node):
         return super().create_subscription(*args, event_callbacks=event_callbacks or (
             SubscriptionEventCallbacks(use_default_callbacks=False)), **kwargs)
 
+    def twin_in_domain(self):
+        """Why another node of this one's name and namespace is in the domain, or None."""
+        me = (self.get_name(), self.get_namespace())
+        if self.get_node_names_and_namespaces().count(me) > 1:
+            return f'another {self.get_fully_qualified_name()} runs in this ROS domain'
+        return None
+
     def check_endpoints(self):
         problems = endpoint_problems(self)
         for topic, peer, problem in sorted(problems - self._endpoint_problems):

@@ -132,9 +132,9 @@ class FanBridgeNode(LeanNode):
         self._twin_timer = self.create_timer(TWIN_CHECK_S, self.check_twin, clock=self._wall)
 
     def check_twin(self):
-        me = (self.get_name(), self.get_namespace())
-        if self.get_node_names_and_namespaces().count(me) > 1:
-            self.refusal = f'another {self.get_fully_qualified_name()} runs in this ROS domain'
+        twin = self.twin_in_domain()
+        if twin:
+            self.refusal = twin
             self.get_logger().error(f'refusing to open {self.values["port"]}: {self.refusal}; '
                                     'the fans are left as they are')
         elif time.monotonic() < self._listen_until_s:

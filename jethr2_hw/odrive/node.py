@@ -124,7 +124,7 @@ class OdriveBridgeNode(LeanNode):
         self.listening, self.refusal = True, None
         self._listen_until_s = time.monotonic() + TWIN_LISTEN_S
         self._twin_log = Throttled(self.get_logger(), 5.0)
-        self.create_timer(TWIN_CHECK_S, self.check_twin, clock=self._wall)
+        self._twin_timer = self.create_timer(TWIN_CHECK_S, self.check_twin, clock=self._wall)
         self.link = CanLink(interface, self.values['can_channel'], self.on_frame,
                             self.on_link_state, self.values['reconnect_period'], **options)
         self.link.start()
@@ -142,9 +142,9 @@ class OdriveBridgeNode(LeanNode):
     # -- a twin ------------------------------------------------------------------------------
     def _twins(self):
         """Why another bridge commands these axes, or None."""
-        me = (self.get_name(), self.get_namespace())
-        if self.get_node_names_and_namespaces().count(me) > 1:
-            return f'another {self.get_fully_qualified_name()} runs in this ROS domain'
+        twin = self.twin_in_domain()
+        if twin:
+            return twin
         if self.book.other_host_frames:
             node, command = self.book.other_host_last
             return (f'another host sends {command} to node {node} on '
@@ -152,19 +152,24 @@ class OdriveBridgeNode(LeanNode):
         return None
 
     def check_twin(self):
-        """While listening, a twin makes this bridge refuse; later it is reported, since
-        the axes this bridge holds must not drop (their watchdogs) while the other runs."""
-        if self.refusal is not None:
-            return
+        """While listening, a twin makes this bridge refuse (the timer ends with the
+        listening; publish_diagnostics reports a later twin)."""
         reason = self._twins()
-        if self.listening and reason:
-            self.listening, self.refusal = False, reason
+        if reason:
+            self.refusal = reason
             self.get_logger().error(f'refusing to command any axis: {reason}; every axis is '
                                     'left as it was. Stop the other bridge, then this one')
             self.book.urgent = True
-        elif self.listening and time.monotonic() >= self._listen_until_s:
-            self.listening = False
-        elif reason:
+        elif time.monotonic() < self._listen_until_s:
+            return
+        self.listening = False
+        self.destroy_timer(self._twin_timer)
+
+    def _report_twin(self):
+        """A twin that came after the listening is reported, not obeyed: the axes this
+        bridge holds must not drop (their watchdogs) while the other runs."""
+        reason = None if self.listening or self.refusal is not None else self._twins()
+        if reason:
             self._twin_log.error(f'{reason}: stop the other one (this bridge commands on)')
 
     # -- CAN ---------------------------------------------------------------------------------
@@ -334,6 +339,7 @@ class OdriveBridgeNode(LeanNode):
 
     def publish_diagnostics(self):
         now = time.monotonic()
+        self._report_twin()
         statuses = [(f'odrive_bridge: {name}', f'node {axis.node_id}',
                      *self.book.report(name, now)) for name, axis in self.axes.items()]
         rate = self.book.traffic(now, DIAGNOSTICS_PERIOD_S)
