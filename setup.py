@@ -23,6 +23,8 @@ EXECUTABLES = {
     'paper_experiment': 'jethr2_trials.paper_experiment:main',
     'trial_campaign': 'jethr2_trials.campaign:main',
     'estop': 'jethr2_ops.estop:main',
+    'preflight': 'jethr2_ops.preflight:main',
+    'operator': 'jethr2_ops.operator:main',
 }
 
 setup(

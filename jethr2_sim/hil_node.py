@@ -9,6 +9,7 @@ steps it in real time (the devices run on the wall clock), and publishes ground_
 and its diagnostics, stamped on the wall clock as the drivers stamp theirs.
 """
 import dataclasses
+import math
 import os
 import tempfile
 
@@ -22,6 +23,7 @@ from jethr2_msgs_py.node_cli import NodeInfo
 from jethr2_msgs_py.params import ParamSpec
 from jethr2_msgs_py.robot_model import DEFAULT_POSTURE, POSTURES, load_postures
 from jethr2_msgs_py.ros_node import LeanNode, declare_parameters, diagnostic_array, run_node
+from jethr2_sim.bench_faults import ImuFrame
 from jethr2_sim.emulators.hil import HilDevices, load_calibrations
 from jethr2_sim.emulators.ins550 import Ins550Emulator
 from jethr2_sim.emulators.maestro import MaestroEmulator
@@ -50,19 +52,45 @@ NODE_PARAMETERS = (
               choices=POSTURES),
     ParamSpec('postures_file', 'postures.yaml', 'posture table: a path or a name in config/'),
     ParamSpec('seed', 0, 'seed of every random draw (noise, biases)', 0, 2**31 - 1),
+    ParamSpec('fan_pack_voltage_v', 49.0, "the fan pack's voltage, read by the Maestro's "
+              'input fan_pack_channel through a divider of fan_pack_divider_ratio', 0.0, 60.0,
+              unit='V'),
+    ParamSpec('fan_pack_channel', 4, 'Maestro analog input the fan pack divider is wired to',
+              0, 11),
+    ParamSpec('fan_pack_divider_ratio', 11.0, 'pack voltage over the voltage on that input',
+              1.0, 100.0),
+    ParamSpec('motor_pack_voltage_v', 24.5, 'the motor pack (6S) as each ODrive reports its bus '
+              'voltage', 0.0, 60.0, unit='V'),
 )
+# What a bench test does to the robot (jethr2_sim.bench_faults); nothing by default.
+BENCH_PARAMETERS = (
+    ParamSpec('imu_mount_rpy_deg', [0.0, 0.0, 0.0], "the INS550's mounting rotation against "
+              'base_link (roll, pitch, yaw) that the drivers do not know of', unit='deg'),
+    ParamSpec('motor_error_joint', '', 'a joint whose ODrive axis has a motor error '
+              '(DRV_FAULT) from the start; empty: none', choices=('', *contract.JOINT_NAMES)),
+    ParamSpec('encoder_offset_joint', '', 'a joint whose encoder reads encoder_offset_deg away '
+              'from where the joint is; empty: none', choices=('', *contract.JOINT_NAMES)),
+    ParamSpec('encoder_offset_deg', 0.0, 'that encoder error', -360.0, 360.0, unit='deg'),
+)
+# Set at run time: the robot tipped by hand (the mounting-sign test).
+HAND_TILT = ParamSpec('hand_tilt_rpy_deg', [0.0, 0.0, 0.0], 'rotation a person gives the robot '
+                      'by hand about its own axes (roll, pitch, yaw), reached at 30 deg/s; the '
+                      'IMU alone feels it', unit='deg')
+MOTOR_ERROR_BITS = 0x8  # DRV_FAULT
 DIAGNOSTICS_PERIOD_S = 1.0
 
 
 class HilPlantNode(LeanNode):
     INFO = NodeInfo(
-        'hil_plant', __doc__.split('\n')[0].partition(': ')[2], NODE_PARAMETERS + PLANT_PARAMETERS,
+        'hil_plant', __doc__.split('\n')[0].partition(': ')[2],
+        (*NODE_PARAMETERS, *BENCH_PARAMETERS, HAND_TILT, *PLANT_PARAMETERS),
         publishes=((contract.TOPIC_GROUND_TRUTH, 'nav_msgs/Odometry', 'base_link in the world'),
                    (contract.TOPIC_DIAGNOSTICS, 'diagnostic_msgs/DiagnosticArray', '1 Hz')))
 
     def __init__(self, **node_options):
         super().__init__('hil_plant', **node_options)
-        values = declare_parameters(self, NODE_PARAMETERS + PLANT_PARAMETERS)
+        values = declare_parameters(self, NODE_PARAMETERS + BENCH_PARAMETERS + PLANT_PARAMETERS)
+        declare_parameters(self, (HAND_TILT,), read_only=False)
         self.values = values
         channels = list(values['maestro_channels'])
         if len(channels) != len(contract.FAN_NAMES) or len(set(channels)) != len(channels):
@@ -81,10 +109,20 @@ class HilPlantNode(LeanNode):
         self.can_device = SlcanDevice(values['slcan_link'])
         self.maestro = MaestroEmulator(self.maestro_device)
         self.odrives = OdriveEmulator(self.can_device, [j.node_id for j in joints.values()])
+        self.odrives.vbus_v = values['motor_pack_voltage_v']
+        if values['motor_error_joint']:
+            self.odrives.inject_motor_error(joints[values['motor_error_joint']].node_id,
+                                            MOTOR_ERROR_BITS)
+        self.maestro.inputs[values['fan_pack_channel']] = (
+            lambda: values['fan_pack_voltage_v'] / values['fan_pack_divider_ratio'])
+        offsets = ({values['encoder_offset_joint']: math.radians(values['encoder_offset_deg'])}
+                   if values['encoder_offset_joint'] else {})
+        self.imu_frame = ImuFrame(values['imu_mount_rpy_deg'])
         self.devices = HilDevices(
             self.physics, Ins550Emulator(self.ins_device), self.odrives, self.maestro, joints,
             dict(zip(contract.FAN_NAMES, channels)), curves,
-            TfminiEmulator(self.tfmini_device))
+            TfminiEmulator(self.tfmini_device), self.imu_frame, offsets)
+        self.add_post_set_parameters_callback(self.on_parameters_set)
         self.pacer = Pacer('realtime', self.physics.imu_period_ns, 0, 0)
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.steps = 0
@@ -98,6 +136,12 @@ class HilPlantNode(LeanNode):
         self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics, clock=self._wall)
         self.maestro.start()
         self.odrives.start()
+
+    def on_parameters_set(self, parameters):
+        for parameter in parameters:
+            if parameter.name == HAND_TILT.name:
+                self.imu_frame.tip_to(parameter.value)
+                self.get_logger().info(f'tipped by hand to {list(parameter.value)} deg')
 
     def destroy_node(self):
         self.maestro.stop()

@@ -61,7 +61,7 @@ def start_bridge(rig, **values):
     device, emulator, spinner, context = rig
     bridge = spinner.add(FanBridgeNode(context=context, parameter_overrides=[
         Parameter('port', value=str(device.link)), Parameter('channels', value=[4, 5, 6, 7]),
-        *(Parameter(k, value=v) for k, v in values.items())]))
+        Parameter('battery_channel', value=8), *(Parameter(k, value=v) for k, v in values.items())]))
     tester = spinner.add(Node('tester', context=context))
     commands = tester.create_publisher(JointState, contract.TOPIC_FAN_COMMANDS, qos.COMMANDS)
     estop = tester.create_publisher(Bool, contract.TOPIC_EMERGENCY_STOP, qos.LATCHED)
@@ -166,6 +166,8 @@ def test_emergency_stop_cuts_at_once_and_latches(rig):
         spinner.executor.spin_once(timeout_sec=0.01)
     estop.publish(Bool(data=False))
     spinner.until(lambda: not bridge.safety.emergency_stop_active, 2.0, 'the release')
+    # the emulator reads the pty in a thread of its own: the pulses may still be on the way
+    spinner.until(lambda: emulator.pulses_since(cut, 4), 5.0, 'the pulses after the e-stop')
     assert max(p for _, p in emulator.pulses_since(cut, 4)) == 1000.0
     send(commands, 0.0)
     assert 'disarm first' in spinner.call(arm, SetBool.Request(data=True)).message
@@ -318,3 +320,37 @@ def test_a_second_fan_bridge_refuses_and_never_opens_the_port(rig, tmp_path):
     spinner.nodes.remove(twin)
     twin.destroy_node()
     assert first.refusal is None and first.link.connected
+
+
+class Sent:
+    def __init__(self):
+        self.data = b''
+
+    def write(self, data):
+        self.data += data
+        return True
+
+
+def test_replies_pair_with_their_requests_in_order_and_an_input_reads_its_volts(tmp_path):
+    """Get Errors and Get Position both answer two bytes: the backend pairs each with what it
+    asked, in order; the emulator answers an input channel's volts as 0-1023 for 0-5 V."""
+    link = Sent()
+    backend = maestro.MaestroBackend(link, {'fan': 0})
+    backend.poll_input(4)
+    backend.poll()
+    assert link.data == bytes([0x90, 4, 0xA1])
+    backend.feed(bytes([0xFF, 0x03]))
+    backend.feed(bytes([0x20, 0x00]))  # serial timeout
+    assert backend.inputs == {4: 1023} and backend.faults() == {'serial timeout': 1}
+    device = PtyDevice(tmp_path / 'maestro')
+    host = os.open(device.link, os.O_RDONLY | os.O_NONBLOCK)
+    try:
+        emulator = MaestroEmulator(device)
+        emulator.inputs[4] = lambda: 49.0 / 11.0
+        emulator.feed(maestro.get_position(4) + maestro.get_position(4, 'pololu'))
+        time.sleep(0.05)
+        reply = os.read(host, 16)
+        assert reply == bytes([0x8F, 0x03]) * 2  # round(4.4545 / 5 * 1023) = 911 = 0x38F
+    finally:
+        os.close(host)
+        device.close()

@@ -143,3 +143,23 @@ def test_an_emulator_serving_for_hours_keeps_only_the_newest_records():
         emulator.emit()
     assert len(emulator.sent_valid) == RECORD_FRAMES
     assert emulator.sent_valid[0][0] == 10 and emulator.sent_valid[-1][0] == RECORD_FRAMES + 9
+
+
+def test_an_imu_turned_on_its_mount_or_tipped_by_hand_reads_as_rep_103_says():
+    from jethr2_sim.bench_faults import ImuFrame
+    level = ImuSample(0, (0.0, 0.0, 0.0, 1.0), (0.0, 0.0, 0.0), (0.0, 0.0, 9.81))
+    assert ImuFrame().sense(level) is level  # nothing turned: the sample as it was
+    upside_down = ImuFrame((180.0, 0.0, 0.0)).sense(level)
+    assert upside_down.linear_acceleration == pytest.approx((0.0, 0.0, -9.81), abs=1e-9)
+    hand = ImuFrame()
+    hand.tip_to((0.0, 15.0, 0.0))  # nose down
+    hand.advance(0.1)
+    moving = hand.sense(level)
+    assert moving.angular_velocity[1] == pytest.approx(math.radians(30.0))  # the hand's pace
+    for _ in range(10):
+        hand.advance(0.1)
+    held = hand.sense(level)
+    assert held.angular_velocity == pytest.approx((0.0, 0.0, 0.0))
+    assert held.linear_acceleration[0] == pytest.approx(-9.81 * math.sin(math.radians(15.0)))
+    assert math.degrees(math.asin(2 * held.orientation[1] * held.orientation[3])) == \
+        pytest.approx(15.0)

@@ -5,6 +5,7 @@ emergency_stop in, the arm service, an output timer that writes the pulses (and
 fan_states: thrust actually commanded after every limit), diagnostics. An e-stop is
 written out at once, not at the next period; on exit every channel gets the minimum pulse.
 """
+import math
 import threading
 import time
 
@@ -14,7 +15,7 @@ from sensor_msgs.msg import BatteryState, JointState
 from std_msgs.msg import Bool
 from std_srvs.srv import SetBool
 
-from jethr2_hw.fans.maestro import MaestroBackend
+from jethr2_hw.fans.maestro import ANALOG_CHANNELS, ANALOG_FULL_SCALE, MaestroBackend
 from jethr2_hw.fans.safety import FanPhase, FanSafety
 from jethr2_hw.fans.thrust_curve import load_curves
 from jethr2_hw.links import SerialLink
@@ -61,6 +62,14 @@ PARAMETERS = (
               '(sensor_msgs/BatteryState on fan_battery)'),
     ParamSpec('reconnect_period', 0.5, 'seconds between attempts to reopen a lost port',
               0.05, 60.0),
+    ParamSpec('battery_channel', 4, 'Maestro analog input (set as an input in its settings) '
+              'that reads the fan pack through a divider, published as fan_battery; -1: none',
+              -1, max(ANALOG_CHANNELS)),
+    ParamSpec('battery_divider_ratio', 11.0, 'pack voltage over the voltage at the input pin '
+              '(11: 100 kOhm over 10 kOhm, 50.4 V full reads 4.58 V)', 1.0, 100.0),
+    ParamSpec('battery_reference_v', 5.0, "the Maestro's 5 V line as measured: the analog "
+              'inputs read 0-1023 for 0 V to it [V]', 4.0, 5.5),
+    ParamSpec('battery_rate_hz', 10.0, 'fan pack readings per second', 0.5, 50.0),
 )
 DIAGNOSTICS_PERIOD_S = 1.0
 # a fan pack reading outside this fraction of the curves' reference voltage is a broken
@@ -75,6 +84,7 @@ class FanBridgeNode(LeanNode):
     INFO = NodeInfo(
         'fan_bridge', __doc__.split('\n')[0].partition(': ')[2], PARAMETERS,
         publishes=((contract.TOPIC_FAN_STATES, 'sensor_msgs/JointState', 'thrust after every limit'),
+                   (contract.TOPIC_FAN_BATTERY, 'sensor_msgs/BatteryState', 'battery_rate_hz'),
                    (contract.TOPIC_DIAGNOSTICS, 'diagnostic_msgs/DiagnosticArray', '1 Hz')),
         subscribes=((contract.TOPIC_FAN_COMMANDS, 'sensor_msgs/JointState', 'effort = thrust [N]'),
                     (contract.TOPIC_EMERGENCY_STOP, 'std_msgs/Bool', 'idle at once, latched'),
@@ -87,6 +97,9 @@ class FanBridgeNode(LeanNode):
         channels = list(self.values['channels'])
         if len(channels) != len(contract.FAN_NAMES) or len(set(channels)) != len(channels):
             raise ValueError(f'channels needs {len(contract.FAN_NAMES)} distinct channels')
+        if self.values['battery_channel'] in channels:
+            raise ValueError(f'battery_channel {self.values["battery_channel"]} is a fan channel '
+                             '(channels): the fan pack needs an input of its own, or -1')
         curves = load_curves(resources.config_path(self.values['calibration_file']),
                              contract.FAN_NAMES)
         self.safety = FanSafety(curves, self.values['pwm_min_us'], self.values['pwm_max_us'],
@@ -117,6 +130,11 @@ class FanBridgeNode(LeanNode):
                                  qos.COMMANDS)
         self.create_subscription(Bool, contract.TOPIC_EMERGENCY_STOP, self.on_emergency_stop,
                                  qos.LATCHED)
+        self.battery_pub = self.create_publisher(BatteryState, contract.TOPIC_FAN_BATTERY,
+                                                 qos.PUBLISH)
+        if self.values['battery_channel'] >= 0:
+            self.create_timer(1.0 / self.values['battery_rate_hz'], self.read_battery,
+                              clock=self._wall)
         if self.values['voltage_compensation']:
             self.create_subscription(BatteryState, contract.TOPIC_FAN_BATTERY, self.on_battery,
                                      qos.SENSOR_SUBSCRIBE)
@@ -188,6 +206,7 @@ class FanBridgeNode(LeanNode):
             self.get_logger().warn('emergency stop: minimum pulse on every fan, latched')
         else:
             self.get_logger().info('emergency stop released: disarm, then arm, to fly again')
+        self.publish_diagnostics()  # a change reported at once: the operator's check waits on it
 
     def on_battery(self, msg):
         """A voltage outside the band around the curves' reference (NaN: not measured, per
@@ -200,6 +219,17 @@ class FanBridgeNode(LeanNode):
                                    f'{high:.1f}] V')
             return
         self.safety.battery_voltage_v = msg.voltage
+
+    def read_battery(self):
+        """Publishes the reading the last request brought, and asks for the next."""
+        channel = self.values['battery_channel']
+        raw = self.backend.inputs.pop(channel, None)
+        if raw is not None:
+            pin_v = raw / ANALOG_FULL_SCALE * self.values['battery_reference_v']
+            self.battery_pub.publish(fan_pack_state(
+                self.get_clock().now().to_msg(), pin_v * self.values['battery_divider_ratio']))
+        if self.link.connected:
+            self.backend.poll_input(channel)
 
     def on_arm(self, request, response):
         if self.refusal is not None and request.data:
@@ -269,6 +299,21 @@ class FanBridgeNode(LeanNode):
         self.diagnostics_pub.publish(diagnostic_array(
             time_from_ns(self.get_clock().now().nanoseconds),
             [('fan_bridge', self.values['port'], level, message, values)]))
+
+
+def fan_pack_state(stamp, voltage_v):
+    """The fan pack as BatteryState: the voltage is all the divider measures (NaN fields are
+    the message's way of saying not measured)."""
+    msg = BatteryState()
+    msg.header.stamp = stamp
+    msg.voltage = float(voltage_v)
+    msg.current = msg.charge = msg.capacity = msg.percentage = math.nan
+    msg.temperature = math.nan
+    msg.design_capacity = math.nan
+    msg.power_supply_technology = BatteryState.POWER_SUPPLY_TECHNOLOGY_LIPO
+    msg.present = True
+    msg.location = 'fan pack'
+    return msg
 
 
 def main(args=None):

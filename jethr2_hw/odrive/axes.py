@@ -27,6 +27,7 @@ class AxisStatus:
         self.estimate_s: float | None = None
         self.iq_a: float | None = None  # measured Iq [A]
         self.iq_s: float | None = None  # and when it came
+        self.vbus_v: float | None = None  # the board's bus voltage: the motor pack
         self.seen_closed_loop = False
         self.motor_error = self.encoder_error = self.controller_error = 0
         self.enabled = False  # by enable; dropped when the axis leaves closed loop
@@ -134,6 +135,15 @@ class AxisBook:
             self.invalid_frames += 1
         else:  # None on 0.5.4, which sends no measurement: the effort is NaN
             status.iq_a, status.iq_s = measured, now
+        return []
+
+    def _read_bus_voltage(self, axis: JointAxis, status: AxisStatus, data: bytes,
+                          now: float) -> list[Cmd]:
+        vbus, _ = cs.decode_bus_voltage_current(data)
+        if math.isfinite(vbus):
+            status.vbus_v = vbus
+        else:
+            self.invalid_frames += 1
         return []
 
     def _read_motor_error(self, axis: JointAxis, status: AxisStatus, data: bytes,
@@ -305,6 +315,8 @@ class AxisBook:
                 'heartbeat_age_s': (f'{now - status.heartbeat_s:.3f}'
                                     if status.heartbeat_s else 'never'),
                 'commanded': self.commanded(name, now)}
+            if status.vbus_v is not None:
+                values['bus_voltage_v'] = f'{status.vbus_v:.2f}'
             if status.position_turns is not None:
                 values['position_rad'] = f'{axis.to_joint_angle(status.position_turns):.4f}'
             if self.stale(name, now):
@@ -332,6 +344,7 @@ ANSWERS: dict[int, tuple[int, bool, Reader]] = {
     Cmd.GET_ENCODER_ESTIMATES: (8, True, AxisBook._read_estimates),
     Cmd.GET_ENCODER_COUNT: (8, True, AxisBook._read_count),
     Cmd.GET_IQ: (8, True, AxisBook._read_iq),
+    Cmd.GET_BUS_VOLTAGE_CURRENT: (4, False, AxisBook._read_bus_voltage),
     Cmd.GET_MOTOR_ERROR: (8, True, AxisBook._read_motor_error),
     Cmd.GET_ENCODER_ERROR: (4, False, AxisBook._read_encoder_error),
     Cmd.GET_CONTROLLER_ERROR: (4, False, AxisBook._read_controller_error),

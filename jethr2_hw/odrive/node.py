@@ -338,6 +338,7 @@ class OdriveBridgeNode(LeanNode):
             self.publish_diagnostics()
 
     def publish_diagnostics(self):
+        """Also asks every live axis for its bus voltage: the answers show in the next report."""
         now = time.monotonic()
         self._report_twin()
         statuses = [(f'odrive_bridge: {name}', f'node {axis.node_id}',
@@ -370,6 +371,9 @@ class OdriveBridgeNode(LeanNode):
                           'emergency_stop': self.emergency_stop}))
         self.diagnostics_pub.publish(diagnostic_array(
             time_from_ns(self.get_clock().now().nanoseconds), statuses))
+        self._send(*[cs.get_request(self.axes[name].node_id, Cmd.GET_BUS_VOLTAGE_CURRENT,
+                                    self.values['firmware'])
+                     for name in self.book.live(now)])
 
 
 def main(args=None):

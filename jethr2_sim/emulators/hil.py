@@ -8,7 +8,10 @@ HilDevices ties a JetHR2Physics to the emulators of the robot's devices, each st
   the gear ratio, direction and zero offset of config/joints.yaml; the encoder estimates
   and Iq the axes report are the simulated joints' (the emulator's own motion model off);
 - then one physics step, and the INS550 sends the IMU sample the step produced (the
-  plant's sensor model: noise, bias, latency), the TFmini-S each range reading when due.
+  plant's sensor model: noise, bias, latency), seen through the sensor's frame on its mount
+  (jethr2_sim.bench_faults), the TFmini-S each range reading when due.
+An encoder offset makes an axis report its joint that much away from where it is: a slipped
+encoder or a homing gone wrong, for the bench checks to find.
 No ROS here: jethr2_sim.hil_node is its node. It lives with the emulators: like them it
 speaks the devices' side of jethr2_hw's codecs and calibrations.
 """
@@ -26,6 +29,7 @@ from jethr2_msgs_py import contract
 from jethr2_msgs_py.contract import STANDARD_GRAVITY
 from jethr2_msgs_py.rotations import euler_from_quaternion
 from jethr2_msgs_py.samples import ImuSample
+from jethr2_sim.bench_faults import ImuFrame
 from jethr2_sim.emulators.ins550 import InsState
 
 TFMINI_STRENGTH = 2000  # a good return: the driver takes the distance
@@ -75,8 +79,12 @@ def thrust_of_pulse(curve: Any, pulse_us: float | None) -> float:
 class HilDevices:
     def __init__(self, physics: Any, ins: Any, odrives: Any, maestro: Any,
                  joint_axes: Mapping[str, Any], fan_channels: Mapping[str, int],
-                 curves: Mapping[str, Any], tfmini: Any | None = None):
+                 curves: Mapping[str, Any], tfmini: Any | None = None,
+                 imu_frame: ImuFrame | None = None,
+                 encoder_offsets_rad: Mapping[str, float] | None = None):
         self.physics = physics
+        self.imu_frame = imu_frame or ImuFrame()
+        self.encoder_offsets_rad = dict(encoder_offsets_rad or {})
         self.ins, self.odrives, self.maestro, self.tfmini = ins, odrives, maestro, tfmini
         self.joint_axes = dict(joint_axes)
         self.fan_channels = dict(fan_channels)
@@ -110,7 +118,9 @@ class HilDevices:
             self.physics.set_joint_targets(targets)
         sample = self.physics.step()
         self._write_joints()
+        self.imu_frame.advance(self.physics.dt)
         if sample is not None:
+            sample = self.imu_frame.sense(sample)
             self.state = ins_state(sample)
             self.ins.emit()
         distance = self.physics.range_due()
@@ -125,6 +135,7 @@ class HilDevices:
             for name, joint in self.joint_axes.items():
                 position, velocity, effort = states[name]
                 axis = self.odrives.axes[joint.node_id]
-                axis.position = joint.to_motor_turns(position)
+                axis.position = joint.to_motor_turns(
+                    position + self.encoder_offsets_rad.get(name, 0.0))
                 axis.velocity = joint.to_motor_velocity(velocity)
                 axis.iq_measured = axis.iq_setpoint = joint.iq_for_joint_torque(effort)

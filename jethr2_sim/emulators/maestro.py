@@ -1,8 +1,10 @@
 """A Pololu Maestro on a pseudo-terminal: parses the compact and Pololu protocols' Set
-Target, Set Multiple Targets and Get Errors, keeps the error register, and exposes the pulse
+Target, Set Multiple Targets, Get Position and Get Errors, keeps the error register, and exposes the pulse
 width of every channel (for the tests now, for the plant's fans in hardware-in-the-loop
 later). With a serial timeout set, as in the Maestro's own settings, a silent host sends
-every channel to its home position (home 0: no pulses, the Maestro's default).
+every channel to its home position (home 0: no pulses, the Maestro's default). A channel
+in `inputs` is one set as an analog input: Get Position answers its voltage, read through a
+callable (hardware in the loop: the plant's fan pack behind its divider).
 
   python -m jethr2_sim.emulators.maestro --link /tmp/maestro
 """
@@ -29,6 +31,7 @@ class MaestroEmulator:
         self._timed_out = False
         self.history = []  # (monotonic time, channel, pulse us)
         self.unknown_bytes = 0
+        self.inputs = {}  # channel -> callable giving the volts on its pin
         self.lock = threading.Lock()
         self._buffer = bytearray()
         self._stop = threading.Event()
@@ -84,10 +87,25 @@ class MaestroEmulator:
                     self._heard()
                 self.device.write(bytes([errors & 0xFF, errors >> 8]))
             return 1
+        if command == maestro.GET_POSITION:
+            if not payload:
+                return None
+            if mine:
+                self.device.write(self._position(payload[0]).to_bytes(2, 'little'))
+            return 2
         self.unknown_bytes += 1
         with self.lock:
             self.errors |= 1 << maestro.ERROR_BITS.index('serial protocol error')
         return 1
+
+    def _position(self, channel):
+        """Get Position's answer: an input's 0-1023 for 0-5 V, else the channel's target."""
+        with self.lock:
+            self._heard()
+            if channel in self.inputs:
+                volts = min(5.0, max(0.0, self.inputs[channel]()))
+                return round(volts / 5.0 * maestro.ANALOG_FULL_SCALE)
+            return self.targets[channel] if channel < CHANNELS else 0
 
     def _heard(self):
         """A valid command: the serial timeout starts again. Under the lock."""

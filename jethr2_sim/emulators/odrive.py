@@ -66,6 +66,7 @@ class OdriveEmulator:
         self.watchdog_timeout_s = watchdog_timeout_s
         self.lock = threading.Lock()
         self.frames_received = 0
+        self.vbus_v = 24.0  # the motor pack as every board measures it (6S: 25.2 V full)
         self.frames_sent = 0
         self.observer = None  # called (node, cmd, data) for every frame an axis takes
         # False: the axes stay where they are put (hardware in the loop moves them from the
@@ -156,7 +157,7 @@ class OdriveEmulator:
         if cmd == Cmd.GET_ENCODER_ESTIMATES:
             return self._estimates(axis)
         if cmd == Cmd.GET_BUS_VOLTAGE_CURRENT:
-            return cs.encode_bus_voltage_current(node, 24.0, 0.5, self.firmware)
+            return cs.encode_bus_voltage_current(node, self.vbus_v, 0.5, self.firmware)
         if cmd == Cmd.GET_IQ:
             if self.firmware == '0.5.4':  # (Id setpoint, Iq setpoint): no measurement
                 return cs.encode_iq(node, 0.0, axis.iq_setpoint)
