@@ -20,5 +20,9 @@ fan_bridge:
     output_on_command: true
     voltage_compensation: false
     reconnect_period: 0.5
+    battery_channel: 4
+    battery_divider_ratio: 11.0
+    battery_reference_v: 5.0
+    battery_rate_hz: 10.0
     realtime_priority: 0
     cpu_affinity_mask: 0

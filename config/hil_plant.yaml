@@ -15,6 +15,15 @@ hil_plant:
     posture: P0
     postures_file: postures.yaml
     seed: 0
+    fan_pack_voltage_v: 49.0
+    fan_pack_channel: 4
+    fan_pack_divider_ratio: 11.0
+    motor_pack_voltage_v: 24.5
+    imu_mount_rpy_deg: [0.0, 0.0, 0.0]
+    motor_error_joint: ''
+    encoder_offset_joint: ''
+    encoder_offset_deg: 0.0
+    hand_tilt_rpy_deg: [0.0, 0.0, 0.0]
     build: nominal
     physics_rate_hz: 500.0
     imu_rate_hz: 250.0

@@ -74,6 +74,7 @@ class Trigger(enum.Enum):
 
 
 class Action(enum.Enum):
+    LAND = 'land'  # the mission's landing, on what is left of the sensors
     RAMP_DOWN = 'ramp_down'  # every fan down at failsafe_ramp_n_per_s, the feet held
     CUT = 'cut'  # every fan down at attitude_failsafe_ramp_n_per_s
 
@@ -90,12 +91,14 @@ FAILSAFES = {
         Action.RAMP_DOWN, 'no IMU sample for imu_timeout_periods periods from the takeoff '
         'command on', 'find why the IMU stream stopped (imu_driver diagnostics); arm again'),
     Trigger.RANGE_LOST: Failsafe(
-        Action.RAMP_DOWN, 'hover mission, airborne: no range reading fused for range_timeout_s',
-        'check the rangefinder (range_driver diagnostics, its window); arm again'),
+        Action.LAND, 'hover mission, airborne: no range reading fused for range_timeout_s; it '
+        'lands at the descent rate on the height the IMU alone carries, and takes a reading '
+        'that returns', 'check the rangefinder (range_driver diagnostics, its window); arm again'),
     Trigger.ATTITUDE_LIMIT: Failsafe(
         Action.CUT, '|roll| or |pitch| beyond attitude_limit_deg for attitude_limit_time_s '
         'in a flying phase', 'inspect the robot; review the flight before the next'),
 }
+# the ramp of each action that ends the flight at once (LAND keeps the laws flying)
 ACTION_RAMPS: dict[Action, Callable[[ControllerConfig], float]] = {
     Action.RAMP_DOWN: lambda config: config.failsafe_ramp_n_per_s,
     Action.CUT: lambda config: config.attitude_failsafe_ramp_n_per_s,
@@ -124,6 +127,8 @@ class Status:
     airborne: bool = False
     reason: str = 'not armed yet'
     failsafe_reason: str = ''  # the last failsafe's, until the next arming
+    failsafe_action: str = ''  # and the action it took (Action's value)
+    failsafe_stamp_ns: int | None = None  # and when (the IMU stamp of the step)
     liftoff_stamp_ns: int | None = None
     touchdown_stamp_ns: int | None = None
     foot: FootPitch | None = None
@@ -176,11 +181,17 @@ class Supervisor:
     def mission_event(self, event: MissionEvent, reason: str) -> None:
         self.set_phase(TRANSITIONS[event], reason)
 
-    def fail(self, trigger: Trigger, reason: str) -> None:
-        """Enters the failsafe with the action FAILSAFES gives the trigger."""
-        self.failsafe_ramp_n_per_s = ACTION_RAMPS[FAILSAFES[trigger].action](self.config)
+    def fail(self, trigger: Trigger, reason: str, stamp_ns: int) -> None:
+        """Takes the action FAILSAFES gives the trigger: the landing, or a failsafe ramp."""
+        action = FAILSAFES[trigger].action
+        self.status.failsafe_stamp_ns = stamp_ns
         self.status.counters['failsafes'] += 1
         self.status.failsafe_reason = reason
+        self.status.failsafe_action = action.value
+        if action == Action.LAND:
+            self.set_phase(Phase.LANDING, f'failsafe: {reason}: landing')
+            return
+        self.failsafe_ramp_n_per_s = ACTION_RAMPS[action](self.config)
         self.set_phase(Phase.FAILSAFE, f'failsafe: {reason}')
 
     def ramp_failsafe(self, thrust_n: float, dt: float) -> float:
@@ -204,7 +215,8 @@ class Supervisor:
         reason = problem()
         if reason:
             return False, reason
-        self.status.failsafe_reason = ''
+        self.status.failsafe_reason = self.status.failsafe_action = ''
+        self.status.failsafe_stamp_ns = None
         self.set_phase(Phase.ARMED, 'armed')
         return True, 'armed'
 
@@ -303,7 +315,8 @@ class Supervisor:
         if silence_ns is None:
             return None
         if self.phase != Phase.FAILSAFE:
-            self.fail(Trigger.IMU_SILENT, f'no IMU sample for {silence_ns * 1e-6:.1f} ms')
+            self.fail(Trigger.IMU_SILENT, f'no IMU sample for {silence_ns * 1e-6:.1f} ms',
+                      now_ns)
         dt = (now_ns - self._watchdog_last_ns) * 1e-9 if self._failsafe_by_timer else 0.0
         self._failsafe_by_timer = True
         self._watchdog_last_ns = now_ns
@@ -321,11 +334,14 @@ class Supervisor:
         if held_s >= self.config.attitude_limit_time_s and self.phase in FLYING_PHASES:
             self.fail(Trigger.ATTITUDE_LIMIT,
                       f'attitude roll {math.degrees(roll):.1f} pitch {math.degrees(pitch):.1f} '
-                      f'deg beyond {self.config.attitude_limit_deg} deg')
+                      f'deg beyond {self.config.attitude_limit_deg} deg', stamp_ns)
 
     def check_range(self, height: RangeHealth, stamp_ns: int) -> None:
         """The rangefinder lost in flight, as the height estimator tells (asked only then)."""
-        if self.status.airborne and self.phase in FLYING_PHASES and height.range_lost(stamp_ns):
+        if (self.status.airborne and self.phase in FLYING_PHASES
+                and self.status.failsafe_action != Action.LAND.value
+                and height.range_lost(stamp_ns)):
             age_ns = height.range_age_ns(stamp_ns)
             assert age_ns is not None  # lost needs a fused reading
-            self.fail(Trigger.RANGE_LOST, f'no altimeter/range reading for {age_ns * 1e-6:.0f} ms')
+            self.fail(Trigger.RANGE_LOST, f'no altimeter/range reading for {age_ns * 1e-6:.0f} ms',
+                      stamp_ns)

@@ -44,6 +44,10 @@ class DeviceLink:
             self._thread.join(timeout=5)
         self._close()
 
+    @property
+    def running(self) -> bool:
+        return self._thread.is_alive() and not self._stop.is_set()
+
     def write(self, *items: Any) -> bool:
         """True if every item went out; False while the device is away or refused one."""
         with self._write_lock:
@@ -126,6 +130,8 @@ class DeviceLink:
 class SerialLink(DeviceLink):
     """A serial port; on_data gets bytes."""
 
+    HELD_ELSEWHERE = 'exclusively lock'  # pyserial's words when another process holds the port
+
     # TypeError: pyserial's read after a concurrent close
     errors = (serial.SerialException, OSError, TypeError)
 
@@ -136,7 +142,9 @@ class SerialLink(DeviceLink):
         self.port, self.baud = port, baud
 
     def _open(self) -> serial.Serial:
-        return serial.Serial(self.port, self.baud, timeout=self.read_timeout_s)
+        # exclusive: the OS's lock on the port refuses a second process (a twin driver that
+        # did not see this one in time), rather than leaving the two to share the bytes
+        return serial.Serial(self.port, self.baud, timeout=self.read_timeout_s, exclusive=True)
 
     def _read(self, port: serial.Serial) -> bytes:
         return port.read(max(1, port.in_waiting))

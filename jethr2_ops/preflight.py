@@ -35,6 +35,7 @@ from jethr2_msgs_py.cli import HelpFormatter
 from jethr2_msgs_py.convert import ns_from_time
 from jethr2_msgs_py.params import SCHEDULING_PARAMETERS
 from jethr2_msgs_py.robot_model import RobotModel, load_postures
+from jethr2_msgs_py.ros_node import take_pending
 from jethr2_ops import preflight_checks as checks
 
 DIAGNOSTICS = ('odrive_bridge', 'fan_bridge', 'range_driver', 'imu_driver')
@@ -43,11 +44,15 @@ SCHEDULING = {spec.name for spec in SCHEDULING_PARAMETERS}
 REFUSING = 'refuses to'  # the bridges' report of a twin in the domain
 LEVELS = {0: 'OK', 1: 'WARN', 2: 'ERROR', 3: 'STALE'}
 ESTOP_NODES = ('fan_bridge', 'tvc_controller')
-REPORT_WAIT_S = 2.0
-SIGN_TEST_HOLD_S = 0.5  # the IMU read still, before a tip and held after it
-SIGN_TEST_HOLD_NS = int(SIGN_TEST_HOLD_S * 1e9)  # for a node to report the e-stop, and its release
+REPORT_WAIT_S = 2.0  # for a node to report the e-stop, and its release
+SIGN_TEST_HOLD_S = 0.5  # standing still before each prompt
+SIGN_TEST_SAMPLES = 100  # 0.4 s of the INS550
+CATCH_UP_S = 15.0  # for the samples stamped up to a moment to be taken
 # the IMU's 250 Hz for the whole window, however late this process spins
 DEEP = QoSProfile(depth=5000, reliability=ReliabilityPolicy.BEST_EFFORT)
+# the streams of which the newest is enough (250 Hz each): what was missed is dropped, not
+# queued, so that a loaded computer does not leave the checks seconds behind
+NEWEST = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
 
 
 def parse(argv):
@@ -93,23 +98,25 @@ class Watch:
         # {node: (phase, header stamp ns)} as first reported: the e-stop's latency is the
         # node's, not this process's queue
         self.reported = {}
-        node.create_subscription(Imu, contract.TOPIC_IMU, self.on_imu, DEEP)
+        self.imu_subscription = node.create_subscription(Imu, contract.TOPIC_IMU, self.on_imu, DEEP)
         node.create_subscription(Range, contract.TOPIC_RANGE, self.on_range, DEEP)
-        node.create_subscription(JointState, contract.TOPIC_JOINT_STATES, self.on_joints,
-                                 qos.STATES_SUBSCRIBE)
+        node.create_subscription(JointState, contract.TOPIC_JOINT_STATES, self.on_joints, NEWEST)
         node.create_subscription(BatteryState, contract.TOPIC_FAN_BATTERY, self.on_battery,
                                  qos.STATES_SUBSCRIBE)
         node.create_subscription(DiagnosticArray, contract.TOPIC_DIAGNOSTICS,
                                  self.on_diagnostics, 50)
         node.create_subscription(DiagnosticArray, contract.TOPIC_CONTROLLER_STATUS,
-                                 self.on_controller_status, qos.STATES_SUBSCRIBE)
+                                 self.on_controller_status, NEWEST)
         node.create_subscription(DiagnosticArray, contract.TOPIC_CONTROLLER_PARAMETERS,
                                  self.on_controller_parameters, qos.LATCHED)
 
-    def on_imu(self, msg):
+    def on_imu(self, msg, info):
+        """info: the middleware's message info; its reception time is when the sample came,
+        however long it then waited for this process to take it."""
         o, w, a = msg.orientation, msg.angular_velocity, msg.linear_acceleration
+        received = info.get('received_timestamp') if isinstance(info, dict) else None
         self.imu_buffer.append(checks.ImuReading(
-            ns_from_time(msg.header.stamp), self.clock.now().nanoseconds,
+            ns_from_time(msg.header.stamp), received or self.clock.now().nanoseconds,
             (o.x, o.y, o.z, o.w), (w.x, w.y, w.z), (a.x, a.y, a.z)))
         if self.recording:
             self.observed.imu.append(self.imu_buffer[-1])
@@ -151,15 +158,29 @@ class Watch:
         for status in msg.status:
             self.observed.controller_parameters = {kv.key: kv.value for kv in status.values}
 
+    def spin_once(self):
+        """The IMU's samples taken in one go (a wake-up of the executor for each would keep a
+        loaded computer's preflight behind the stream), then one of the rest."""
+        for msg, info in take_pending(self.imu_subscription):
+            self.on_imu(msg, info)
+        rclpy.spin_once(self.node, timeout_sec=0.02)
+
+    def imu_only(self):
+        """Every subscription but the IMU's ends: the sign test reads the IMU alone, and on a
+        loaded computer the other streams would keep this process behind it."""
+        for subscription in list(self.node.subscriptions):
+            if subscription is not self.imu_subscription:
+                self.node.destroy_subscription(subscription)
+
     def fan_bridge_phase(self):
         status = self.observed.statuses.get('fan_bridge')
         return status.values.get('phase') if status else None
 
 
-def spin_for(node, seconds, until=None):
+def spin_for(watch, seconds, until=None):
     end = time.monotonic() + seconds
     while time.monotonic() < end:
-        rclpy.spin_once(node, timeout_sec=0.02)
+        watch.spin_once()
         if until is not None and until():
             return True
     return until() if until is not None else True
@@ -183,73 +204,74 @@ def estop_test(node, watch):
     if watch.fan_bridge_phase() == 'emergency_stop':
         return {}, {}, 'the e-stop is already latched: it is left as it is'
     publisher = node.create_publisher(Bool, contract.TOPIC_EMERGENCY_STOP, qos.LATCHED)
-    spin_for(node, 2.0, lambda: publisher.get_subscription_count() >= 3)
+    spin_for(watch, 2.0, lambda: publisher.get_subscription_count() >= 3)
     published_ns = node.get_clock().now().nanoseconds
     publisher.publish(Bool(data=True))
 
     def latched():
         return all(watch.reported.get(n, (None,))[0] == 'emergency_stop' for n in ESTOP_NODES)
-    spin_for(node, REPORT_WAIT_S, latched)
+    spin_for(watch, REPORT_WAIT_S, latched)
     latencies = {n: (watch.reported[n][1] - published_ns) * 1e-9
                  if watch.reported.get(n, (None,))[0] == 'emergency_stop' else None
                  for n in ESTOP_NODES}
     publisher.publish(Bool(data=False))
     for service in ('/' + contract.SERVICE_ARM, FAN_BRIDGE_ARM):
-        call(node, service, False)
+        call(watch, service, False)
     released = {}
 
     def left():
         released['fan_bridge'] = watch.fan_bridge_phase() == 'disarmed'
         released['tvc_controller'] = watch.controller_phase == 'disarmed'
         return all(released.values())
-    spin_for(node, REPORT_WAIT_S, left)
+    spin_for(watch, REPORT_WAIT_S, left)
     return latencies, released, ''
 
 
-def call(node, service, value, timeout_s=3.0):
+def call(watch, service, value, timeout_s=3.0):
+    node = watch.node
     client = node.create_client(SetBool, service)
     try:
         if not client.wait_for_service(timeout_sec=timeout_s):
             return None
         future = client.call_async(SetBool.Request(data=value))
-        spin_for(node, timeout_s, future.done)
+        spin_for(watch, timeout_s, future.done)
         return future.result() if future.done() else None
     finally:
         node.destroy_client(client)
 
 
-def answered(node, ask, prompt):
+def answered(watch, ask, prompt):
     """ask(prompt) in a thread while this node spins on, so that no sample waits behind the
     operator; the ROS time of the answer."""
     thread = threading.Thread(target=ask, args=(prompt,), daemon=True)
     thread.start()
     while thread.is_alive():
-        rclpy.spin_once(node, timeout_sec=0.02)
-    return node.get_clock().now().nanoseconds
+        watch.spin_once()
+    return watch.node.get_clock().now().nanoseconds
 
 
-def reached(buffer, stamp_ns):
-    return bool(buffer) and buffer[-1].stamp_ns >= stamp_ns
-
-
-def between(buffer, start_ns, end_ns):
-    return [r for r in buffer if start_ns <= r.stamp_ns < end_ns]
+def reached(buffer, stamp_ns, count=1):
+    """Whether count samples stamped at or after stamp_ns have been taken."""
+    return sum(1 for r in buffer[-count:] if r.stamp_ns >= stamp_ns) >= count
 
 
 def sign_test(node, watch, ask):
-    """Each tip: the samples of the half second before the prompt, those while the robot was
-    being tipped, and those of half a second held tipped after the answer."""
+    """Each tip: the samples just before the prompt, those while the robot was being tipped,
+    and those held tipped after the answer, SIGN_TEST_SAMPLES of each still phase (counted,
+    not timed: a loaded computer may give the drivers no time for a while)."""
     rows = []
+    buffer = watch.imu_buffer
     for tip in checks.TIPS:
-        spin_for(node, SIGN_TEST_HOLD_S)
+        spin_for(watch, SIGN_TEST_HOLD_S)
         prompted = node.get_clock().now().nanoseconds
-        before = between(watch.imu_buffer, prompted - SIGN_TEST_HOLD_NS, prompted)
-        held = answered(node, ask, f'{tip.prompt}, then press Enter')
-        spin_for(node, 5.0, functools.partial(reached, watch.imu_buffer, held + SIGN_TEST_HOLD_NS))
-        during = between(watch.imu_buffer, prompted, held)
-        after = between(watch.imu_buffer, held, held + SIGN_TEST_HOLD_NS)
+        spin_for(watch, CATCH_UP_S, functools.partial(reached, buffer, prompted))
+        before = [r for r in buffer if r.stamp_ns < prompted][-SIGN_TEST_SAMPLES:]
+        held = answered(watch, ask, f'{tip.prompt}, then press Enter')
+        spin_for(watch, CATCH_UP_S, functools.partial(reached, buffer, held, SIGN_TEST_SAMPLES))
+        during = [r for r in buffer if prompted <= r.stamp_ns < held]
+        after = [r for r in buffer if r.stamp_ns >= held][:SIGN_TEST_SAMPLES]
         rows.append(checks.check_tip(tip, before, during, after))
-        answered(node, ask, 'Set it back upright on its feet, then press Enter')
+        answered(watch, ask, 'Set it back upright on its feet, then press Enter')
     return rows
 
 
@@ -301,11 +323,11 @@ def ask_on_terminal(prompt):
 
 def run(node, args, ask=ask_on_terminal):
     watch = Watch(node)
-    spin_for(node, args.discovery,
+    spin_for(watch, args.discovery,
              lambda: watch.observed.controller_parameters is not None and
              all(any(k.startswith(d) for k in watch.observed.statuses) for d in DIAGNOSTICS))
     watch.recording = True
-    spin_for(node, args.window)
+    spin_for(watch, args.window)
     watch.recording = False
     observed = watch.observed
     observed.window_s = args.window
@@ -325,6 +347,7 @@ def run(node, args, ask=ask_on_terminal):
     else:
         rows += checks.check_estop({}, {}, asked=False)
     if args.interactive:
+        watch.imu_only()
         rows += sign_test(node, watch, ask)
     return rows
 

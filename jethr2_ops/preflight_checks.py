@@ -484,7 +484,8 @@ def check_tip(tip: Tip, before: Sequence[ImuReading], during: Sequence[ImuReadin
     a nose-down tip is a positive pitch (about +y), left side down a negative roll (about
     +x); the specific force (pointing up, against gravity) then leans back, or right."""
     if not before or not after:
-        return Row(tip.item, FAIL, 'no IMU data', 'is imu_driver running?')
+        return Row(tip.item, FAIL, f'no IMU data ({len(before)} samples before the tip, '
+                   f'{len(after)} held after it)', 'is imu_driver running?')
     change = math.degrees(wrap_angle(_mean_angle(after, tip.axis) - _mean_angle(before, tip.axis)))
     rate = sum(r.angular_velocity[tip.axis] for r in during) if during else 0.0
     gravity = (statistics.fmean(r.linear_acceleration[tip.gravity_axis] for r in after)

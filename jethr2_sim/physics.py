@@ -265,6 +265,7 @@ class JetHR2Physics:
         # the drive's encoder and the foot
         self._foot_offset: dict[str, float] = {}
         self._motor_target: dict[str, float] = {}  # what each joint's motor was last set to [rad]
+        self._released: set[str] = set()  # joints whose drive let go (release_joint)
         self.joint_targets.update(posture_joint_positions)
         self._drive_joints(posture_joint_positions)
         self.fan_commands = {name: 0.0 for name in contract.FAN_NAMES}
@@ -316,11 +317,22 @@ class JetHR2Physics:
         while self._pending_targets and self._pending_targets[0][0] <= self.time_ns:
             self._drive_joints(self._pending_targets.pop(0)[1])
 
+    def release_joint(self, name: str) -> None:
+        """The joint's drive lets go (an ODrive axis dropped to IDLE): no torque, and no
+        target acts on it any more."""
+        if name in self._released:
+            return
+        self._released.add(name)
+        self._p.setJointMotorControl2(self.robot, self.joint_index[name],
+                                      pybullet.VELOCITY_CONTROL, targetVelocity=0.0, force=0.0)
+
     def _drive_joints(self, targets: Mapping[str, float]) -> None:
         """PyBullet keeps motor settings until changed."""
         half_error = math.radians(self.config.ankle_position_error_deg) / 2
         half_play = math.radians(self.config.ankle_backlash_deg) / 2
         for name, commanded in targets.items():
+            if name in self._released:
+                continue
             joint = self.model.joints[name]
             target = commanded
             if name == 'left_ankle_pitch':

@@ -23,9 +23,11 @@ from __future__ import annotations
 
 import argparse
 import csv
+import dataclasses
 import json
 import math
 import os
+import random
 import signal
 import sys
 import time
@@ -39,10 +41,11 @@ from typing import Any
 from jethr2_control.config import CONDITIONS, MISSIONS, PARAMETERS
 from jethr2_msgs_py.cli import HelpFormatter
 from jethr2_msgs_py.params import parse_overrides
+from jethr2_sim.faults import Fault, FaultSchedule, parse_fault
 from jethr2_trials import uncertainty
 from jethr2_trials.analysis import TakeoffRefused
 from jethr2_trials.flights import fly_offline, fly_ros_scratch
-from jethr2_trials.success import HOVER_HEIGHT_M, HOVER_TIME_S, RULES
+from jethr2_trials.success import FAULT_RULE, HOVER_HEIGHT_M, HOVER_TIME_S, RULES, Rule
 
 ENGINES = ('local', 'ray')
 TRANSPORTS = ('offline', 'ros')
@@ -51,6 +54,9 @@ WALL_TIME_COLUMN = 'wall_time_s'
 OWN_FLAGS = {'mission': '--mission', 'enable_pitch_control': '--condition',
              'enable_yaw_control': '--condition', 'hover_height_m': "the mission's rule",
              'hover_time_s': "the mission's rule"}
+# --fault without at=: its onset after liftoff, uniform between the hover's first second
+# and the start of its descent (the climb to 1 m takes about 2 s, the hover 3 s)
+FAULT_WINDOW_S = (1.0, 5.0)
 MAX_COM_SHIFT_MM = 100.0  # --com-shift-x-mm: 8 sigma of the CoM tolerance, ample for a what-if
 
 
@@ -66,6 +72,24 @@ class Campaign:
     com_shift_x_m: float = 0.0  # the design what-if of --com-shift-x-mm
     # --controller-param: tvc_controller parameters other than their defaults
     controller_overrides: dict[str, Any] = field(default_factory=dict, hash=False)
+    # --fault: what fails in every trial (jethr2_sim.faults), a time drawn where none given
+    faults: tuple[str, ...] = ()
+
+    @property
+    def rule(self) -> Rule:
+        return FAULT_RULE if self.faults else RULES[self.mission]
+
+    def fault_schedule(self, trial_seed: int) -> tuple[FaultSchedule | None, list[Fault]]:
+        """The trial's faults, each without a time given one drawn uniform over
+        FAULT_WINDOW_S after liftoff (its own draw: the build's draws stay as they are)."""
+        if not self.faults:
+            return None, []
+        draw = random.Random(trial_seed * 7919 + 37)
+        faults = [fault if fault.at_s is not None else
+                  dataclasses.replace(fault, at_s=round(draw.uniform(*FAULT_WINDOW_S), 3),
+                                      after='liftoff')
+                  for fault in map(parse_fault, self.faults)]
+        return FaultSchedule(faults, seed=trial_seed), faults
 
     def plant_parameters(self, errors: dict[str, float]) -> dict[str, Any]:
         """sim_plant parameters of a trial's error set, the CoM shift added."""
@@ -78,8 +102,9 @@ class Campaign:
                 'hover_time_s': HOVER_TIME_S, **self.controller_overrides}
 
     def columns(self) -> list[str]:
+        fault_columns = ['fault', 'fault_detected_after_s'] if self.faults else []
         return ['index', 'trial_seed', *uncertainty.NAMES, 'success', 'failure',
-                *RULES[self.mission].metrics, 'worst_attitude_deg', WALL_TIME_COLUMN]
+                *self.rule.metrics, *fault_columns, 'worst_attitude_deg', WALL_TIME_COLUMN]
 
 
 def run_one(campaign: Campaign, index: int, work_dir: str | None = None) -> dict[str, Any]:
@@ -88,21 +113,26 @@ def run_one(campaign: Campaign, index: int, work_dir: str | None = None) -> dict
     errors = uncertainty.draw(campaign.seed, index, campaign.spread)
     seed = uncertainty.trial_seed(campaign.seed, index)
     plant = campaign.plant_parameters(errors)
-    rule = RULES[campaign.mission]
+    rule = campaign.rule
+    schedule, faults = campaign.fault_schedule(seed)
     failure: str | None
     try:
         if campaign.transport == 'ros':
             metrics, failsafes = fly_ros_scratch(campaign, index, seed, plant, work_dir)
         else:
-            metrics, failsafes = fly_offline(campaign, seed, plant)
+            metrics, failsafes = fly_offline(campaign, seed, plant, schedule)
     except TakeoffRefused as refusal:  # the robot never flew: the row says why
         metrics, failure = {}, str(refusal)
     else:
         metrics['failsafes'] = failsafes
         failure = rule.check(metrics)
     attitude = [abs(metrics[key]) for key in rule.attitude if metrics.get(key) is not None]
+    fault_cells = ({'fault': ' '.join(f.text for f in faults),
+                    'fault_detected_after_s': metrics.get('fault_detected_after_s')}
+                   if faults else {})
     return {'index': index, 'trial_seed': seed, **errors, 'success': failure is None,
             'failure': failure or '', **{key: metrics.get(key) for key in rule.metrics},
+            **fault_cells,
             'worst_attitude_deg': max(attitude) if attitude else math.inf,
             WALL_TIME_COLUMN: round(time.monotonic() - started, 3)}
 
@@ -275,7 +305,7 @@ def summary(campaign: Campaign, rows: list[dict], wall_time_s: float, finished: 
     return {'trials': len(rows), 'successes': successes,
             'success_rate': successes / len(rows) if rows else None,
             'wilson_95': [low, high], 'finished': finished, 'wall_time_s': round(wall_time_s, 1),
-            'rule': RULES[campaign.mission].text, 'failures': reasons,
+            'rule': campaign.rule.text, 'failures': reasons,
             'campaign': asdict(campaign)}
 
 
@@ -310,6 +340,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--controller-param', action='append', default=[], metavar='NAME=VALUE',
                         help='a tvc_controller parameter other than its default, for every '
                         'trial (repeatable); part of the campaign: a --resume must give the same')
+    parser.add_argument('--fault', action='append', default=[], metavar='KIND[:TARGET][,...]',
+                        help='a fault in every trial, as jethr2_sim.faults writes it (repeatable;'
+                        ' without at= its time is drawn after liftoff); the hover mission, '
+                        'offline; trials are judged by the fault rule')
     parser.add_argument('--resume', action='store_true',
                         help='go on from DIR/campaign.csv')
     parser.add_argument('--out', type=Path, required=True, metavar='DIR',
@@ -326,8 +360,16 @@ def main(argv: list[str] | None = None) -> int:
                                     OWN_FLAGS)
     except ValueError as error:
         parser.error(f'--controller-param: {error}')
+    for text in args.fault:
+        try:
+            parse_fault(text)
+        except ValueError as error:
+            parser.error(f'--fault: {error}')
+    if args.fault and (args.mission != 'hover' or args.transport != 'offline'):
+        parser.error('--fault needs --mission hover and --transport offline')
     campaign = Campaign(args.trials, args.seed, args.mission, args.condition, args.spread,
-                        args.transport, args.com_shift_x_mm * 1e-3, overrides)
+                        args.transport, args.com_shift_x_mm * 1e-3, overrides,
+                        tuple(args.fault))
     started = time.monotonic()
     rows, finished = run(campaign, args.out, args.workers, args.engine, args.ray_address,
                          args.resume)

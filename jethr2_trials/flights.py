@@ -22,17 +22,25 @@ class Flown(Protocol):
     def controller_parameters(self) -> dict[str, Any]: ...
 
 
-def fly_offline(campaign: Flown, seed: int, plant: dict) -> tuple[dict, int]:
-    """The trial through the offline loop; raises TakeoffRefused."""
+def fly_offline(campaign: Flown, seed: int, plant: dict,
+                faults: Any = None) -> tuple[dict, int]:
+    """The trial through the offline loop, with faults (jethr2_sim.faults.FaultSchedule)
+    if given; raises TakeoffRefused."""
     from jethr2_trials.offline import fly
     control = campaign.controller_parameters()
     duration_s = DURATION_S[campaign.mission]
     trial = fly(campaign.condition, standing_time_s(control) + duration_s, seed=seed,
-                plant=plant, control=control, standing_s=0.0)
+                plant=plant, control=control, standing_s=0.0, faults=faults)
     metrics = compute_metrics(trial.recording(), duration_s,
                               HOVER_HEIGHT_M if campaign.mission == 'hover' else None,
                               HOVER_TIME_S)
-    return metrics, trial.controller.status.counters['failsafes']
+    status = trial.controller.status
+    if faults is not None:
+        onset = faults.first_onset_ns()
+        metrics['fault_detected_after_s'] = (
+            round((status.failsafe_stamp_ns - onset) * 1e-9, 4)
+            if onset is not None and status.failsafe_stamp_ns is not None else None)
+    return metrics, status.counters['failsafes']
 
 
 def fly_ros_scratch(campaign: Flown, index: int, seed: int, plant: dict,

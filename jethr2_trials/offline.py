@@ -14,6 +14,7 @@ from jethr2_msgs_py import contract, resources
 from jethr2_msgs_py.robot_model import DEFAULT_POSTURE, RobotModel, foot_pitch, load_postures
 from jethr2_msgs_py.rotations import euler_from_quaternion, wrap_angle
 from jethr2_msgs_py.samples import ImuSample
+from jethr2_sim.faults import FaultSchedule
 from jethr2_sim.physics import JetHR2Physics, PlantConfig
 from jethr2_trials.analysis import Series, TakeoffRefused, Trial
 
@@ -50,17 +51,43 @@ class OfflineTrial:
             imu_vertical_force=Series(np.zeros(0), np.zeros(0)))
 
 
+def _advance(physics: JetHR2Physics, controller: TvcController, schedule: FaultSchedule,
+             imu_path: Callable[[ImuSample], ImuSample] | None) -> ImuSample | None:
+    """One IMU period; the rangefinder's reading and the joint states go in as sim_plant
+    publishes them, through what the faults do to them."""
+    imu = physics.step()
+    now = physics.time_ns
+    measured = imu is not None
+    for joint in schedule.limp_joints(now):
+        physics.release_joint(joint)
+    if imu is not None:
+        imu = schedule.imu(imu, now)
+    if imu is not None and imu_path is not None:
+        imu = imu_path(imu)
+    distance = physics.range_due()
+    if distance is not None:
+        distance = schedule.range(distance, now)
+    if distance is not None:
+        controller.range_received(now, distance)
+    if measured and schedule.joint_states_flow(now):
+        states = physics.joint_states()
+        left, right = (states[f'{leg}_ankle_pitch'][2] for leg in contract.LEGS)
+        controller.joint_states_received(now, (left, right), now)
+    return imu
+
+
 def fly(condition: str = 'pitch_yaw', duration_s: float = 3.0, seed: int = 0,
         posture: str = DEFAULT_POSTURE, plant: Mapping[str, Any] | None = None,
         control: Mapping[str, Any] | None = None, standing_s: float = 0.5,
         imu_path: Callable[[ImuSample], ImuSample] | None = None,
         fan_path: Callable[[dict[str, float], int], dict[str, float]] | None = None,
-        ) -> OfflineTrial:
+        faults: FaultSchedule | None = None) -> OfflineTrial:
     """Stand standing_s (the controller sees the sensors, as before a real takeoff), arm,
     take off, fly duration_s; plant and control are parameter overrides. imu_path(sample)
     and fan_path(thrusts {fan: N}, sim time ns) stand for what lies between the plant and
     the controller on the hardware stack (a driver's codec, a bridge's limits): each
-    returns what comes out of it."""
+    returns what comes out of it. faults: what fails in flight (jethr2_sim.faults), on the
+    plant's side of those paths."""
     postures, _ = load_postures(resources.config_path('postures.yaml'))
     model = RobotModel.from_file(resources.urdf_path())
     pitch_on, yaw_on = CONDITIONS[condition]
@@ -69,21 +96,10 @@ def fly(condition: str = 'pitch_yaw', duration_s: float = 3.0, seed: int = 0,
          'joint_states_timeout_s': 0.0, **(control or {})}, postures, model)
     physics = JetHR2Physics(resources.urdf_path(), postures[posture].joint_positions,
                             PlantConfig.as_built(**(plant or {})), seed=seed)
+    schedule = faults or FaultSchedule([])
 
     def advance() -> ImuSample | None:
-        """One IMU period; the rangefinder's reading and the joint states go in as
-        sim_plant publishes them."""
-        imu = physics.step()
-        if imu is not None and imu_path is not None:
-            imu = imu_path(imu)
-        distance = physics.range_due()
-        if distance is not None:
-            controller.range_received(physics.time_ns, distance)
-        if imu is not None:  # none before the first IMU sample, as from sim_plant
-            states = physics.joint_states()
-            left, right = (states[f'{leg}_ankle_pitch'][2] for leg in contract.LEGS)
-            controller.joint_states_received(physics.time_ns, (left, right), physics.time_ns)
-        return imu
+        return _advance(physics, controller, schedule, imu_path)
     try:
         sample = None
         while sample is None or sample.stamp_ns < standing_s * 1e9:
@@ -103,17 +119,25 @@ def fly(condition: str = 'pitch_yaw', duration_s: float = 3.0, seed: int = 0,
         feet: tuple[float, ...] = (0.0, 0.0)
         thrusts: tuple[float, ...] = (0.0,) * len(contract.FAN_NAMES)
         command_t = 0.0
+        commanded: dict[str, float] = {}
+        schedule.mark('takeoff', t0)
         while physics.time_ns - t0 < duration_s * 1e9:
-            assert sample is not None  # the plant samples its IMU every step once it has begun
-            commands = controller.update(sample, sample.stamp_ns)
+            # a silent IMU steps nothing: the controller's watchdog runs instead, as in its node
+            commands = (controller.update(sample, sample.stamp_ns) if sample is not None
+                        else controller.check_watchdog(physics.time_ns))
             if isinstance(commands, Commands):
-                physics.set_joint_targets(commands.joint_positions)
-                physics.set_fan_commands(commands.fan_thrusts_n if fan_path is None
-                                         else fan_path(commands.fan_thrusts_n, physics.time_ns))
+                held = schedule.held_joints(physics.time_ns, list(commands.joint_positions))
+                physics.set_joint_targets({name: target for name, target in
+                                           commands.joint_positions.items() if name not in held})
+                commanded = (commands.fan_thrusts_n if fan_path is None
+                             else fan_path(commands.fan_thrusts_n, physics.time_ns))
+                physics.set_fan_commands(commanded)
                 feet = tuple(math.degrees(foot_pitch(commands.joint_positions, leg))
                              for leg in contract.LEGS)
                 thrusts = tuple(commands.fan_thrusts_n[name] for name in contract.FAN_NAMES)
                 command_t = (commands.stamp_ns - t0) * 1e-9
+            if commanded:  # a fan that fails acts on every step
+                physics.set_fan_commands(schedule.fan_thrusts(commanded, physics.time_ns))
             sample = advance()
             body = physics.body_state()
             t = (body.stamp_ns - t0) * 1e-9
@@ -121,6 +145,7 @@ def fly(condition: str = 'pitch_yaw', duration_s: float = 3.0, seed: int = 0,
             height = body.position[2] - z0
             if liftoff_t is None and height > 0.01:
                 liftoff_t = t
+                schedule.mark('liftoff', body.stamp_ns)
             rows.append((t, height, math.degrees(roll), math.degrees(pitch),
                          math.degrees(wrap_angle(yaw - yaw0)), *feet, body.linear_velocity[2],
                          controller.height.height, thrusts, command_t))

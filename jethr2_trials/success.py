@@ -75,3 +75,30 @@ RULES = {
         ('roll_abs_max_flight_deg', 'pitch_abs_max_flight_deg'),
         _hover_failure),
 }
+
+# a flight with a fault injected (trial_campaign --fault): it need not fly the mission, only
+# come down whole (issue 37's bar for the rangefinder's faults)
+FAULT_TOUCHDOWN_M_S = 0.8
+FAULT_UPRIGHT_DEG = 10.0
+
+
+def _fault_failure(m: dict) -> str | None:
+    if m['liftoff_time_s'] is None:
+        return 'no liftoff'
+    if m['touchdown_vertical_speed_m_s'] is None:
+        return 'no touchdown'
+    if m['touchdown_vertical_speed_m_s'] > FAULT_TOUCHDOWN_M_S:
+        return f'touchdown faster than {FAULT_TOUCHDOWN_M_S:g} m/s'
+    if max(abs(m['roll_final_deg']), abs(m['pitch_final_deg'])) > FAULT_UPRIGHT_DEG:
+        return 'not upright at the end'
+    if m['final_fan_thrust_max_n'] != 0.0:
+        return 'fans still running at the end'
+    return None
+
+
+FAULT_RULE = Rule(
+    f'with the fault: touchdown at <= {FAULT_TOUCHDOWN_M_S:g} m/s, upright (|roll|, |pitch| '
+    f'<= {FAULT_UPRIGHT_DEG:g} deg) and every fan at 0 at the end',
+    ('liftoff_time_s', 'touchdown_vertical_speed_m_s', 'roll_final_deg', 'pitch_final_deg',
+     'final_fan_thrust_max_n', 'failsafes'),
+    ('roll_final_deg', 'pitch_final_deg'), _fault_failure)

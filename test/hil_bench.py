@@ -20,10 +20,13 @@ from rclpy.signals import SignalHandlerOptions
 from std_srvs.srv import SetBool
 
 from jethr2_trials.processes import Processes, ros_args, ros_environment
-from jethr2_trials.stacks import HIL_DEVICES
+from jethr2_trials.stacks import HIL_DEVICES, HIL_PLANT_REALTIME_PRIORITY
 from processes import stop
 
 STARTUP_TIMEOUT_S = 60.0
+# the stack as on a robot's computer set up for it (docs/performance.md), below the plant:
+# the e-stop's 100 ms are the nodes', not those of a machine shared with busy loops
+STACK_PRIORITY = 5
 STACK = (('imu_driver', 'jethr2_hw.ins550.node', 'port', 'ins550'),
          ('range_driver', 'jethr2_hw.tfmini.node', 'port', 'tfmini'),
          ('fan_bridge', 'jethr2_hw.fans.node', 'port', 'maestro'))
@@ -35,7 +38,9 @@ class Bench:
         self.env = ros_environment()
         self.processes = Processes(self.out, self.env)
         self.links = {name: self.out / 'devices' / name for name in HIL_DEVICES}
-        self.plant, self.controller = dict(plant or {}), dict(controller or {})
+        # the simulated world keeps the wall clock, as HIL trials run it (stacks.HilStack)
+        self.plant = {'realtime_priority': HIL_PLANT_REALTIME_PRIORITY, **(plant or {})}
+        self.controller = dict(controller or {})
         self.extras = []
 
     def start(self):
@@ -45,11 +50,13 @@ class Bench:
         self.wait_for(lambda: all(link.exists() for link in self.links.values()),
                       "hil_plant's devices")
         for name, module, parameter, device in STACK:
-            self.processes.start(name, module, ros_args(**{parameter: str(self.links[device])}))
+            self.processes.start(name, module, ros_args(
+                **{parameter: str(self.links[device])}, realtime_priority=STACK_PRIORITY))
         self.processes.start('odrive_bridge', 'jethr2_hw.odrive.node', ros_args(
-            can_interface='slcan', can_channel=str(self.links['slcan'])))
-        self.processes.start('tvc_controller', 'jethr2_control.tvc_node',
-                             ros_args(**self.controller))
+            can_interface='slcan', can_channel=str(self.links['slcan']),
+            realtime_priority=STACK_PRIORITY))
+        self.processes.start('tvc_controller', 'jethr2_control.tvc_node', ros_args(
+            realtime_priority=STACK_PRIORITY, **self.controller))
 
     def start_more(self, *command):
         """One more process beside the stack (a twin, a stray publisher), on its domain."""

@@ -26,7 +26,7 @@ NODES = {'tvc_controller': [], 'sim_plant': [], 'trial_recorder': ['-p', 'output
 IN_GRAPH_AS = {'hardware_stack': 'tvc_controller'}  # the graph names a composition's nodes
 TOOLS = {name: ['--help'] for name in (
     'takeoff_trial', 'torque_bounds', 'bag_recover', 'analyze_trial', 'review_trial', 'paper_experiment',
-    'trial_campaign', 'estop')}
+    'trial_campaign', 'estop', 'preflight', 'operator')}
 
 
 @pytest.fixture(scope='module')

@@ -13,13 +13,15 @@ from jethr2_hw.odrive.node import PARAMETERS as ODRIVE_BRIDGE
 from jethr2_hw.tfmini.node import PARAMETERS as RANGE_DRIVER
 from jethr2_msgs_py import resources
 from jethr2_msgs_py.params import SCHEDULING_PARAMETERS
+from jethr2_sim.hil_node import BENCH_PARAMETERS, HAND_TILT
 from jethr2_sim.hil_node import NODE_PARAMETERS as HIL_PLANT
 from jethr2_sim.plant_node import NODE_PARAMETERS, PLANT_PARAMETERS
 from jethr2_trials.recorder import PARAMETERS as RECORDER
 
 NODES = {'tvc_controller': CONTROLLER, 'trial_recorder': RECORDER, 'imu_driver': IMU_DRIVER,
          'odrive_bridge': ODRIVE_BRIDGE, 'fan_bridge': FAN_BRIDGE, 'range_driver': RANGE_DRIVER,
-         'sim_plant': NODE_PARAMETERS + PLANT_PARAMETERS, 'hil_plant': HIL_PLANT + PLANT_PARAMETERS}
+         'sim_plant': NODE_PARAMETERS + PLANT_PARAMETERS,
+         'hil_plant': (*HIL_PLANT, *BENCH_PARAMETERS, HAND_TILT, *PLANT_PARAMETERS)}
 
 
 def parameters_in(path, node):

@@ -182,6 +182,9 @@ class FanBridgeNode(LeanNode):
         else:
             with self.lock:
                 self.safety.device_lost(message)
+            if SerialLink.HELD_ELSEWHERE in message and self.refusal is None:
+                self.refusal = (f'{self.values["port"]} is held by another process (a second '
+                                'fan_bridge?)')  # the diagnostics' timer stops the link
             self.get_logger().error(f'{message}; disarmed')
 
     def on_fan_commands(self, msg):
@@ -276,6 +279,8 @@ class FanBridgeNode(LeanNode):
             self.get_logger().warn(f'{self.backend.name} reported: {", ".join(new)} (on any '
                                    f'error it sends every channel to its home position)')
         if self.refusal is not None:
+            if self.link.running:
+                self.link.stop()  # it never opened the port: nothing to set idle
             level, message = 'ERROR', f'refuses to drive the fans: {self.refusal}'
         elif not self.link.connected:
             level, message = 'ERROR', self.link.last_error or 'not connected'
