@@ -45,7 +45,14 @@ from jethr2_sim.faults import Fault, FaultSchedule, parse_fault
 from jethr2_trials import uncertainty
 from jethr2_trials.analysis import TakeoffRefused
 from jethr2_trials.flights import fly_offline, fly_ros_scratch
-from jethr2_trials.success import FAULT_RULE, HOVER_HEIGHT_M, HOVER_TIME_S, RULES, Rule
+from jethr2_trials.success import (
+    FAULT_RULE,
+    FAULT_WINDOW_S,
+    HOVER_HEIGHT_M,
+    HOVER_TIME_S,
+    RULES,
+    Rule,
+)
 
 ENGINES = ('local', 'ray')
 TRANSPORTS = ('offline', 'ros')
@@ -54,9 +61,6 @@ WALL_TIME_COLUMN = 'wall_time_s'
 OWN_FLAGS = {'mission': '--mission', 'enable_pitch_control': '--condition',
              'enable_yaw_control': '--condition', 'hover_height_m': "the mission's rule",
              'hover_time_s': "the mission's rule"}
-# --fault without at=: its onset after liftoff, uniform between the hover's first second
-# and the start of its descent (the climb to 1 m takes about 2 s, the hover 3 s)
-FAULT_WINDOW_S = (1.0, 5.0)
 MAX_COM_SHIFT_MM = 100.0  # --com-shift-x-mm: 8 sigma of the CoM tolerance, ample for a what-if
 
 
@@ -236,6 +240,10 @@ class Progress:
               file=sys.stderr, flush=True)
 
 
+def _as_json(values: dict[str, Any]) -> Any:
+    return json.loads(json.dumps(values))
+
+
 def _defaults() -> dict[str, Any]:
     """Every field's default, a factory's made: what a field added since a campaign began
     holds there."""
@@ -260,7 +268,7 @@ def run(campaign: Campaign, out: Path, workers: int = 1, engine: str = 'local',
             raise SystemExit(f'--resume: no campaign in {out}')
         # a field added since the campaign began holds its default there
         stored = {**_defaults(), **json.loads(spec.read_text())}
-        if stored != asdict(campaign):
+        if _as_json(stored) != _as_json(asdict(campaign)):  # a tuple is a list in JSON
             raise SystemExit(f'--resume: {spec} describes another campaign: '
                              f'{spec.read_text().strip()}')
         rows = read_rows(table)

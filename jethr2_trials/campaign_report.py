@@ -16,7 +16,7 @@ import numpy as np
 from jethr2_trials import uncertainty
 from jethr2_trials.flights import fly_ros
 from jethr2_trials.review_trial import PAGE, render
-from jethr2_trials.success import RULES
+from jethr2_trials.success import FAULT_WINDOW_S
 
 FIGURE = 'sensitivity.png'
 COMMON_SHOWN = 5  # parameters listed under "what the failures have in common"
@@ -122,7 +122,8 @@ def write_report(campaign, rows: list[dict], result: dict, out: Path, worst: int
     """report.md and what it shows. The worst trials fly again workers at a time, each on
     a domain of its own; this process draws the figure and each flight's review page while
     the others fly."""
-    chosen = worst_rows(rows, worst)
+    # the ROS re-flights inject no fault yet: a fault campaign's report has none
+    chosen = worst_rows(rows, 0 if campaign.faults else worst)
     flown: dict[int, Any] = {}  # index -> (bag, metrics, review page), or the error
     slots = max(1, min(workers, len(chosen)))
     # spawn: a worker must not inherit this process's matplotlib state (a pool with no job
@@ -158,7 +159,7 @@ def write_report(campaign, rows: list[dict], result: dict, out: Path, worst: int
 
 def _write_report(campaign, rows: list[dict], result: dict, out: Path, chosen: list[dict],
                   flown: dict[int, Any]) -> None:
-    rule = RULES[campaign.mission]
+    rule = campaign.rule
     low, high = result['wilson_95']
     lines = [
         f'# Campaign: {result["trials"]} trials, {campaign.mission} mission, '
@@ -166,6 +167,9 @@ def _write_report(campaign, rows: list[dict], result: dict, out: Path, chosen: l
         *([f'What-if: every robot\'s CoM {campaign.com_shift_x_m * 1e3:+g} mm along x from '
            'its drawn offset (--com-shift-x-mm); the table keeps the drawn offsets.', '']
           if campaign.com_shift_x_m else []),
+        *([f'Faults in every trial: {", ".join(campaign.faults)} (without at=: drawn uniform '
+           f'over {FAULT_WINDOW_S[0]:g}-{FAULT_WINDOW_S[1]:g} s after liftoff); no re-flight through ROS (it '
+           'injects no fault yet).', ''] if campaign.faults else []),
         f'Success rule: {rule.text}.', '',
         f'**Success rate {result["success_rate"]:.3f}** ({result["successes"]} of '
         f'{result["trials"]}); 95 % Wilson interval [{low:.3f}, {high:.3f}]. Transport: '

@@ -78,6 +78,9 @@ RULES = {
 
 # a flight with a fault injected (trial_campaign --fault): it need not fly the mission, only
 # come down whole (issue 37's bar for the rangefinder's faults)
+# --fault without at=: its onset after liftoff, uniform between the hover's first second
+# and the start of its descent (the climb to 1 m takes about 2 s, the hover 3 s)
+FAULT_WINDOW_S = (1.0, 5.0)
 FAULT_TOUCHDOWN_M_S = 0.8
 FAULT_UPRIGHT_DEG = 10.0
 

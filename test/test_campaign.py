@@ -21,7 +21,7 @@ from jethr2_trials import campaign, offline, uncertainty
 from jethr2_trials.campaign import Campaign, run, run_one, wilson_interval, write_rows
 from jethr2_trials.campaign_report import by_balance, worst_rows, write_report
 from jethr2_trials.flights import lane_domain
-from jethr2_trials.success import RULES
+from jethr2_trials.success import FAULT_RULE, FAULT_WINDOW_S, RULES
 from processes import live_processes
 
 FAST = Campaign(trials=4, seed=3)
@@ -247,6 +247,34 @@ def test_a_controller_parameter_flies_every_trial_and_is_part_of_the_campaign(tm
                           ('mission=hover', 'is set with --mission')):
         with pytest.raises(SystemExit):
             campaign.main([*argv, '--controller-param', wrong])
+        assert reason in capsys.readouterr().err
+
+
+def test_a_fault_flies_every_trial_at_its_drawn_time_and_is_part_of_the_campaign(tmp_path,
+                                                                                  capsys):
+    """--fault: each trial's onset drawn from its own seed, the fault rule judging, the
+    detection in the row; another fault is another campaign."""
+    faulted = Campaign(trials=2, seed=3, mission='hover', faults=('range_silent',))
+    row = run_one(faulted, 0)
+    again = run_one(faulted, 0)
+    assert row['fault'] == again['fault'] and row['fault'].startswith('range_silent,at=')
+    at = float(row['fault'].split('at=')[1].split(',')[0])
+    assert FAULT_WINDOW_S[0] <= at <= FAULT_WINDOW_S[1]
+    assert row['fault'] != run_one(faulted, 1)['fault']  # each trial its own time
+    assert 0.3 <= row['fault_detected_after_s'] < 0.4  # range_timeout_s, a reading late
+    assert faulted.rule is FAULT_RULE and 'fault' in faulted.columns()
+    out = tmp_path / 'out'
+    argv = ['--trials', '1', '--seed', '3', '--mission', 'hover', '--worst', '0',
+            '--out', str(out)]
+    assert campaign.main([*argv, '--fault', 'range_silent,at=2']) == 0
+    assert json.loads((out / 'campaign.json').read_text())['faults'] == ['range_silent,at=2']
+    with pytest.raises(SystemExit, match='another campaign'):
+        campaign.main([*argv, '--fault', 'range_stuck,at=2', '--resume'])
+    for wrong, reason in ((['--fault', 'range_gone'], 'unknown fault kind'),
+                          (['--fault', 'fan_out'], 'needs a target'),
+                          (['--mission', 'paper', '--fault', 'range_silent'], 'needs --mission')):
+        with pytest.raises(SystemExit):
+            campaign.main([*argv, *wrong])
         assert reason in capsys.readouterr().err
 
 

@@ -41,10 +41,11 @@ def flying(config=CONFIG):
     return s
 
 
-def test_every_trigger_has_an_action_and_every_action_a_ramp():
+def test_every_trigger_has_an_action_and_every_action_but_the_landing_a_ramp():
     assert set(FAILSAFES) == set(Trigger)
-    assert set(ACTION_RAMPS) == set(Action)
-    assert {ACTION_RAMPS[f.action](CONFIG) for f in FAILSAFES.values()} == {40.0, 400.0}
+    assert set(ACTION_RAMPS) == set(Action) - {Action.LAND}  # the landing flies on its laws
+    assert {ACTION_RAMPS[f.action](CONFIG) for f in FAILSAFES.values()
+            if f.action in ACTION_RAMPS} == {40.0, 400.0}
 
 
 def test_imu_silence_beyond_the_timeout_fails_safe_and_the_ramp_runs_on_the_callers_clock():
@@ -92,7 +93,7 @@ class Range:
         return 400_000_000
 
 
-def test_a_lost_rangefinder_fails_safe_only_airborne_in_a_flying_phase():
+def test_a_lost_rangefinder_lands_only_airborne_in_a_flying_phase():
     s = flying()
     s.status.airborne = False
     s.check_range(Range(True), 0)
@@ -101,7 +102,7 @@ def test_a_lost_rangefinder_fails_safe_only_airborne_in_a_flying_phase():
     s.check_range(Range(False), 0)
     assert s.phase == Phase.TAKEOFF
     s.check_range(Range(True), 0)
-    assert s.phase == Phase.FAILSAFE and s.status.failsafe_reason == (
+    assert s.phase == Phase.LANDING and s.status.failsafe_reason == (
         'no altimeter/range reading for 400 ms')
 
 
