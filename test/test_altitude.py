@@ -169,7 +169,7 @@ def hover(postures, robot_model):
     return TvcController.with_overrides({'joint_states_timeout_s': 0.0}, postures, robot_model)
 
 
-def test_the_hover_mission_needs_a_range_and_fails_safe_when_it_stops(hover):
+def test_the_hover_mission_needs_a_range_and_lands_when_it_stops(hover):
     hover.update(imu(0), 0)
     assert hover.arm(True, 0) == (
         False, 'no altimeter/range reading yet: the hover mission needs the rangefinder')
@@ -188,8 +188,9 @@ def test_the_hover_mission_needs_a_range_and_fails_safe_when_it_stops(hover):
         hover.update(imu(k), k * PERIOD_NS)
         assert k * PERIOD_NS - last_range <= 0.3e9 + PERIOD_NS, 'no failsafe'
         k += 1
-    assert hover.status.phase == Phase.FAILSAFE
+    assert hover.status.phase == Phase.LANDING  # on the height the IMU carries
     assert hover.status.reason.startswith('failsafe: no altimeter/range reading for 30')
+    assert hover.status.reason.endswith(': landing') and hover.status.failsafe_action == 'land'
 
 
 def test_thrust_allocation_keeps_the_differences_under_the_fans_limit(hover):
