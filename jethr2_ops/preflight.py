@@ -48,8 +48,9 @@ REPORT_WAIT_S = 2.0  # for a node to report the e-stop, and its release
 SIGN_TEST_HOLD_S = 0.5  # standing still before each prompt
 SIGN_TEST_SAMPLES = 100  # 0.4 s of the INS550
 CATCH_UP_S = 15.0  # for the samples stamped up to a moment to be taken
-# the IMU's 250 Hz for the whole window, however late this process spins
-DEEP = QoSProfile(depth=5000, reliability=ReliabilityPolicy.BEST_EFFORT)
+# the IMU's 250 Hz for the whole window, however late this process spins: reliable, for
+# a sample lost on a loaded computer's loopback would count against the sensor's rate
+DEEP = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
 # the streams of which the newest is enough (250 Hz each): what was missed is dropped, not
 # queued, so that a loaded computer does not leave the checks seconds behind
 NEWEST = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
