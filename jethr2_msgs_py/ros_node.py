@@ -33,6 +33,7 @@ DRAIN_LIMIT_S = 1.0  # how long a stopping node may keep taking what has arrived
 DRAIN_QUIET_S = 0.1  # no new message for this long: everything that had arrived is taken
 LEVELS = {'OK': DiagnosticStatus.OK, 'WARN': DiagnosticStatus.WARN,
           'ERROR': DiagnosticStatus.ERROR, 'STALE': DiagnosticStatus.STALE}
+LEVEL_NAMES = {int.from_bytes(level, 'little'): name for name, level in LEVELS.items()}
 
 
 def _descriptor(spec, read_only):
@@ -126,6 +127,14 @@ def apply_scheduling(nodes):
     if len(set(masks)) > 1:
         nodes[0].get_logger().warn(f'the nodes of this process ask for the CPU masks {masks}; '
                                    f'it runs on {masks[0]}')
+
+
+def level_name(status):
+    """'OK', 'WARN', 'ERROR' or 'STALE' of a DiagnosticStatus (rclpy gives its level as a
+    byte); an unknown level is an ERROR."""
+    level = status.level
+    number = int.from_bytes(level, 'little') if isinstance(level, bytes) else int(level)
+    return LEVEL_NAMES.get(number, 'ERROR')
 
 
 def diagnostic_array(stamp, statuses):

@@ -28,6 +28,7 @@ from textual.widgets import Static
 
 from jethr2_msgs_py import contract, qos
 from jethr2_msgs_py.cli import HelpFormatter
+from jethr2_msgs_py.ros_node import level_name
 from jethr2_ops.console import Readings, lines
 
 FAN_BRIDGE_ARM = '/fan_bridge/arm'
@@ -120,9 +121,7 @@ class StackLink:
             volts = []
             for status in msg.status:
                 values = {kv.key: kv.value for kv in status.values}
-                level = int.from_bytes(status.level, 'little') if isinstance(
-                    status.level, bytes) else int(status.level)
-                if level >= 1:
+                if level_name(status) != 'OK':
                     self.readings.warn(status.name, status.message)
                 else:
                     self.readings.clear(status.name)

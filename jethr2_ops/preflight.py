@@ -35,14 +35,13 @@ from jethr2_msgs_py.cli import HelpFormatter
 from jethr2_msgs_py.convert import ns_from_time
 from jethr2_msgs_py.params import SCHEDULING_PARAMETERS
 from jethr2_msgs_py.robot_model import RobotModel, load_postures
-from jethr2_msgs_py.ros_node import take_pending
+from jethr2_msgs_py.ros_node import level_name, take_pending
 from jethr2_ops import preflight_checks as checks
 
 DIAGNOSTICS = ('odrive_bridge', 'fan_bridge', 'range_driver', 'imu_driver')
 FAN_BRIDGE_ARM = '/fan_bridge/arm'
 SCHEDULING = {spec.name for spec in SCHEDULING_PARAMETERS}
 REFUSING = 'refuses to'  # the bridges' report of a twin in the domain
-LEVELS = {0: 'OK', 1: 'WARN', 2: 'ERROR', 3: 'STALE'}
 ESTOP_NODES = ('fan_bridge', 'tvc_controller')
 REPORT_WAIT_S = 2.0  # for a node to report the e-stop, and its release
 SIGN_TEST_HOLD_S = 0.5  # standing still before each prompt
@@ -95,7 +94,6 @@ class Watch:
         self.observed = checks.Observed(0.0)
         self.recording = False
         self.imu_buffer = []  # every sample, recording or not (the sign test reads them)
-        self.controller_phase = None
         # {node: (phase, header stamp ns)} as first reported: the e-stop's latency is the
         # node's, not this process's queue
         self.reported = {}
@@ -144,15 +142,13 @@ class Watch:
                 if phase != self.reported.get('fan_bridge', (None,))[0]:
                     self.reported['fan_bridge'] = (phase, ns_from_time(msg.header.stamp))
             self.observed.statuses[status.name] = checks.Status(
-                LEVELS.get(int.from_bytes(status.level, 'little') if isinstance(
-                    status.level, bytes) else int(status.level), 'ERROR'),
-                status.message, {kv.key: kv.value for kv in status.values})
+                level_name(status), status.message,
+                {kv.key: kv.value for kv in status.values})
 
     def on_controller_status(self, msg):
         for status in msg.status:
             values = {kv.key: kv.value for kv in status.values}
             if 'phase' in values and values['phase'] != self.controller_phase:
-                self.controller_phase = values['phase']
                 self.reported['tvc_controller'] = (values['phase'], ns_from_time(msg.header.stamp))
 
     def on_controller_parameters(self, msg):
@@ -172,6 +168,10 @@ class Watch:
         for subscription in list(self.node.subscriptions):
             if subscription is not self.imu_subscription:
                 self.node.destroy_subscription(subscription)
+
+    @property
+    def controller_phase(self):
+        return self.reported.get('tvc_controller', (None,))[0]
 
     def fan_bridge_phase(self):
         status = self.observed.statuses.get('fan_bridge')

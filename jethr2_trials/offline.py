@@ -98,12 +98,10 @@ def fly(condition: str = 'pitch_yaw', duration_s: float = 3.0, seed: int = 0,
                             PlantConfig.as_built(**(plant or {})), seed=seed)
     schedule = faults or FaultSchedule([])
 
-    def advance() -> ImuSample | None:
-        return _advance(physics, controller, schedule, imu_path)
     try:
         sample = None
         while sample is None or sample.stamp_ns < standing_s * 1e9:
-            sample = advance()
+            sample = _advance(physics, controller, schedule, imu_path)
             if sample is not None:
                 controller.update(sample, sample.stamp_ns)
         for what, request in (('arm', lambda: controller.arm(True, sample.stamp_ns)),
@@ -138,7 +136,7 @@ def fly(condition: str = 'pitch_yaw', duration_s: float = 3.0, seed: int = 0,
                 command_t = (commands.stamp_ns - t0) * 1e-9
             if commanded:  # a fan that fails acts on every step
                 physics.set_fan_commands(schedule.fan_thrusts(commanded, physics.time_ns))
-            sample = advance()
+            sample = _advance(physics, controller, schedule, imu_path)
             body = physics.body_state()
             t = (body.stamp_ns - t0) * 1e-9
             roll, pitch, yaw = euler_from_quaternion(body.orientation)

@@ -19,17 +19,14 @@ from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 from std_srvs.srv import SetBool
 
-from jethr2_trials.processes import Processes, ros_args, ros_environment
-from jethr2_trials.stacks import HIL_DEVICES, HIL_PLANT_REALTIME_PRIORITY
+from jethr2_trials.processes import Processes, ros_environment
+from jethr2_trials.stacks import HIL_DEVICES, HilStack
 from processes import stop
 
 STARTUP_TIMEOUT_S = 60.0
 # the stack as on a robot's computer set up for it (docs/performance.md), below the plant:
 # the e-stop's 100 ms are the nodes', not those of a machine shared with busy loops
 STACK_PRIORITY = 5
-STACK = (('imu_driver', 'jethr2_hw.ins550.node', 'port', 'ins550'),
-         ('range_driver', 'jethr2_hw.tfmini.node', 'port', 'tfmini'),
-         ('fan_bridge', 'jethr2_hw.fans.node', 'port', 'maestro'))
 
 
 class Bench:
@@ -38,25 +35,15 @@ class Bench:
         self.env = ros_environment()
         self.processes = Processes(self.out, self.env)
         self.links = {name: self.out / 'devices' / name for name in HIL_DEVICES}
-        # the simulated world keeps the wall clock, as HIL trials run it (stacks.HilStack)
-        self.plant = {'realtime_priority': HIL_PLANT_REALTIME_PRIORITY, **(plant or {})}
+        # the processes a HIL trial starts (stacks.HilStack), the plant at its priority
+        self.stack = HilStack(STACK_PRIORITY)
+        self.plant = {**self.stack.plant_defaults(), **(plant or {})}
         self.controller = dict(controller or {})
         self.extras = []
 
     def start(self):
         self.out.mkdir(parents=True, exist_ok=True)
-        self.processes.start('hil_plant', 'jethr2_sim.hil_node', ros_args(
-            **{f'{name}_link': str(link) for name, link in self.links.items()}, **self.plant))
-        self.wait_for(lambda: all(link.exists() for link in self.links.values()),
-                      "hil_plant's devices")
-        for name, module, parameter, device in STACK:
-            self.processes.start(name, module, ros_args(
-                **{parameter: str(self.links[device])}, realtime_priority=STACK_PRIORITY))
-        self.processes.start('odrive_bridge', 'jethr2_hw.odrive.node', ros_args(
-            can_interface='slcan', can_channel=str(self.links['slcan']),
-            realtime_priority=STACK_PRIORITY))
-        self.processes.start('tvc_controller', 'jethr2_control.tvc_node', ros_args(
-            realtime_priority=STACK_PRIORITY, **self.controller))
+        self.stack.start(self.processes, self, self.out, self.plant, self.controller)
 
     def start_more(self, *command):
         """One more process beside the stack (a twin, a stray publisher), on its domain."""
@@ -69,10 +56,12 @@ class Bench:
         while self.extras:
             stop(self.extras.pop())
 
-    def wait_for(self, condition, what, timeout_s=STARTUP_TIMEOUT_S):
+    def wait_for(self, condition, timeout_s, what, processes):
+        """What HilStack.start asks of a trial's client: the condition, with a deadline and
+        an eye on the processes."""
         deadline = time.monotonic() + timeout_s
         while not condition():
-            self.processes.check_alive()
+            processes.check_alive()
             if time.monotonic() > deadline:
                 raise TimeoutError(f'{what}: not within {timeout_s:g} s')
             time.sleep(0.1)

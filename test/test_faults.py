@@ -12,6 +12,7 @@ from jethr2_control.supervisor import FAILSAFES, Action, Phase, Supervisor, Trig
 from jethr2_msgs_py import contract
 from jethr2_msgs_py.samples import ImuSample
 from jethr2_sim.faults import KINDS, Fault, FaultSchedule, parse_fault
+from test_supervisor import Range
 
 S = 1_000_000_000
 SAMPLE = ImuSample(0, (0.0, 0.0, 0.0, 1.0), (0.01, 0.02, 0.03), (0.0, 0.0, 9.81))
@@ -108,30 +109,17 @@ def test_the_joint_and_can_faults():
     assert not can.joint_states_flow(10 * S) and can.joint_states_flow(9 * S)
 
 
-class Height:
-    """The height estimator as check_range sees it."""
-
-    def __init__(self, age_ns):
-        self.age_ns = age_ns
-
-    def range_age_ns(self, now_ns):
-        return self.age_ns
-
-    def range_lost(self, now_ns):
-        return self.age_ns > 0.3 * S
-
-
 def test_a_lost_rangefinder_lands_on_the_imu_and_is_not_judged_again():
     assert FAILSAFES[Trigger.RANGE_LOST].action == Action.LAND
     supervisor = Supervisor(ControllerConfig(mission='hover'))
     supervisor.set_phase(Phase.HOVER, 'hovering')
     supervisor.status.airborne = True
-    supervisor.check_range(Height(0.1 * S), 5 * S)
+    supervisor.check_range(Range(False), 5 * S)
     assert supervisor.phase == Phase.HOVER
-    supervisor.check_range(Height(0.4 * S), 6 * S)
+    supervisor.check_range(Range(True), 6 * S)
     assert supervisor.phase == Phase.LANDING and 'landing' in supervisor.status.reason
     assert (supervisor.status.failsafe_action, supervisor.status.failsafe_stamp_ns) == ('land', 6 * S)
-    supervisor.check_range(Height(2 * S), 7 * S)  # still lost: the landing goes on
+    supervisor.check_range(Range(True), 7 * S)  # still lost: the landing goes on
     assert supervisor.phase == Phase.LANDING and supervisor.status.counters['failsafes'] == 1
     supervisor.check_attitude(1.0, 0.0, 8 * S)
     supervisor.check_attitude(1.0, 0.0, 9 * S)  # beyond the attitude limit: the cut still acts
