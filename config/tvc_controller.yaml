@@ -47,11 +47,15 @@ tvc_controller:
     fan_time_constant_s: 0.08
     max_fan_thrust_n: 50.0
     range_timeout_s: 0.3
+    range_stuck_s: 0.3
+    range_stuck_m: 0.05
+    range_wild_share: 0.2
     range_noise_m: 0.03
     range_outlier_m: 0.3
     height_accel_noise_m_s2: 0.5
     touchdown_height_m: 0.1
     touchdown_accel_m_s2: 1.5
+    blind_touchdown_sigmas: 2.0
     touchdown_time_s: 0.0
     rate_filter_hz: 11.0
     integral_limit_deg: 10.0
@@ -68,6 +72,9 @@ tvc_controller:
     attitude_failsafe_ramp_n_per_s: 400.0
     imu_period_s: 0.004
     imu_timeout_periods: 3.0
+    imu_ride_through_s: 0.05
+    imu_garbage_samples: 3
+    imu_frozen_s: 0.03
     attitude_limit_deg: 45.0
     max_standing_tilt_deg: 10.0
     attitude_limit_time_s: 0.1

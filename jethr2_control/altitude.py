@@ -8,6 +8,7 @@ height through the sensor's pose on the pelvis and the body's tilt, corrects it.
 readings, and through a dropout of up to range_timeout_s, the IMU alone carries it.
 """
 import math
+from collections import deque
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
@@ -41,20 +42,69 @@ def base_height(distance_m: float, orientation: Sequence[float],
     return float(distance_m * down - (rotation @ np.asarray(mount.position))[2])
 
 
+class RangeScreen:
+    """Whether the rangefinder can still be believed, beyond one reading's outlier test:
+    stuck (the same distance, to the centimetre it reports, for stuck_s above
+    STUCK_MIN_HEIGHT_M, while the IMU alone has moved the height stuck_m away from it: a
+    still hover may read one distance for a while) or wild (more than wild_share
+    of the last WILD_WINDOW readings outliers). Either way its readings are not fused until
+    it is believed again: a new distance, a share back under the limit."""
+
+    STUCK_MIN_HEIGHT_M = 0.15  # standing, a still robot reads one distance for ever
+    WILD_WINDOW = 50  # readings: half a second at the TFmini-S's 100 Hz
+
+    def __init__(self, stuck_s: float, stuck_m: float, wild_share: float):
+        self.stuck_ns = round(stuck_s * 1e9)
+        self.stuck_m = stuck_m
+        self.wild_share = wild_share
+        self.problem = ''  # 'stuck', 'wild' or '' while the sensor is believed
+        self.run_started = False
+        self._same: tuple[float, int] | None = None  # (distance, since when)
+        self._outliers: deque[bool] = deque(maxlen=self.WILD_WINDOW)
+
+    def stuck(self, distance_m: float, stamp_ns: int, height_m: float, moved_m: float) -> bool:
+        """Whether this reading belongs to a stuck run; run_started tells whether it began
+        one (a new distance). A stuck run stays stuck down to the ground."""
+        distance_cm, same = round(distance_m, 2), self._same
+        self.run_started = same is None or distance_cm != same[0]
+        if self.run_started:
+            self._same = (distance_cm, stamp_ns)
+            return False
+        assert same is not None
+        if self.problem == 'stuck':
+            return True
+        if height_m < self.STUCK_MIN_HEIGHT_M:
+            self._same = (distance_cm, stamp_ns)  # standing still: the run starts anew
+            return False
+        return (bool(self.stuck_ns) and stamp_ns - same[1] >= self.stuck_ns
+                and moved_m > self.stuck_m)
+
+    def wild(self, outlier: bool) -> bool:
+        self._outliers.append(outlier)
+        return (len(self._outliers) == self.WILD_WINDOW
+                and sum(self._outliers) > self.wild_share * self.WILD_WINDOW)
+
+
 class HeightEstimator:
     def __init__(self, accel_noise_m_s2: float, range_noise_m: float, outlier_m: float,
-                 range_timeout_s: float, bias_walk_m_s3: float = 0.01):
+                 range_timeout_s: float, bias_walk_m_s3: float = 0.01,
+                 screen: RangeScreen | None = None):
         self.accel_variance = accel_noise_m_s2 ** 2
         self.range_variance = range_noise_m ** 2
         self.bias_variance = bias_walk_m_s3 ** 2
         self.outlier_m = outlier_m
         self.range_timeout_ns = round(range_timeout_s * 1e9)
-        self.counters = {'range_fused': 0, 'range_outliers': 0, 'range_no_reading': 0}
+        self.screen = screen or RangeScreen(0.0, 0.0, 1.0)
+        self.counters = {'range_fused': 0, 'range_outliers': 0, 'range_no_reading': 0,
+                         'range_stuck': 0, 'range_wild': 0}
         self.reference: float | None = None  # base height at the takeoff spot
         self.x = np.zeros(3)  # height above the reference, climb rate, accelerometer bias
         self.p = np.diag([1.0, 1.0, 0.1])
         self.last_fused_ns: int | None = None
         self._outlier_run = 0
+        # from the last reading that began a run of one distance on, the state on the IMU
+        # alone (and that reading's stamp): a run found stuck is taken back, as if never fused
+        self._shadow: tuple[np.ndarray, np.ndarray, int] | None = None
 
     @property
     def height(self) -> float:
@@ -63,6 +113,11 @@ class HeightEstimator:
     @property
     def climb_rate(self) -> float:
         return float(self.x[1])
+
+    @property
+    def height_sigma(self) -> float:
+        """The height estimate's standard deviation [m], as the filter reckons it."""
+        return math.sqrt(max(0.0, float(self.p[0, 0])))
 
     @property
     def accel_bias(self) -> float:
@@ -80,6 +135,11 @@ class HeightEstimator:
             self.x[0] = 0.0
             self.x[1] = 0.0
 
+    @property
+    def range_problem(self) -> str:
+        """Why the readings are not believed ('stuck', 'wild'), '' while they are."""
+        return self.screen.problem
+
     def range_age_ns(self, now_ns: int) -> int | None:
         return None if self.last_fused_ns is None else now_ns - self.last_fused_ns
 
@@ -91,22 +151,38 @@ class HeightEstimator:
     def predict(self, vertical_specific_force: float, dt: float) -> None:
         if dt <= 0.0 or self.reference is None:
             return
+        self.x, self.p = self._predicted(self.x, self.p, vertical_specific_force, dt)
+        if self._shadow is not None:
+            x, p, stamp_ns = self._shadow
+            self._shadow = (*self._predicted(x, p, vertical_specific_force, dt), stamp_ns)
+
+    def _predicted(self, x: np.ndarray, p: np.ndarray, vertical_specific_force: float,
+                   dt: float) -> tuple[np.ndarray, np.ndarray]:
         f = np.array([[1.0, dt, -0.5 * dt * dt], [0.0, 1.0, -dt], [0.0, 0.0, 1.0]])
         acceleration = vertical_specific_force - GRAVITY
         g = np.array([0.5 * dt * dt, dt, 0.0])
-        self.x = f @ self.x + g * acceleration
         q = self.accel_variance * np.outer(g, g)
         q[2, 2] += self.bias_variance * dt
-        self.p = f @ self.p @ f.T + q
+        return f @ x + g * acceleration, f @ p @ f.T + q
 
-    def correct(self, height_m: float | None, stamp_ns: int) -> bool:
-        """Fuses one measured base_link height (None or non-finite: no reading). Returns
-        whether it was fused. A reading further than outlier_m from the estimate is an
-        outlier and dropped, unless outliers run on for 10 readings: then the ground
-        itself has moved (a step, a table) and the estimate jumps to it."""
+    def correct(self, height_m: float | None, stamp_ns: int,
+                distance_m: float | None = None) -> bool:
+        """Fuses one measured base_link height (None or non-finite: no reading), from the
+        sensor's distance_m where given (the screen's stuck test). Returns whether it was
+        fused. A reading further than outlier_m from the estimate is an outlier and dropped,
+        unless outliers run on for 10 readings: then the ground itself has moved (a step, a
+        table) and the estimate jumps to it. A sensor the screen does not believe is not
+        fused at all."""
         if height_m is None or not math.isfinite(height_m):
             self.counters['range_no_reading'] += 1
             return False
+        moved = 0.0 if self._shadow is None else abs(
+            self._shadow[0][0] - (height_m - (self.reference or 0.0)))
+        if distance_m is not None and self.screen.stuck(distance_m, stamp_ns, self.height, moved):
+            if self._shadow is not None:  # back to the IMU alone since the run began
+                self.x, self.p, self.last_fused_ns = self._shadow
+                self._shadow = None
+            return self._distrust('stuck')
         if self.reference is None:
             self.reference = height_m
             self.last_fused_ns = stamp_ns
@@ -114,6 +190,9 @@ class HeightEstimator:
             return True
         measured = height_m - self.reference
         innovation = measured - self.x[0]
+        if self.screen.wild(abs(innovation) > self.outlier_m):
+            return self._distrust('wild')
+        self.screen.problem = ''
         if abs(innovation) > self.outlier_m:
             self.counters['range_outliers'] += 1
             self._outlier_run += 1
@@ -127,7 +206,14 @@ class HeightEstimator:
         self.p = self.p - np.outer(gain, self.p[0, :])
         self.last_fused_ns = stamp_ns
         self.counters['range_fused'] += 1
+        if self.screen.run_started:
+            self._shadow = (self.x.copy(), self.p.copy(), stamp_ns)
         return True
+
+    def _distrust(self, problem: str) -> bool:
+        self.screen.problem = problem
+        self.counters[f'range_{problem}'] += 1
+        return False
 
 
 class HeightLoop:
@@ -246,7 +332,7 @@ class RangeQueue:
         for stamp_ns, distance in sorted(due):
             measured = (base_height(distance, sample.orientation, self.mount)
                         if math.isfinite(distance) else None)
-            self.estimator.correct(measured, stamp_ns)
+            self.estimator.correct(measured, stamp_ns, distance)
 
 
 def lift_per_fan_newton(orientation: Sequence[float],

@@ -134,6 +134,18 @@ class ControllerConfig:
     range_timeout_s: float = param(0.3, 'Rangefinder silence that ends a hover flight in the '
                                    'failsafe; shorter gaps are bridged by the IMU.', 's',
                                    0.02, 10.0)
+    range_stuck_s: float = param(0.3, 'A range reading repeated to the centimetre this long, '
+                                 'above 0.15 m, while the IMU alone moved the height '
+                                 'range_stuck_m from it, is a stuck sensor: taken back and not '
+                                 'fused until it changes (then the landing); 0 = off.', 's',
+                                 0.0, 10.0)
+    range_stuck_m: float = param(0.05, 'How far the IMU alone must have moved the height from '
+                                 'a repeated range reading for range_stuck_s to call it stuck.',
+                                 'm', 0.0, 2.0)
+    range_wild_share: float = param(0.2, 'More outliers than this share of the last 50 range '
+                                    'readings is a wild sensor: not fused until the share '
+                                    'falls back (and range_timeout_s later, the landing).', '',
+                                    0.0, 1.0)
     range_noise_m: float = param(0.03, 'Rangefinder noise the height estimate assumes, 1 '
                                  'sigma.', 'm', 0.001, 1.0)
     range_outlier_m: float = param(0.3, 'A reading this far from the height estimate is '
@@ -146,6 +158,10 @@ class ControllerConfig:
     touchdown_accel_m_s2: float = param(1.5, 'Below touchdown_height_m, a vertical specific '
                                         'force this far above g is the feet striking the '
                                         'ground.', 'm/s^2', 0.1, 50.0)
+    blind_touchdown_sigmas: float = param(2.0, 'With the rangefinder lost, the touchdown gate '
+                                          'is touchdown_height_m plus this many standard '
+                                          'deviations of the IMU-only height estimate.', '',
+                                          0.0, 10.0)
     touchdown_time_s: float = param(0.0, 'How long height and climb rate must stay at '
                                     'touchdown before the fans idle and the controller '
                                     'disarms.', 's', 0.0, 5.0)
@@ -190,8 +206,18 @@ class ControllerConfig:
                                                   'over.', 'N/s', 1.0, 10000.0)
     imu_period_s: float = param(0.004, 'Nominal IMU sample period; also the watchdog\'s tick.',
                                 's', 0.0005, 0.1)
-    imu_timeout_periods: float = param(3.0, 'IMU silence, in sample periods, that triggers the '
-                                       'failsafe.', 'periods', 1.0, 100.0)
+    imu_timeout_periods: float = param(3.0, 'IMU silence, in sample periods, that is a gap: the '
+                                       'last commands held for up to imu_ride_through_s.',
+                                       'periods', 1.0, 100.0)
+    imu_ride_through_s: float = param(0.05, 'Longest IMU gap ridden through on the last '
+                                      'commands; a longer silence triggers the failsafe.', 's',
+                                      0.0, 1.0)
+    imu_garbage_samples: int = param(3, 'IMU samples in a row refused as invalid (non-finite, '
+                                     'out of range) that trigger the failsafe in flight.', '',
+                                     1, 100)
+    imu_frozen_s: float = param(0.03, 'How long newly stamped IMU samples may repeat the same '
+                                'values in the air before the failsafe (a live IMU\'s noise '
+                                'moves every value); 0 = off.', 's', 0.0, 1.0)
     attitude_limit_deg: float = param(45.0, '|roll| or |pitch| beyond this for '
                                       'attitude_limit_time_s triggers the attitude failsafe; '
                                       'arming needs it within.', 'deg', 5.0, 90.0)

@@ -17,7 +17,13 @@ from typing import Any
 import numpy as np
 
 from jethr2_control.allocation import ankle_targets, fan_thrusts, feet_limited
-from jethr2_control.altitude import AltitudeControl, HeightEstimator, RangefinderMount, RangeQueue
+from jethr2_control.altitude import (
+    AltitudeControl,
+    HeightEstimator,
+    RangefinderMount,
+    RangeQueue,
+    RangeScreen,
+)
 from jethr2_control.attitude_control import AttitudeControl, StepRecord
 from jethr2_control.config import ControllerConfig
 from jethr2_control.missions import make_mission
@@ -58,7 +64,9 @@ class TvcController:
         self.supervisor = Supervisor(cfg)
         self.status = self.supervisor.status
         self.height = HeightEstimator(cfg.height_accel_noise_m_s2, cfg.range_noise_m,
-                                      cfg.range_outlier_m, cfg.range_timeout_s)
+                                      cfg.range_outlier_m, cfg.range_timeout_s,
+                                      screen=RangeScreen(cfg.range_stuck_s, cfg.range_stuck_m,
+                                                         cfg.range_wild_share))
         sensor = model.link_transform(contract.RANGE_FRAME, {})
         self.ranges = RangeQueue(self.height, RangefinderMount(tuple(sensor[:3, 3]),
                                                                tuple(sensor[:3, 0])))
@@ -170,6 +178,7 @@ class TvcController:
         dt = (sample.stamp_ns - last.stamp_ns) * 1e-9 if last is not None else 0.0
         self.last_sample = sample
         self.supervisor.accepted(now_ns)
+        self.supervisor.check_frozen(sample, last)
         roll, pitch, yaw = euler_from_quaternion(sample.orientation)
         vertical = (rotation_matrix(sample.orientation)
                     @ np.asarray(sample.linear_acceleration))[2]
@@ -190,11 +199,15 @@ class TvcController:
         return self.commands
 
     def check_watchdog(self, now_ns: int) -> Commands | None:
-        """Called by a timer. On IMU silence, the failsafe ramps thrust down on its own
-        clock and the last foot angles are held. Returns Commands while it does."""
+        """Called by a timer. In an IMU gap the last commands are held, restamped; on a
+        longer silence the failsafe ramps thrust down on its own clock and the last foot
+        angles are held. Returns Commands while either lasts."""
         dt = self.supervisor.watchdog(now_ns)
         if dt is None:
             return None
+        if self.supervisor.riding_through and self.commands is not None:
+            return Commands(now_ns, dict(self.commands.joint_positions),
+                            dict(self.commands.fan_thrusts_n))
         self.thrust_n = self.supervisor.ramp_failsafe(self.thrust_n, dt)
         self.step.laws_run.clear()
         self.status.roll_differential_n = 0.0  # no attitude to act on

@@ -28,6 +28,9 @@ class RangeHealth(Protocol):
 
     def range_age_ns(self, now_ns: int) -> int | None: ...
 
+    @property
+    def range_problem(self) -> str: ...
+
 
 class Phase(enum.Enum):
     DISARMED = 'disarmed'  # zero thrust; arming needed before anything else
@@ -68,12 +71,16 @@ class Refused:
 
 
 class Trigger(enum.Enum):
+    IMU_GAP = 'imu_gap'
     IMU_SILENT = 'imu_silent'
+    IMU_GARBAGE = 'imu_garbage'
+    IMU_FROZEN = 'imu_frozen'
     RANGE_LOST = 'range_lost'
     ATTITUDE_LIMIT = 'attitude_limit'
 
 
 class Action(enum.Enum):
+    RIDE_THROUGH = 'ride_through'  # the last commands held; the laws take over on the next sample
     LAND = 'land'  # the mission's landing, on what is left of the sensors
     RAMP_DOWN = 'ramp_down'  # every fan down at failsafe_ramp_n_per_s, the feet held
     CUT = 'cut'  # every fan down at attitude_failsafe_ramp_n_per_s
@@ -86,14 +93,25 @@ class Failsafe:
     recovery: str  # what the operator does then
 
 
+IMU_CHECK = 'find why (imu_driver diagnostics, the INS550 and its cable); arm again'
 FAILSAFES = {
+    Trigger.IMU_GAP: Failsafe(
+        Action.RIDE_THROUGH, 'no IMU sample for imu_timeout_periods periods, from the takeoff '
+        'command on, for up to imu_ride_through_s', 'none in flight; gaps that recur: ' + IMU_CHECK),
     Trigger.IMU_SILENT: Failsafe(
-        Action.RAMP_DOWN, 'no IMU sample for imu_timeout_periods periods from the takeoff '
-        'command on', 'find why the IMU stream stopped (imu_driver diagnostics); arm again'),
+        Action.RAMP_DOWN, 'no IMU sample for longer than imu_ride_through_s, from the takeoff '
+        'command on', IMU_CHECK),
+    Trigger.IMU_GARBAGE: Failsafe(
+        Action.RAMP_DOWN, 'imu_garbage_samples IMU samples in a row refused as invalid '
+        '(non-finite, beyond IMU_LIMITS) in a flying phase', IMU_CHECK),
+    Trigger.IMU_FROZEN: Failsafe(
+        Action.RAMP_DOWN, 'newly stamped IMU samples with the same values for imu_frozen_s in the '
+        'air', IMU_CHECK),
     Trigger.RANGE_LOST: Failsafe(
-        Action.LAND, 'hover mission, airborne: no range reading fused for range_timeout_s; it '
-        'lands at the descent rate on the height the IMU alone carries, and takes a reading '
-        'that returns', 'check the rangefinder (range_driver diagnostics, its window); arm again'),
+        Action.LAND, 'hover mission, airborne: no range reading fused for range_timeout_s (none '
+        'came, or the sensor is stuck or wild: range_stuck_s, range_wild_share); it lands at the '
+        'descent rate on the height the IMU alone carries, and takes a reading that returns',
+        'check the rangefinder (range_driver diagnostics, its window); arm again'),
     Trigger.ATTITUDE_LIMIT: Failsafe(
         Action.CUT, '|roll| or |pitch| beyond attitude_limit_deg for attitude_limit_time_s '
         'in a flying phase', 'inspect the robot; review the flight before the next'),
@@ -103,6 +121,11 @@ ACTION_RAMPS: dict[Action, Callable[[ControllerConfig], float]] = {
     Action.RAMP_DOWN: lambda config: config.failsafe_ramp_n_per_s,
     Action.CUT: lambda config: config.attitude_failsafe_ramp_n_per_s,
 }
+
+
+# beyond any value a working IMU on this robot reports: 2000 deg/s, 16 g (the INS550's
+# ranges are within both); a sample past them is garbage, as a non-finite one is
+IMU_LIMITS = (math.radians(2000.0), 16 * 9.80665)
 
 
 class MissionEvent(enum.Enum):
@@ -129,6 +152,8 @@ class Status:
     failsafe_reason: str = ''  # the last failsafe's, until the next arming
     failsafe_action: str = ''  # and the action it took (Action's value)
     failsafe_stamp_ns: int | None = None  # and when (the IMU stamp of the step)
+    fault_trigger: str = ''  # the first trigger of the flight (a ride-through included)
+    fault_stamp_ns: int | None = None  # and when
     liftoff_stamp_ns: int | None = None
     touchdown_stamp_ns: int | None = None
     foot: FootPitch | None = None
@@ -138,7 +163,8 @@ class Status:
     height_setpoint_m: float | None = None  # hover mission, once airborne
     thrust_saturated: bool = False
     counters: dict[str, int] = field(default_factory=lambda: {
-        'imu_samples': 0, **{kind.value: 0 for kind in Refusal}, 'failsafes': 0})
+        'imu_samples': 0, **{kind.value: 0 for kind in Refusal}, 'failsafes': 0,
+        'imu_gaps': 0})
 
 
 def tilt_problem(config: ControllerConfig, roll: float, pitch: float) -> str | None:
@@ -163,6 +189,9 @@ class Supervisor:
         self._beyond_limit_since: int | None = None
         self._failsafe_by_timer = False  # True once the watchdog drives the ramp-down
         self._watchdog_last_ns = 0
+        self.riding_through = False  # in an IMU gap, on the last commands
+        self._invalid_run = 0  # IMU samples refused as invalid in a row
+        self._frozen_since_ns: int | None = None  # the stamp of the first repeated values
 
     @property
     def phase(self) -> Phase:
@@ -181,9 +210,14 @@ class Supervisor:
     def mission_event(self, event: MissionEvent, reason: str) -> None:
         self.set_phase(TRANSITIONS[event], reason)
 
+    def _note(self, trigger: Trigger, stamp_ns: int) -> None:
+        if self.status.fault_stamp_ns is None:
+            self.status.fault_trigger, self.status.fault_stamp_ns = trigger.value, stamp_ns
+
     def fail(self, trigger: Trigger, reason: str, stamp_ns: int) -> None:
         """Takes the action FAILSAFES gives the trigger: the landing, or a failsafe ramp."""
         action = FAILSAFES[trigger].action
+        self._note(trigger, stamp_ns)
         self.status.failsafe_stamp_ns = stamp_ns
         self.status.counters['failsafes'] += 1
         self.status.failsafe_reason = reason
@@ -216,7 +250,8 @@ class Supervisor:
         if reason:
             return False, reason
         self.status.failsafe_reason = self.status.failsafe_action = ''
-        self.status.failsafe_stamp_ns = None
+        self.status.fault_trigger = ''
+        self.status.failsafe_stamp_ns = self.status.fault_stamp_ns = None
         self.set_phase(Phase.ARMED, 'armed')
         return True, 'armed'
 
@@ -279,9 +314,16 @@ class Supervisor:
         imu_stamp_tolerance_s from now_ns, or older than the last is Refused, each kind
         counted apart; None for a sample to step on (or a repeat of the last)."""
         values = (*sample.orientation, *sample.angular_velocity, *sample.linear_acceleration)
-        if not all(math.isfinite(v) for v in values) or not any(sample.orientation):
-            return self._refuse(Refusal.INVALID, 'IMU sample with non-finite values or a zero '
-                                'quaternion')
+        if (not all(math.isfinite(v) for v in values) or not any(sample.orientation)
+                or max(map(abs, sample.angular_velocity)) > IMU_LIMITS[0]
+                or max(map(abs, sample.linear_acceleration)) > IMU_LIMITS[1]):
+            self._invalid_run += 1
+            if (self._invalid_run >= self.config.imu_garbage_samples
+                    and self.phase in FLYING_PHASES):
+                self.fail(Trigger.IMU_GARBAGE, f'{self._invalid_run} IMU samples in a row '
+                          'invalid', now_ns)
+            return self._refuse(Refusal.INVALID, 'IMU sample with non-finite or out-of-range '
+                                'values or a zero quaternion')
         tolerance_ns = self.config.imu_stamp_tolerance_s * 1e9
         if tolerance_ns and abs(sample.stamp_ns - now_ns) > tolerance_ns:
             return self._refuse(Refusal.STAMP, f'IMU stamp {sample.stamp_ns * 1e-9:.3f} s '
@@ -297,6 +339,25 @@ class Supervisor:
     def accepted(self, now_ns: int) -> None:
         self.last_imu_receive_ns = now_ns
         self.status.counters['imu_samples'] += 1
+        self._invalid_run = 0
+        self.riding_through = False
+
+    def check_frozen(self, sample: ImuSample, last: ImuSample | None) -> None:
+        """A sample newly stamped but with the last one's values, for imu_frozen_s in the
+        air: the failsafe (a live sensor's noise moves every value)."""
+        if last is None or (sample.orientation, sample.angular_velocity,
+                            sample.linear_acceleration) != (
+                last.orientation, last.angular_velocity, last.linear_acceleration):
+            self._frozen_since_ns = None
+            return
+        if self._frozen_since_ns is None:
+            self._frozen_since_ns = last.stamp_ns
+        frozen_ns = sample.stamp_ns - self._frozen_since_ns
+        limit_ns = self.config.imu_frozen_s * 1e9
+        if (limit_ns and frozen_ns >= limit_ns and self.status.airborne
+                and self.phase in FLYING_PHASES):
+            self.fail(Trigger.IMU_FROZEN, f'IMU values frozen for {frozen_ns * 1e-6:.0f} ms',
+                      sample.stamp_ns)
 
     def imu_silence_ns(self, now_ns: int) -> int | None:
         """How long the IMU has been silent when that is beyond imu_timeout_periods, else
@@ -307,13 +368,21 @@ class Supervisor:
         return silence_ns if silence_ns > self.config.imu_timeout_s * 1e9 else None
 
     def watchdog(self, now_ns: int) -> float | None:
-        """On IMU silence from the takeoff command on: the failsafe, whose ramp then runs
-        on the caller's clock. Returns the ramp's time step [s] while it does, else None."""
+        """On IMU silence from the takeoff command on: up to imu_ride_through_s a gap, ridden
+        through (riding_through, and 0.0), then the failsafe, whose ramp runs on the caller's
+        clock. Returns the ramp's time step [s] while it does, else None."""
         if self.phase in IDLE_PHASES:
             return None
         silence_ns = self.imu_silence_ns(now_ns)
         if silence_ns is None:
             return None
+        if self.phase != Phase.FAILSAFE and silence_ns <= self.config.imu_ride_through_s * 1e9:
+            if not self.riding_through:
+                self.riding_through = True
+                self.status.counters['imu_gaps'] += 1
+                self._note(Trigger.IMU_GAP, now_ns)
+            return 0.0
+        self.riding_through = False
         if self.phase != Phase.FAILSAFE:
             self.fail(Trigger.IMU_SILENT, f'no IMU sample for {silence_ns * 1e-6:.1f} ms',
                       now_ns)
@@ -343,5 +412,6 @@ class Supervisor:
                 and height.range_lost(stamp_ns)):
             age_ns = height.range_age_ns(stamp_ns)
             assert age_ns is not None  # lost needs a fused reading
-            self.fail(Trigger.RANGE_LOST, f'no altimeter/range reading for {age_ns * 1e-6:.0f} ms',
-                      stamp_ns)
+            why = f' (the rangefinder is {height.range_problem})' if height.range_problem else ''
+            self.fail(Trigger.RANGE_LOST,
+                      f'no altimeter/range reading fused for {age_ns * 1e-6:.0f} ms{why}', stamp_ns)

@@ -1,8 +1,10 @@
 """What controller/status carries: the controller's state after its last step, flat and in
 a fixed key order, for the node's status topic and the reviews. No ROS here.
 
-Keys: phase and failsafe reason; measured attitude, setpoints and errors [deg]; height [m];
-the thrust and the lift learnt per modelled newton (LiftLearner); each law's P, I and D
+Keys: phase, the failsafe's reason and action, the flight's first fault trigger and its
+stamp [s] (NaN: none), whether an IMU gap is being ridden through, the rangefinder's
+problem; measured attitude, setpoints and errors [deg]; height [m]; the thrust and the
+lift learnt per modelled newton (LiftLearner); each law's P, I and D
 contributions (0 where the law did not run that step): foot pitch [deg] for pitch and yaw,
 foot-fan thrust difference [N] for roll, vertical acceleration [m/s^2] for the height; and
 the saturation flags of each law and each actuator.
@@ -30,6 +32,7 @@ class Observed(Protocol):
     """What telemetry reads of the controller (TvcController has it)."""
     config: ControllerConfig
     status: Status
+    supervisor: Any  # supervisor.Supervisor
     last_sample: ImuSample | None
     step: StepRecord
     commands: Any  # controller.Commands, None before the first step
@@ -48,7 +51,11 @@ def telemetry(controller: Observed) -> Telemetry:
     values: Telemetry = {
         'phase': status.phase.value, 'airborne': status.airborne,
         'touched_down': status.touchdown_stamp_ns is not None,
-        'failsafe_reason': status.failsafe_reason}
+        'failsafe_reason': status.failsafe_reason, 'failsafe_action': status.failsafe_action,
+        'fault_trigger': status.fault_trigger,
+        'fault_stamp_s': (math.nan if status.fault_stamp_ns is None
+                          else status.fault_stamp_ns * 1e-9),
+        'riding_through': c.supervisor.riding_through, 'range_problem': c.height.range_problem}
     for axis, angle, setpoint in zip(('roll', 'pitch', 'yaw'), measured, setpoints):
         values[f'{axis}_deg'] = deg(angle)
         values[f'{axis}_setpoint_deg'] = deg(setpoint)

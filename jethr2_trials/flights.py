@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Any, Protocol
 
 from jethr2_trials.analysis import compute_metrics, standing_time_s
-from jethr2_trials.success import DURATION_S, HOVER_HEIGHT_M, HOVER_TIME_S
+from jethr2_trials.success import DURATION_S, FAULT_DURATION_S, HOVER_HEIGHT_M, HOVER_TIME_S
 
 
 class Flown(Protocol):
@@ -28,7 +28,7 @@ def fly_offline(campaign: Flown, seed: int, plant: dict,
     if given; raises TakeoffRefused."""
     from jethr2_trials.offline import fly
     control = campaign.controller_parameters()
-    duration_s = DURATION_S[campaign.mission]
+    duration_s = DURATION_S[campaign.mission] if faults is None else FAULT_DURATION_S
     trial = fly(campaign.condition, standing_time_s(control) + duration_s, seed=seed,
                 plant=plant, control=control, standing_s=0.0, faults=faults)
     metrics = compute_metrics(trial.recording(), duration_s,
@@ -38,8 +38,8 @@ def fly_offline(campaign: Flown, seed: int, plant: dict,
     if faults is not None:
         onset = faults.first_onset_ns()
         metrics['fault_detected_after_s'] = (
-            round((status.failsafe_stamp_ns - onset) * 1e-9, 4)
-            if onset is not None and status.failsafe_stamp_ns is not None else None)
+            round((status.fault_stamp_ns - onset) * 1e-9, 4)
+            if onset is not None and status.fault_stamp_ns is not None else None)
     return metrics, status.counters['failsafes']
 
 

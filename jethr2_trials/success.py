@@ -81,6 +81,9 @@ RULES = {
 # --fault without at=: its onset after liftoff, uniform between the hover's first second
 # and the start of its descent (the climb to 1 m takes about 2 s, the hover 3 s)
 FAULT_WINDOW_S = (1.0, 5.0)
+# a landing on the IMU alone flares on a height that may sit a decimetre low, and a late
+# fault lands late: a fault trial flies longer than the mission's 12 s
+FAULT_DURATION_S = 18.0
 FAULT_TOUCHDOWN_M_S = 0.8
 FAULT_UPRIGHT_DEG = 10.0
 

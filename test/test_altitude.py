@@ -12,6 +12,7 @@ from jethr2_control.altitude import (
     HeightLoop,
     LiftLearner,
     RangefinderMount,
+    RangeScreen,
     base_height,
     collective_thrust,
     lift_per_fan_newton,
@@ -161,7 +162,8 @@ def mean_lift(controller, sample):
 
 
 def imu(k, accel_z=GRAVITY):
-    return ImuSample(k * PERIOD_NS, level(), (0.0, 0.0, 0.0), (0.0, 0.0, accel_z))
+    """Sample k, with a live IMU's least noise: values that never move are a frozen IMU."""
+    return ImuSample(k * PERIOD_NS, level(), (0.0, 0.0, 1e-6 * (k % 3)), (0.0, 0.0, accel_z))
 
 
 @pytest.fixture
@@ -189,7 +191,7 @@ def test_the_hover_mission_needs_a_range_and_lands_when_it_stops(hover):
         assert k * PERIOD_NS - last_range <= 0.3e9 + PERIOD_NS, 'no failsafe'
         k += 1
     assert hover.status.phase == Phase.LANDING  # on the height the IMU carries
-    assert hover.status.reason.startswith('failsafe: no altimeter/range reading for 30')
+    assert hover.status.reason.startswith('failsafe: no altimeter/range reading fused for 30')
     assert hover.status.reason.endswith(': landing') and hover.status.failsafe_action == 'land'
 
 
@@ -294,7 +296,8 @@ def test_the_estimator_s_bookkeeping():
     assert estimator.x.tolist() == [0.0, 0.0, 0.0] and estimator.reference is None
     assert estimator.correct(0.6, 7) and estimator.initialised
     assert estimator.reference == 0.6 and estimator.range_age_ns(10) == 3
-    assert estimator.counters == {'range_fused': 1, 'range_outliers': 0, 'range_no_reading': 0}
+    assert estimator.counters == {'range_fused': 1, 'range_outliers': 0, 'range_no_reading': 0,
+                                  'range_stuck': 0, 'range_wild': 0}
     estimator.predict(GRAVITY + 1.0, 0.1)
     estimator.predict(GRAVITY, 0.0)  # a repeat stamp: nothing moves
     assert estimator.height == pytest.approx(0.005) and estimator.climb_rate == pytest.approx(0.1)
@@ -835,3 +838,68 @@ def test_a_range_reading_that_comes_after_its_sample_is_fused_as_it_arrives(post
     late.range_received(0, -late.ranges.mount.position[2])
     assert late.height.initialised
     assert late.arm(True, PERIOD_NS) == (True, 'armed')
+
+
+def hovering(screen, height_m=1.0):
+    """An estimator that has fused readings at height_m, 250 Hz IMU, 100 Hz range."""
+    estimator = HeightEstimator(0.5, 0.03, 0.3, 0.3, screen=screen)
+    estimator.correct(0.0, 0)
+    estimator.x[0] = height_m
+    return estimator
+
+
+def climbing_past_a_stuck_sensor(screen):
+    """Climbing at 0.5 m/s from 1 m; the sensor shows the truth for 0.1 s, then sticks
+    for 0.7 s. The estimator and the last stamp."""
+    estimator = hovering(screen)
+    estimator.x[1] = 0.5
+    now = 0
+    for step in range(1, 200):
+        estimator.predict(GRAVITY, 0.004)
+        now = step * 4_000_000
+        if step % 2 == 0:  # 100 Hz readings, to the centimetre
+            distance = round(1.0 + 0.5 * 0.004 * min(step, 26), 2)
+            estimator.correct(distance, now, distance)
+    return estimator, now
+
+
+def test_a_reading_stuck_in_the_air_is_taken_back_and_not_fused_until_it_changes():
+    believed, _ = climbing_past_a_stuck_sensor(RangeScreen(0.0, 0.05, 1.0))
+    assert believed.climb_rate < 0.3  # the stuck readings pull the climb rate down
+    estimator, now = climbing_past_a_stuck_sensor(RangeScreen(0.5, 0.05, 1.0))
+    assert estimator.range_problem == 'stuck' and estimator.counters['range_stuck'] > 0
+    # taken back to the run's first reading: the IMU's climb rate is back, the reading lost
+    assert estimator.climb_rate == pytest.approx(0.5, abs=0.05)
+    # (1.05 m from step 24 on, to the centimetre)
+    assert estimator.last_fused_ns == 24 * 4_000_000 and estimator.range_lost(now)
+    assert estimator.correct(1.5, now + 1, 1.5)  # a new distance is believed again
+    assert estimator.range_problem == ''
+
+
+def test_a_still_hover_on_one_reading_is_no_stuck_sensor():
+    estimator = hovering(RangeScreen(0.1, 0.05, 1.0))
+    for step in range(1, 200):
+        estimator.predict(GRAVITY, 0.004)
+        if step % 2 == 0:
+            assert estimator.correct(1.0, step * 4_000_000, 1.0)
+    assert estimator.range_problem == ''
+
+
+def test_standing_still_on_one_reading_is_no_stuck_sensor():
+    estimator = hovering(RangeScreen(0.1, 0.0, 1.0), height_m=0.0)
+    for step in range(1, 200):
+        estimator.predict(GRAVITY, 0.004)
+        assert estimator.correct(0.0, step * 10_000_000, 0.25)
+    assert estimator.range_problem == ''
+
+
+def test_a_wild_rangefinder_is_not_fused_until_its_outliers_fall_back():
+    screen = RangeScreen(0.0, 0.0, 0.2)
+    estimator = hovering(screen)
+    for step in range(1, 60):  # every third reading wild: a third beyond the fifth allowed
+        estimator.correct(5.0 if step % 3 == 0 else 1.0, step * 10_000_000, None)
+    assert estimator.range_problem == 'wild' and estimator.counters['range_wild'] > 0
+    assert not estimator.correct(1.0, 61 * 10_000_000, None)
+    for step in range(62, 130):  # good readings again: the share falls back under the limit
+        estimator.correct(1.0, step * 10_000_000, None)
+    assert estimator.range_problem == '' and estimator.correct(1.0, 131 * 10_000_000, None)

@@ -24,9 +24,11 @@ def refused(result):
 
 
 def sample(k, roll=0.0, pitch=0.0, yaw=0.0, rates=(0.0, 0.0, 0.0), accel_z=GRAVITY):
+    """Sample k, with a live IMU's least noise: values that never move are a frozen IMU."""
     return ImuSample(stamp_ns=k * PERIOD_NS,
                      orientation=tuple(quaternion_from_euler(roll, pitch, yaw)),
-                     angular_velocity=rates, linear_acceleration=(0.0, 0.0, accel_z))
+                     angular_velocity=rates,
+                     linear_acceleration=(0.0, 0.0, accel_z + 1e-6 * (k % 3)))
 
 
 # The paper's mission and law, whose numbers these tests know; the hover mission has its own.
@@ -192,18 +194,36 @@ def test_liftoff_needs_consecutive_samples():
     assert [detector.update(GRAVITY + 1) for _ in range(3)] == [False, False, True]
 
 
-def test_imu_silence_ramps_thrust_down_then_disarms(make):
+def test_an_imu_gap_holds_the_last_commands_and_the_laws_take_over_again(make):
+    controller = armed(make())
+    k = airborne(controller)
+    last = controller.commands
+    gap = controller.check_watchdog((k - 1) * PERIOD_NS + 20_000_000)  # 20 ms: a gap
+    assert gap.stamp_ns == (k - 1) * PERIOD_NS + 20_000_000
+    assert (gap.fan_thrusts_n, gap.joint_positions) == (last.fan_thrusts_n, last.joint_positions)
+    assert controller.status.phase == Phase.TAKEOFF and controller.status.fault_trigger == 'imu_gap'
+    after = controller.update(sample(k + 5, accel_z=GRAVITY + 3.0), (k + 5) * PERIOD_NS)
+    assert isinstance(after, Commands) and not controller.supervisor.riding_through
+    assert controller.check_watchdog((k + 6) * PERIOD_NS) is None
+    assert controller.status.counters['failsafes'] == 0
+
+
+def test_imu_silence_beyond_the_ride_through_ramps_thrust_down_then_disarms(make):
     controller = armed(make(failsafe_ramp_n_per_s=100.0))
     last = airborne(controller) - 1
     thrust = controller.thrust_n
     assert thrust > 40.0
     now = last * PERIOD_NS
     assert controller.check_watchdog(now + 3 * PERIOD_NS) is None  # 3 periods: not yet
-    first = controller.check_watchdog(now + 4 * PERIOD_NS)
+    ride_ns = round(controller.config.imu_ride_through_s * 1e9)
+    held = controller.check_watchdog(now + ride_ns)
+    assert controller.status.phase == Phase.TAKEOFF and held.fan_thrusts_n == pytest.approx(
+        controller.commands.fan_thrusts_n)  # ridden through
+    first = controller.check_watchdog(now + ride_ns + 1)
     assert controller.status.phase == Phase.FAILSAFE and 'no IMU sample' in controller.status.reason
     assert first.fan_thrusts_n[contract.LEFT_FOOT_FAN] == pytest.approx(thrust)
     held_feet = feet(first)
-    after = controller.check_watchdog(now + 4 * PERIOD_NS + 100_000_000)  # 0.1 s later
+    after = controller.check_watchdog(now + ride_ns + 1 + 100_000_000)  # 0.1 s later
     assert list(after.fan_thrusts_n.values()) == pytest.approx([thrust - 10.0] * 4)
     assert feet(after) == pytest.approx(held_feet)
     controller.check_watchdog(now + 2_000_000_000)
@@ -389,7 +409,7 @@ def test_every_answer_and_reason_of_the_lifecycle(make):
 def test_refusals_say_why_and_count_apart(make):
     controller = make(imu_stamp_tolerance_s=1.0)
     assert controller.update(sample(1, rates=(math.nan, 0, 0)), PERIOD_NS) == Refused(
-        INVALID, 'IMU sample with non-finite values or a zero quaternion')
+        INVALID, 'IMU sample with non-finite or out-of-range values or a zero quaternion')
     future = sample(250)  # 1.0 s ahead of the clock: just inside
     assert isinstance(controller.update(future, 0), Commands)
     late = ImuSample(future.stamp_ns + 1_500_000_001, future.orientation, (0, 0, 0),
@@ -400,7 +420,7 @@ def test_refusals_say_why_and_count_apart(make):
         Refusal.OUT_OF_ORDER, 'IMU sample older than the last one')
     assert controller.status.counters == {'imu_samples': 1, 'imu_rejected': 1,
                                           'imu_out_of_order': 1, 'imu_stamp_rejected': 1,
-                                          'failsafes': 0}
+                                          'failsafes': 0, 'imu_gaps': 0}
     assert isinstance(make(imu_stamp_tolerance_s=0.0).update(sample(10**6), 0), Commands)
     edge = make(imu_stamp_tolerance_s=1.0)
     assert isinstance(edge.update(sample(0), -1_000_000_000), Commands)  # exactly the tolerance
@@ -466,13 +486,13 @@ def test_the_watchdog_holds_the_last_feet_and_says_for_how_long(make):
     last = airborne(controller, 1, pitch=math.radians(3)) - 1
     flying = controller.update(sample(last + 1, pitch=math.radians(3), accel_z=GRAVITY + 3.0),
                                (last + 1) * PERIOD_NS)
-    now = (last + 1) * PERIOD_NS + 4 * PERIOD_NS
+    now = (last + 1) * PERIOD_NS + 13 * PERIOD_NS
     held = controller.check_watchdog(now)
-    assert controller.status.reason == 'failsafe: no IMU sample for 16.0 ms'
+    assert controller.status.reason == 'failsafe: no IMU sample for 52.0 ms'
     assert held.stamp_ns == now and held.joint_positions == flying.joint_positions
     assert controller.check_watchdog(now + 2 * 10**9) is not None
     assert controller.status.phase == Phase.DISARMED and controller.status.airborne is False
-    assert controller.status.reason == ('failsafe: no IMU sample for 16.0 ms; thrust at zero, '
+    assert controller.status.reason == ('failsafe: no IMU sample for 52.0 ms; thrust at zero, '
                                         'disarmed')
     assert controller.check_watchdog(now + 3 * 10**9) is None  # disarmed: nothing to hold
 

@@ -43,21 +43,59 @@ def flying(config=CONFIG):
 
 def test_every_trigger_has_an_action_and_every_action_but_the_landing_a_ramp():
     assert set(FAILSAFES) == set(Trigger)
-    assert set(ACTION_RAMPS) == set(Action) - {Action.LAND}  # the landing flies on its laws
+    # the landing flies on its laws, a ride-through on the last commands
+    assert set(ACTION_RAMPS) == set(Action) - {Action.LAND, Action.RIDE_THROUGH}
     assert {ACTION_RAMPS[f.action](CONFIG) for f in FAILSAFES.values()
             if f.action in ACTION_RAMPS} == {40.0, 400.0}
 
 
-def test_imu_silence_beyond_the_timeout_fails_safe_and_the_ramp_runs_on_the_callers_clock():
+def test_an_imu_gap_is_ridden_through_and_a_longer_silence_fails_safe_on_the_callers_clock():
     s = flying()
     timeout_ns = round(CONFIG.imu_timeout_s * 1e9)
+    ride_ns = round(CONFIG.imu_ride_through_s * 1e9)
     assert s.watchdog(timeout_ns) is None  # exactly the timeout: not beyond it
-    assert s.watchdog(timeout_ns + 1) == 0.0
+    assert s.watchdog(timeout_ns + 1) == 0.0 and s.riding_through
+    assert s.phase == Phase.TAKEOFF and s.status.counters['failsafes'] == 0
+    assert (s.status.fault_trigger, s.status.fault_stamp_ns) == ('imu_gap', timeout_ns + 1)
+    assert s.watchdog(ride_ns) == 0.0 and s.status.counters['imu_gaps'] == 1  # one gap
+    s.accepted(ride_ns)  # samples again: handed back to the laws
+    assert not s.riding_through and s.watchdog(ride_ns + 1) is None
+    assert s.watchdog(2 * ride_ns + 2) == 0.0  # beyond the ride-through: the failsafe
     assert s.phase == Phase.FAILSAFE and s.failsafe_ramp_n_per_s == 40.0
-    assert s.status.failsafe_reason == 'no IMU sample for 12.0 ms'
-    assert s.watchdog(timeout_ns + 1 + PERIOD_NS) == pytest.approx(0.004)
+    assert s.status.failsafe_reason == 'no IMU sample for 50.0 ms'
+    assert s.status.fault_trigger == 'imu_gap'  # the flight's first
+    assert s.watchdog(2 * ride_ns + 2 + PERIOD_NS) == pytest.approx(0.004)
     assert s.status.counters['failsafes'] == 1  # entered once
     assert s.ramp_failsafe(0.1, 0.004) == 0.0 and s.phase == Phase.DISARMED
+
+
+def test_a_run_of_invalid_imu_samples_in_flight_fails_safe():
+    s = flying()
+    wild = ImuSample(PERIOD_NS, (0.0, 0.0, 0.0, 1.0), (1e6, 0.0, 0.0), (0.0, 0.0, 9.81))
+    nan = ImuSample(PERIOD_NS, (0.0, 0.0, 0.0, 1.0), (0.0, 0.0, 0.0), (math.nan, 0.0, 9.81))
+    for k in range(CONFIG.imu_garbage_samples - 1):
+        assert s.screen(wild if k % 2 else nan, PERIOD_NS, None).kind == Refusal.INVALID
+    assert s.phase == Phase.TAKEOFF
+    s.accepted(PERIOD_NS)  # a good one between: the run starts again
+    for _ in range(CONFIG.imu_garbage_samples):
+        s.screen(wild, PERIOD_NS, None)
+    assert s.phase == Phase.FAILSAFE and s.status.fault_trigger == 'imu_garbage'
+    assert s.status.failsafe_reason == '3 IMU samples in a row invalid'
+
+
+def test_frozen_imu_values_newly_stamped_fail_safe_in_flight_only():
+    s = flying()
+    frozen_periods = math.ceil(CONFIG.imu_frozen_s * 1e9 / PERIOD_NS)
+    s.check_frozen(sample(1), sample(0))
+    assert s.phase == Phase.TAKEOFF  # one repeat is no freeze yet
+    s.check_frozen(sample(2, roll=0.01), sample(1))  # a value moved: the count starts again
+    for k in range(2, 2 + frozen_periods):
+        s.check_frozen(sample(k + 1, roll=0.01), sample(k, roll=0.01))
+    assert s.phase == Phase.FAILSAFE and s.status.fault_trigger == 'imu_frozen'
+    standing = Supervisor(CONFIG)
+    for k in range(3 * frozen_periods):
+        standing.check_frozen(sample(k + 1), sample(k))
+    assert standing.phase == Phase.DISARMED  # standing still on a test stand is no fault
 
 
 def test_the_watchdog_is_quiet_standing_and_before_a_stream():
@@ -83,8 +121,9 @@ def test_the_attitude_beyond_its_limit_for_its_time_cuts():
 class Range:
     """A height estimator's range health, as the test sets it."""
 
-    def __init__(self, lost):
+    def __init__(self, lost, problem=''):
         self.lost = lost
+        self.range_problem = problem
 
     def range_lost(self, now_ns):
         return self.lost
@@ -103,7 +142,15 @@ def test_a_lost_rangefinder_lands_only_airborne_in_a_flying_phase():
     assert s.phase == Phase.TAKEOFF
     s.check_range(Range(True), 0)
     assert s.phase == Phase.LANDING and s.status.failsafe_reason == (
-        'no altimeter/range reading for 400 ms')
+        'no altimeter/range reading fused for 400 ms')
+
+
+def test_a_stuck_rangefinder_lands_and_says_why():
+    s = flying()
+    s.status.airborne = True
+    s.check_range(Range(True, 'stuck'), 0)
+    assert s.phase == Phase.LANDING and s.status.failsafe_action == Action.LAND.value
+    assert s.status.failsafe_reason.endswith('(the rangefinder is stuck)')
 
 
 @pytest.mark.parametrize('event, phase', sorted(TRANSITIONS.items(), key=lambda e: e[0].value))
