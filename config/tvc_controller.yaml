@@ -71,6 +71,11 @@ tvc_controller:
     failsafe_ramp_n_per_s: 40.0
     attitude_failsafe_ramp_n_per_s: 400.0
     imu_period_s: 0.004
+    fan_loss_ratio: 0.0
+    fan_loss_time_s: 0.02
+    fan_loss_filter_s: 0.02
+    fan_loss_turn_rad_s: 0.1
+    emergency_trim_room_n: 8.0
     imu_timeout_periods: 3.0
     imu_ride_through_s: 0.05
     imu_garbage_samples: 3

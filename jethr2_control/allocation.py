@@ -32,6 +32,19 @@ def fan_thrusts(thrust_n: float, roll_differential_n: float, pitch_trim_n: float
     return thrusts
 
 
+FOOT_FANS = (contract.LEFT_FOOT_FAN, contract.RIGHT_FOOT_FAN)
+
+
+def without_fan(thrusts: Mapping[str, float], lost: str) -> dict[str, float]:
+    """The thrusts with a lost fan at 0; a foot fan lost takes the other foot's with it:
+    its roll torque is one that no fan left on the centre line can hold."""
+    out = dict(thrusts)
+    if lost:
+        for fan in FOOT_FANS if lost in FOOT_FANS else (lost,):
+            out[fan] = 0.0
+    return out
+
+
 def collective_saturation(per_fan_n: float, roll_differential_n: float, pitch_trim_n: float,
                           max_fan_thrust_n: float) -> int:
     """+1 where the collective asked for reaches into the room the differences keep at the

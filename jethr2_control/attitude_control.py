@@ -72,7 +72,7 @@ class AttitudeControl:
         elif status.airborne and status.phase in AIRBORNE_PHASES:
             lean_roll, lean_pitch = mission.lean(self.drift, sample, dt)
             roll_setpoint += lean_roll
-            pitch_setpoint += lean_pitch
+            pitch_setpoint += lean_pitch + status.push_lean_rad
             foot = status.foot = self.law.update(
                 pitch - pitch_setpoint, pitch_rate, yaw - self.yaw_setpoint, yaw_rate, dt,
                 cfg.enable_pitch_control, cfg.enable_yaw_control,

@@ -206,6 +206,24 @@ class ControllerConfig:
                                                   'over.', 'N/s', 1.0, 10000.0)
     imu_period_s: float = param(0.004, 'Nominal IMU sample period; also the watchdog\'s tick.',
                                 's', 0.0005, 0.1)
+    fan_loss_ratio: float = param(0.0, 'In the air, a lift measured below this share of the '
+                                  'lift commanded (per the lift learnt) for fan_loss_time_s is a '
+                                  'fan lost, and the emergency descent: a quarter of the lift '
+                                  'gone reads 0.75, a fan 15 % weak 0.96; 0 = off (the default '
+                                  'until it stops finding losses in shaky flights: 0.84 tried).',
+                                  '', 0.0, 1.0)
+    fan_loss_time_s: float = param(0.02, 'How long the lift must stay below fan_loss_ratio.',
+                                   's', 0.0, 1.0)
+    fan_loss_filter_s: float = param(0.02, 'Time constant of the low-pass on the lift measured '
+                                     'and commanded that the fan-loss test compares.', 's',
+                                     0.001, 1.0)
+    fan_loss_turn_rad_s: float = param(0.1, 'And the body rates must have changed this much '
+                                       'over the last 0.1 s along the turn that fan\'s missing '
+                                       'torque starts.', 'rad/s', 0.0, 10.0)
+    emergency_trim_room_n: float = param(8.0, 'With a foot fan lost (both foot fans off), the '
+                                         'waist fans\' collective stays this far under '
+                                         'max_fan_thrust_n, so that their difference can hold '
+                                         'the pitch.', 'N', 0.0, 50.0)
     imu_timeout_periods: float = param(3.0, 'IMU silence, in sample periods, that is a gap: the '
                                        'last commands held for up to imu_ride_through_s.',
                                        'periods', 1.0, 100.0)

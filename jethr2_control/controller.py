@@ -16,18 +16,26 @@ from typing import Any
 
 import numpy as np
 
-from jethr2_control.allocation import ankle_targets, fan_thrusts, feet_limited
+from jethr2_control.allocation import (
+    FOOT_FANS,
+    ankle_targets,
+    fan_thrusts,
+    feet_limited,
+    without_fan,
+)
 from jethr2_control.altitude import (
     AltitudeControl,
     HeightEstimator,
     RangefinderMount,
     RangeQueue,
     RangeScreen,
+    lift_per_fan_newton,
 )
 from jethr2_control.attitude_control import AttitudeControl, StepRecord
 from jethr2_control.config import ControllerConfig
+from jethr2_control.fan_loss import FanLossDetector
 from jethr2_control.missions import make_mission
-from jethr2_control.model import ForceModelParameters
+from jethr2_control.model import ForceModelParameters, fan_torques
 from jethr2_control.standing_com import StandingCom
 from jethr2_control.supervisor import (
     FLYING_PHASES,
@@ -47,6 +55,10 @@ from jethr2_msgs_py.rotations import euler_from_quaternion, rotation_matrix
 from jethr2_msgs_py.samples import ImuSample
 
 COM_SAMPLES_END_NS = 50_000_000  # the standing CoM samples end this long before takeoff
+# the fan-loss test starts this long after liftoff: the feet leaving the ground and the
+# fans' spool-up make the lift read short of the command for a moment
+FAN_LOSS_AFTER_LIFTOFF_S = 0.5
+PUSH_LEAN_TIME_S = 0.1  # the lean against the feet's push follows them this slowly
 
 
 @dataclass
@@ -75,6 +87,10 @@ class TvcController:
         self.profile = ThrustProfile(cfg.takeoff_thrust_n, cfg.thrust_ramp_time_s)
         self.liftoff = LiftoffDetector(cfg.liftoff_accel_margin_m_s2, cfg.liftoff_confirm_samples)
         self.clearance = GroundClearance(cfg.foot_half_length_m)
+        self.fan_loss = FanLossDetector(fan_torques(model, self.posture.joint_positions),
+                                        cfg.fan_loss_ratio, cfg.fan_loss_time_s,
+                                        cfg.fan_loss_filter_s, cfg.fan_time_constant_s,
+                                        cfg.fan_loss_turn_rad_s)
         self.attitude = AttitudeControl(cfg, self.mission, self.posture.foot_pitch_range,
                                         ForceModelParameters.from_robot(model, self.posture),
                                         model.total_mass, self.height, self.clearance,
@@ -191,10 +207,20 @@ class TvcController:
         self.supervisor.check_attitude(roll, pitch, sample.stamp_ns)
         if self.mission.needs_range:
             self.supervisor.check_range(self.height, sample.stamp_ns)
+            self._check_fans(sample, vertical, dt)
         self.step = StepRecord()
         self._update_thrust(sample, vertical, dt)
+        feet_off = self.status.lost_fan in FOOT_FANS
+        if feet_off:  # the waist fans alone: their difference holds the pitch first
+            self.thrust_n = min(self.thrust_n, self.config.max_fan_thrust_n
+                                - self.config.emergency_trim_room_n)
         feet = self._feet = self.attitude.update(
             self.status, self.step, sample, (roll, pitch, yaw), dt, self.thrust_n)
+        if feet_off:  # no thrust to vector: the feet held flat, their swing no disturbance
+            feet = self._feet = (0.0, 0.0)
+            self.status.roll_differential_n = 0.0
+        elif self.status.lost_fan:
+            self._lean_against_push(dt)
         self.commands = self._make_commands(sample.stamp_ns, feet)
         return self.commands
 
@@ -222,6 +248,7 @@ class TvcController:
         self._takeoff_stamp_ns = sample.stamp_ns
         for part in (self.liftoff, self.altitude, self.mission):
             part.reset()
+        self.fan_loss.reset()
         self.status.com_offset_m = (self._standing_com_offset(sample)
                                     if self.config.com_from_ankle_efforts else None)
         self.attitude.start(sample, self.status.com_offset_m)
@@ -262,9 +289,40 @@ class TvcController:
         else:
             self.thrust_n = 0.0
 
+    def _lean_against_push(self, dt: float) -> None:
+        """With a waist fan lost the feet vector against the other's torque, and their push
+        along x drives the robot into the ground sideways on: the body leans so that the
+        thrust's sum points up (low-passed over PUSH_LEAN_TIME_S, the laws in between)."""
+        if self.commands is None or dt <= 0.0:
+            return
+        thrusts = self.commands.fan_thrusts_n
+        push = sum(thrusts[fan] * math.sin(pitch) for fan, pitch in zip(FOOT_FANS, self._feet))
+        lift = sum(thrusts.values()) or 1.0
+        lean = -math.atan2(push, lift)
+        self.status.push_lean_rad += (lean - self.status.push_lean_rad) * min(
+            1.0, dt / PUSH_LEAN_TIME_S)
+
+    def _check_fans(self, sample: ImuSample, vertical: float, dt: float) -> None:
+        """The fan-loss test, in the air (FAN_LOSS_AFTER_LIFTOFF_S on) before touchdown, on
+        the commands in force."""
+        status = self.status
+        if (not self.config.fan_loss_ratio or status.liftoff_stamp_ns is None
+                or sample.stamp_ns - status.liftoff_stamp_ns < FAN_LOSS_AFTER_LIFTOFF_S * 1e9
+                or self.commands is None or status.touchdown_stamp_ns is not None
+                or status.phase not in FLYING_PHASES):
+            return
+        lift = lift_per_fan_newton(sample.orientation, self._feet)
+        commanded = sum(lift[fan] * thrust for fan, thrust in self.commands.fan_thrusts_n.items())
+        measured = (vertical - self.height.accel_bias) * self.model.total_mass
+        rates = (sample.angular_velocity[0], sample.angular_velocity[1])
+        lost = self.fan_loss.update(sample.stamp_ns, commanded, measured,
+                                    self.altitude.lift.gain, rates, dt)
+        self.supervisor.check_fan(lost, sample.stamp_ns)
+
     def _fan_thrusts(self) -> dict[str, float]:
-        return fan_thrusts(self.thrust_n, self.status.roll_differential_n,
-                           self.status.pitch_trim_n, self.config.max_fan_thrust_n)
+        thrusts = fan_thrusts(self.thrust_n, self.status.roll_differential_n,
+                              self.status.pitch_trim_n, self.config.max_fan_thrust_n)
+        return without_fan(thrusts, self.status.lost_fan)
 
     def _make_commands(self, stamp_ns: int, feet: tuple[float, float]) -> Commands:
         joints = ankle_targets(self.posture.joint_positions, feet, self._ankle_limits)

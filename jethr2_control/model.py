@@ -16,6 +16,7 @@ changes the pitch torque not at all, only the world-vertical force (eq. 1).
 """
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -25,6 +26,7 @@ import numpy as np
 
 from jethr2_msgs_py import contract
 from jethr2_msgs_py.contract import GRAVITY
+from jethr2_msgs_py.robot_model import foot_pitch
 
 if TYPE_CHECKING:
     from jethr2_msgs_py.robot_model import Posture, RobotModel
@@ -245,3 +247,109 @@ def roll_torque_bounds(model: RobotModel, posture: Posture, method: str,
     if not ranges:
         return None
     return float(min(r[0] for r in ranges)), float(max(r[1] for r in ranges))
+
+
+def fan_torques(model: RobotModel, joints: dict[str, float]) -> dict[str, tuple[float, float]]:
+    """Per fan, the (roll, pitch) torque about the CoM of one newton of its thrust [N m],
+    in a posture."""
+    com = model.center_of_mass(joints)
+    torques = {}
+    for fan in contract.FAN_NAMES:
+        t = model.link_transform(fan, joints)
+        moment = np.cross(t[:3, 3] - com, t[:3, 2])
+        torques[fan] = (float(moment[0]), float(moment[1]))
+    return torques
+
+
+@dataclass(frozen=True)
+class FanOutLimit:
+    """What the three fans left can do with one lost, level, with no net pitch or roll
+    torque about the CoM: the largest world-vertical force, and how."""
+
+    lost: str
+    lift_n: float  # 0 where no thrust holds the torques at zero but all fans off
+    thrusts_n: dict[str, float]
+    foot_pitch_deg: dict[str, float]  # of each foot whose fan is left
+    horizontal_n: float  # what the vectoring costs: a push along x, which the robot drifts by
+
+    def touchdown_speed(self, mass_kg: float, height_m: float) -> float:
+        """From rest at height_m, on that lift throughout [m/s] (0 where it holds the
+        weight: it can come down as slowly as it likes)."""
+        sink = GRAVITY - self.lift_n / mass_kg
+        return math.sqrt(2.0 * sink * height_m) if sink > 0 else 0.0
+
+
+FAN_OUT_STEP_RAD = math.radians(4.0)  # the foot pitches' first grid, then refined
+FAN_OUT_FINE_RAD = math.radians(0.5)  # around the best of it
+
+
+def _max_lift_zero_torque(torque: np.ndarray, lift: np.ndarray,
+                          upper: float) -> tuple[float, np.ndarray] | None:
+    """max lift . x over {torque @ x = 0 (2 rows), 0 <= x <= upper}, x the thrusts, by the
+    vertices: every choice of thrusts at a bound, the rest solved for (a handful of fans)."""
+    n = len(lift)
+    best: tuple[float, np.ndarray] | None = None
+    for choice in np.ndindex(*(3,) * n):  # per fan: 0 free, 1 at zero, 2 at the top
+        free = [i for i in range(n) if choice[i] == 0]
+        x = np.array([0.0 if c == 1 else upper for c in choice])
+        x[free] = 0.0
+        if free:
+            rest = -(torque @ x)
+            solved, *_ = np.linalg.lstsq(torque[:, free], rest, rcond=None)
+            x[free] = solved
+        if (np.abs(torque @ x).max() > 1e-6 or x.min() < -1e-9
+                or x.max() > upper + 1e-9):
+            continue
+        value = float(lift @ x)
+        if best is None or value > best[0]:
+            best = (value, np.clip(x, 0.0, upper))
+    return best
+
+
+def fan_out_limit(model: RobotModel, posture: Posture, lost: str,
+                  upper: float = MAX_FAN_THRUST_N) -> FanOutLimit:
+    """The largest vertical thrust the fans left give, level, with zero pitch and roll
+    torque about the CoM: each fan 0-upper N, each foot left vectored by its ankle pitch
+    within the posture's foot reach and the ankle's limits (the hips are not moved: the
+    controller does not roll them). The CoM moves with the feet, as the URDF says."""
+    if lost not in contract.FAN_NAMES:
+        raise ValueError(f'unknown fan {lost!r}; one of: {", ".join(contract.FAN_NAMES)}')
+    left = [fan for fan in contract.FAN_NAMES if fan != lost]
+    legs = [leg for fan, leg in zip((contract.LEFT_FOOT_FAN, contract.RIGHT_FOOT_FAN),
+                                    contract.LEGS) if fan in left]
+    base = dict(posture.joint_positions)
+    # each foot's pitch in base_link, within the posture's reach and its ankle's limits
+    offsets = {leg: base[f'{leg}_ankle_pitch'] - foot_pitch(base, leg) for leg in legs}
+    spans = {}
+    for leg in legs:
+        low, high = model.limits(f'{leg}_ankle_pitch')
+        spans[leg] = (max(posture.foot_pitch_range[0], low - offsets[leg]),
+                      min(posture.foot_pitch_range[1], high - offsets[leg]))
+
+    def best_over(grids: list[np.ndarray]) -> tuple[float, np.ndarray, tuple[float, ...]]:
+        best: tuple[float, np.ndarray, tuple[float, ...]] | None = None
+        for pitches in itertools.product(*grids):
+            joints = dict(base)
+            for leg, pitch in zip(legs, pitches):
+                joints[f'{leg}_ankle_pitch'] = float(pitch + offsets[leg])
+            com = model.center_of_mass(joints)
+            frames = [model.link_transform(fan, joints) for fan in left]
+            torque = np.array([np.cross(t[:3, 3] - com, t[:3, 2])[:2] for t in frames]).T
+            found = _max_lift_zero_torque(torque, np.array([t[2, 2] for t in frames]), upper)
+            if found is not None and (best is None or found[0] > best[0] + 1e-9):
+                best = (found[0], found[1], tuple(pitches))
+        assert best is not None  # every fan off is always a solution
+        return best
+
+    coarse = best_over([np.arange(spans[leg][0], spans[leg][1] + 1e-9, FAN_OUT_STEP_RAD)
+                        for leg in legs])
+    fine = best_over([np.clip(np.arange(p - FAN_OUT_STEP_RAD, p + FAN_OUT_STEP_RAD + 1e-9,
+                                        FAN_OUT_FINE_RAD), *spans[leg])
+                      for leg, p in zip(legs, coarse[2])])
+    lift_n, thrusts, pitches = fine
+    joints = dict(base)
+    for leg, pitch in zip(legs, pitches):
+        joints[f'{leg}_ankle_pitch'] = float(pitch + offsets[leg])
+    push = sum(float(model.link_transform(fan, joints)[0, 2]) * x for fan, x in zip(left, thrusts))
+    return FanOutLimit(lost, lift_n, {fan: float(x) for fan, x in zip(left, thrusts)},
+                       {leg: math.degrees(p) for leg, p in zip(legs, pitches)}, push)

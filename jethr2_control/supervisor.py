@@ -76,12 +76,16 @@ class Trigger(enum.Enum):
     IMU_GARBAGE = 'imu_garbage'
     IMU_FROZEN = 'imu_frozen'
     RANGE_LOST = 'range_lost'
+    FAN_LOST = 'fan_lost'
     ATTITUDE_LIMIT = 'attitude_limit'
 
 
 class Action(enum.Enum):
     RIDE_THROUGH = 'ride_through'  # the last commands held; the laws take over on the next sample
     LAND = 'land'  # the mission's landing, on what is left of the sensors
+    # the landing on the fans left, at the thrust they have: the lost one off (and with a
+    # foot fan, the other foot's too, whose roll nothing else could hold)
+    EMERGENCY_DESCENT = 'emergency_descent'
     RAMP_DOWN = 'ramp_down'  # every fan down at failsafe_ramp_n_per_s, the feet held
     CUT = 'cut'  # every fan down at attitude_failsafe_ramp_n_per_s
 
@@ -112,6 +116,10 @@ FAILSAFES = {
         'came, or the sensor is stuck or wild: range_stuck_s, range_wild_share); it lands at the '
         'descent rate on the height the IMU alone carries, and takes a reading that returns',
         'check the rangefinder (range_driver diagnostics, its window); arm again'),
+    Trigger.FAN_LOST: Failsafe(
+        Action.EMERGENCY_DESCENT, 'hover mission, airborne: the lift below fan_loss_ratio of the '
+        'lift commanded for fan_loss_time_s; the fan lost is the one whose missing torque the '
+        'body rates show', 'inspect the fan, its ESC and its power lead; arm again'),
     Trigger.ATTITUDE_LIMIT: Failsafe(
         Action.CUT, '|roll| or |pitch| beyond attitude_limit_deg for attitude_limit_time_s '
         'in a flying phase', 'inspect the robot; review the flight before the next'),
@@ -153,6 +161,8 @@ class Status:
     failsafe_action: str = ''  # and the action it took (Action's value)
     failsafe_stamp_ns: int | None = None  # and when (the IMU stamp of the step)
     fault_trigger: str = ''  # the first trigger of the flight (a ride-through included)
+    lost_fan: str = ''  # the fan the emergency descent flies without
+    push_lean_rad: float = 0.0  # the pitch that turns the feet's push, with a waist fan lost, up
     fault_stamp_ns: int | None = None  # and when
     liftoff_stamp_ns: int | None = None
     touchdown_stamp_ns: int | None = None
@@ -205,6 +215,7 @@ class Supervisor:
             status.airborne = False
             status.roll_differential_n = 0.0
             status.pitch_trim_n = 0.0
+            status.push_lean_rad = 0.0
             self._failsafe_by_timer = False
 
     def mission_event(self, event: MissionEvent, reason: str) -> None:
@@ -222,8 +233,9 @@ class Supervisor:
         self.status.counters['failsafes'] += 1
         self.status.failsafe_reason = reason
         self.status.failsafe_action = action.value
-        if action == Action.LAND:
-            self.set_phase(Phase.LANDING, f'failsafe: {reason}: landing')
+        if action in (Action.LAND, Action.EMERGENCY_DESCENT):
+            way = 'landing' if action == Action.LAND else 'emergency descent'
+            self.set_phase(Phase.LANDING, f'failsafe: {reason}: {way}')
             return
         self.failsafe_ramp_n_per_s = ACTION_RAMPS[action](self.config)
         self.set_phase(Phase.FAILSAFE, f'failsafe: {reason}')
@@ -250,7 +262,7 @@ class Supervisor:
         if reason:
             return False, reason
         self.status.failsafe_reason = self.status.failsafe_action = ''
-        self.status.fault_trigger = ''
+        self.status.fault_trigger = self.status.lost_fan = ''
         self.status.failsafe_stamp_ns = self.status.fault_stamp_ns = None
         self.set_phase(Phase.ARMED, 'armed')
         return True, 'armed'
@@ -404,6 +416,13 @@ class Supervisor:
             self.fail(Trigger.ATTITUDE_LIMIT,
                       f'attitude roll {math.degrees(roll):.1f} pitch {math.degrees(pitch):.1f} '
                       f'deg beyond {self.config.attitude_limit_deg} deg', stamp_ns)
+
+    def check_fan(self, lost: str | None, stamp_ns: int) -> None:
+        """A fan lost in flight (fan_loss.FanLossDetector): the emergency descent."""
+        if (lost and not self.status.lost_fan and self.status.airborne
+                and self.phase in FLYING_PHASES):
+            self.status.lost_fan = lost
+            self.fail(Trigger.FAN_LOST, f'{lost} lost', stamp_ns)
 
     def check_range(self, height: RangeHealth, stamp_ns: int) -> None:
         """The rangefinder lost in flight, as the height estimator tells (asked only then)."""

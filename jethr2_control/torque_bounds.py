@@ -7,6 +7,7 @@ vectoring a foot fan sideways with its hip roll joint (hip_roll), against body r
   torque_bounds --plot fig5.png [--waist-fan-spacing M]
   torque_bounds --axis roll --posture P1 --method hip_roll --roll-deg 10 [--json]
   torque_bounds --axis roll --plot roll_bounds.png
+  torque_bounds --fan-out all [--posture P] [--json]
 """
 import argparse
 import json
@@ -18,12 +19,15 @@ import numpy as np
 from jethr2_control.model import (
     METHODS,
     ROLL_METHODS,
+    FanOutLimit,
     ForceModelParameters,
+    fan_out_limit,
     pitch_torque_bounds,
     roll_torque_bounds,
 )
-from jethr2_msgs_py import resources
+from jethr2_msgs_py import contract, resources
 from jethr2_msgs_py.cli import HelpFormatter
+from jethr2_msgs_py.contract import GRAVITY
 from jethr2_msgs_py.robot_model import (
     PAPER_POSTURE,
     PAPER_POSTURES,
@@ -137,7 +141,13 @@ def main(argv: list[str] | None = None) -> int:
                         help='L in m (none: the URDF waist-fan spacing)')
     parser.add_argument('--json', action='store_true', help='print {"tau_min", "tau_max"}')
     parser.add_argument('--plot', metavar='FILE.png', help='draw Fig. 5 and print TVC/DT ratios')
+    parser.add_argument('--fan-out', choices=(*contract.FAN_NAMES, 'all'), metavar='FAN',
+                        help='with that fan lost (or each, with all): the largest vertical '
+                        'thrust at zero pitch and roll torque, and the touchdown speed it '
+                        f'gives from {FAN_OUT_HEIGHT_M:g} m')
     args = parser.parse_args(argv)
+    if args.fan_out:
+        return fan_out_main(args)
     if args.waist_fan_spacing is not None and not 0 < args.waist_fan_spacing < 5:
         parser.error('--waist-fan-spacing must be between 0 and 5 m')
     if args.axis == 'roll':
@@ -154,6 +164,40 @@ def main(argv: list[str] | None = None) -> int:
     bounds = pitch_torque_bounds(parameters(args.posture, args.waist_fan_spacing), method,
                                  math.radians(args.pitch_deg))
     return print_bounds(args, method, args.pitch_deg, bounds)
+
+
+FAN_OUT_HEIGHT_M = 1.0  # the hover mission's height
+
+
+def fan_out_lines(limits: list[FanOutLimit], mass_kg: float) -> list[str]:
+    lines = [f'{"fan lost":16} {"lift [N]":>8} {"of Mg":>6} {"touchdown from 1 m":>19}  '
+             'thrusts left [N]; foot pitch [deg]; push along x [N]']
+    for r in limits:
+        thrusts = ', '.join(f'{fan} {x:.1f}' for fan, x in r.thrusts_n.items())
+        feet = ', '.join(f'{leg} {p:+.1f}' for leg, p in r.foot_pitch_deg.items()
+                         if r.thrusts_n[f'{leg}_foot_fan'] > 0.0) or '-'
+        speed = r.touchdown_speed(mass_kg, FAN_OUT_HEIGHT_M)
+        lines.append(f'{r.lost:16} {r.lift_n:8.1f} {r.lift_n / (mass_kg * GRAVITY):6.2f} '
+                     f'{speed:15.2f} m/s  {thrusts}; {feet}; {r.horizontal_n:+.1f}')
+    return lines
+
+
+def fan_out_main(args: argparse.Namespace) -> int:
+    postures, model = robot()
+    fans = contract.FAN_NAMES if args.fan_out == 'all' else (args.fan_out,)
+    limits = [fan_out_limit(model, postures[args.posture], fan) for fan in fans]
+    if args.json:
+        print(json.dumps([{'lost': r.lost, 'lift_n': round(r.lift_n, 2),
+                           'thrusts_n': {k: round(v, 2) for k, v in r.thrusts_n.items()},
+                           'foot_pitch_deg': {k: round(v, 1) for k, v in r.foot_pitch_deg.items()},
+                           'horizontal_n': round(r.horizontal_n, 2),
+                           'touchdown_speed_m_s': round(r.touchdown_speed(
+                               model.total_mass, FAN_OUT_HEIGHT_M), 2)} for r in limits]))
+    else:
+        print(f'{args.posture}, level, zero pitch and roll torque about the CoM, fans 0-50 N, '
+              'feet within their reach (hips as they stand):')
+        print('\n'.join(fan_out_lines(limits, model.total_mass)))
+    return 0
 
 
 def roll_main(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:

@@ -46,12 +46,12 @@ from jethr2_trials import uncertainty
 from jethr2_trials.analysis import TakeoffRefused
 from jethr2_trials.flights import fly_offline, fly_ros_scratch
 from jethr2_trials.success import (
-    FAULT_RULE,
     FAULT_WINDOW_S,
     HOVER_HEIGHT_M,
     HOVER_TIME_S,
     RULES,
     Rule,
+    fault_rule,
 )
 
 ENGINES = ('local', 'ray')
@@ -81,7 +81,8 @@ class Campaign:
 
     @property
     def rule(self) -> Rule:
-        return FAULT_RULE if self.faults else RULES[self.mission]
+        return fault_rule([parse_fault(f) for f in self.faults]) if self.faults else RULES[
+            self.mission]
 
     def fault_schedule(self, trial_seed: int) -> tuple[FaultSchedule | None, list[Fault]]:
         """The trial's faults, each without a time given one drawn uniform over

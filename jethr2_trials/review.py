@@ -208,8 +208,10 @@ def _take(log, topic, msg, log_ns):
 
 def timeline(log, ground_truth_liftoff_t=None):
     """Events in time order: every phase change of the controller (arm, takeoff, hover,
-    landing, failsafe with its reason, e-stop, disarm with why), its liftoff and touchdown
-    detections, the e-stop topic's presses and releases, and the ground-truth liftoff."""
+    landing, failsafe with its reason, e-stop, disarm with why), the flight's first fault
+    (its trigger, the reason and the action taken) and each IMU gap ridden through, its
+    liftoff and touchdown detections, the e-stop topic's presses and releases, and the
+    ground-truth liftoff."""
     events = []
     previous = {}
     for t, values in zip(log.status.t, log.status.values):
@@ -221,8 +223,14 @@ def timeline(log, ground_truth_liftoff_t=None):
             if phase == Phase.FAILSAFE.value:
                 detail = values.get('failsafe_reason') or detail
             events.append(Event(t, PHASE_EVENTS[phase], detail))
+        trigger = values.get('fault_trigger', '')
+        if trigger and trigger != previous.get('fault_trigger', ''):
+            action = values.get('failsafe_action') or 'ride_through'
+            reason = values.get('failsafe_reason') or 'IMU gap'
+            events.append(Event(t, 'fault', f'{trigger}: {reason} -> {action}'))
         for key, what in (('airborne', 'liftoff (controller)'),
-                          ('touched_down', 'touchdown (controller)')):
+                          ('touched_down', 'touchdown (controller)'),
+                          ('riding_through', 'IMU gap ridden through')):
             if values.get(key) == 'True' and previous.get(key) != 'True':
                 events.append(Event(t, what))
         previous = values

@@ -3,8 +3,10 @@ metrics of jethr2_trials.analysis (ground truth), and the missions' fixed setpoi
 the rules are written for. No ROS here."""
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+
+from jethr2_sim.faults import Fault
 
 HOVER_HEIGHT_M = 1.0
 HOVER_TIME_S = 3.0
@@ -84,6 +86,7 @@ FAULT_WINDOW_S = (1.0, 5.0)
 # a landing on the IMU alone flares on a height that may sit a decimetre low, and a late
 # fault lands late: a fault trial flies longer than the mission's 12 s
 FAULT_DURATION_S = 18.0
+RIDE_THROUGH_S = 0.05  # tvc_controller's imu_ride_through_s
 FAULT_TOUCHDOWN_M_S = 0.8
 FAULT_UPRIGHT_DEG = 10.0
 
@@ -108,3 +111,13 @@ FAULT_RULE = Rule(
     ('liftoff_time_s', 'touchdown_vertical_speed_m_s', 'roll_final_deg', 'pitch_final_deg',
      'final_fan_thrust_max_n', 'failsafes'),
     ('roll_final_deg', 'pitch_final_deg'), _fault_failure)
+
+
+def fault_rule(faults: Sequence[Fault]) -> Rule:
+    """The rule a fault campaign's trial is judged by: the mission's own where every fault
+    is one the robot should fly through (an IMU gap the controller rides through, a fan
+    15 % weak that the height loop makes up for), else FAULT_RULE."""
+    flown_through = all(
+        (f.kind == 'imu_silent' and 0 < f.duration_s <= RIDE_THROUGH_S) or f.kind == 'fan_weak'
+        for f in faults)
+    return RULES['hover'] if faults and flown_through else FAULT_RULE

@@ -1,5 +1,6 @@
 """The force model (eqs. 1-3) against hand-worked cases and an independent r x F sum, and
 the pitch- and roll-torque bounds against hand-worked and brute-force optima."""
+import dataclasses
 import json
 import math
 
@@ -11,6 +12,7 @@ from jethr2_control.model import (
     ForceModelParameters,
     _fan_roll_terms,
     _tvc_range_at,
+    fan_out_limit,
     net_wrench,
     pitch_torque,
     pitch_torque_bounds,
@@ -177,3 +179,37 @@ def test_torque_bounds_roll_cli(capsys):
     assert json.loads(capsys.readouterr().out) == {'tau_min': -3.32, 'tau_max': 3.32}
     with pytest.raises(SystemExit):
         torque_bounds.main(['--axis', 'roll', '--method', 'tvc'])
+
+
+def test_a_lost_waist_fan_leaves_the_feet_vectoring_against_the_other_one(capsys):
+    postures, model = torque_bounds.robot()
+    front = fan_out_limit(model, postures['P0'], 'waist_front_fan')
+    rear = fan_out_limit(model, postures['P0'], 'waist_rear_fan')
+    assert front.lift_n == pytest.approx(rear.lift_n, abs=0.5)  # the robot is symmetric
+    # by hand: the rear fan's 50 N at 0.15 m behind the CoM, against the foot fans' push
+    # 0.41 m below it: sin(theta) = 50 * 0.15 / (0.41 * 100), lift 50 + 100 cos(theta)
+    assert 140.0 < front.lift_n < 150.0 and front.horizontal_n > 15.0
+    assert all(pitch > 5.0 for pitch in front.foot_pitch_deg.values())  # toes down, forward
+    weight = model.total_mass * GRAVITY
+    speed = front.touchdown_speed(model.total_mass, 1.0)
+    assert speed == pytest.approx(math.sqrt(2 * (GRAVITY - front.lift_n / model.total_mass)))
+    assert dataclasses.replace(front, lift_n=weight).touchdown_speed(model.total_mass, 1.0) == 0.0
+
+
+def test_a_lost_foot_fan_leaves_only_the_waist_fans_level():
+    postures, model = torque_bounds.robot()
+    for fan, other in (('left_foot_fan', 'right_foot_fan'), ('right_foot_fan', 'left_foot_fan')):
+        limit = fan_out_limit(model, postures['P0'], fan)
+        # the other foot fan rolls the robot and nothing at y = 0 can hold that
+        assert limit.thrusts_n[other] == pytest.approx(0.0, abs=1e-6)
+        assert limit.lift_n == pytest.approx(100.0, abs=0.5)
+    with pytest.raises(ValueError, match='unknown fan'):
+        fan_out_limit(model, postures['P0'], 'tail_fan')
+
+
+def test_cli_fan_out_table_and_json(capsys):
+    assert torque_bounds.main(['--fan-out', 'left_foot_fan', '--posture', 'P0', '--json']) == 0
+    [row] = json.loads(capsys.readouterr().out)
+    assert row['lost'] == 'left_foot_fan' and row['touchdown_speed_m_s'] > 2.0
+    with pytest.raises(SystemExit):
+        torque_bounds.main(['--fan-out', 'tail_fan'])

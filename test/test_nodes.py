@@ -392,7 +392,8 @@ def test_controller_survives_hostile_inputs_and_keeps_its_safe_state(ros_context
         assert not spinner.call(client, Trigger.Request()).success
     assert controller.controller.status.phase == Phase.DISARMED
 
-    # flying: good samples keep it flying, the hostile ones between them change nothing
+    # flying: good samples keep it flying, the hostile ones between them change nothing (a
+    # run of imu_garbage_samples invalid ones in a row is an IMU gone bad: the failsafe)
     def fresh_joints():
         joints.publish(joint_state_msg(0, contract.JOINT_NAMES,
                                        position=[0.0] * len(contract.JOINT_NAMES)))
@@ -405,8 +406,9 @@ def test_controller_survives_hostile_inputs_and_keeps_its_safe_state(ros_context
     spinner.until(fresh_joints, 10.0, 'arming')
     assert spinner.call(takeoff, Trigger.Request()).success
     for _ in range(3):
-        good_sample()
-        feed(imu, hostile.imu_samples(now()))
+        for msg in hostile.imu_samples(now()):
+            good_sample()
+            feed(imu, [msg])
         feed(joints, hostile.joint_states(contract.JOINT_NAMES, 'position')[:3])
     good_sample()
     spinner.until(lambda: sent_out, 10.0, 'commands')

@@ -85,6 +85,26 @@ def test_the_timeline_has_every_phase_change_the_liftoff_and_the_failsafe_s_reas
     assert review.first_failsafe(review.timeline(log)) == Event(3.0, 'failsafe', reason)
 
 
+def test_the_timeline_shows_the_fault_its_action_and_each_imu_gap_ridden_through(tmp_path):
+    gap = {'fault_trigger': 'imu_gap', 'riding_through': 'True'}
+    reason = 'no altimeter/range reading fused for 300 ms (the rangefinder is stuck)'
+    lost = {'fault_trigger': 'imu_gap', 'failsafe_action': 'land', 'failsafe_reason': reason}
+    log = log_of(tmp_path, [
+        (1.0, status('hover', 'hovering at 1.0 m', True)),
+        (2.0, {**status('hover', 'hovering at 1.0 m', True), **gap}),
+        (2.004, {**status('hover', 'hovering at 1.0 m', True), **gap}),
+        (2.02, {**status('hover', 'hovering at 1.0 m', True), 'fault_trigger': 'imu_gap'}),
+        (3.0, {**status('landing', f'failsafe: {reason}: landing', True), **lost})])
+    assert [e for e in review.timeline(log) if e.what in ('fault', 'IMU gap ridden through')] == [
+        Event(2.0, 'fault', 'imu_gap: IMU gap -> ride_through'),
+        Event(2.0, 'IMU gap ridden through')]
+    range_lost = {**lost, 'fault_trigger': 'range_lost'}
+    log = log_of(tmp_path / 'second', [
+        (1.0, status('hover', 'hovering at 1.0 m', True)),
+        (3.0, {**status('landing', f'failsafe: {reason}: landing', True), **range_lost})])
+    assert Event(3.0, 'fault', f'range_lost: {reason} -> land') in review.timeline(log)
+
+
 def test_a_hover_flight_s_timeline_ends_in_a_landing_touchdown_and_disarm(tmp_path):
     log = log_of(tmp_path, [
         (0.0, status('armed', 'armed')),

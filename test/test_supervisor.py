@@ -43,8 +43,9 @@ def flying(config=CONFIG):
 
 def test_every_trigger_has_an_action_and_every_action_but_the_landing_a_ramp():
     assert set(FAILSAFES) == set(Trigger)
-    # the landing flies on its laws, a ride-through on the last commands
-    assert set(ACTION_RAMPS) == set(Action) - {Action.LAND, Action.RIDE_THROUGH}
+    # the landings fly on their laws, a ride-through on the last commands
+    assert set(ACTION_RAMPS) == set(Action) - {Action.LAND, Action.EMERGENCY_DESCENT,
+                                               Action.RIDE_THROUGH}
     assert {ACTION_RAMPS[f.action](CONFIG) for f in FAILSAFES.values()
             if f.action in ACTION_RAMPS} == {40.0, 400.0}
 
