@@ -206,8 +206,9 @@ class HeightEstimator:
         self.p = self.p - np.outer(gain, self.p[0, :])
         self.last_fused_ns = stamp_ns
         self.counters['range_fused'] += 1
-        if self.screen.run_started:
-            self._shadow = (self.x.copy(), self.p.copy(), stamp_ns)
+        if self.screen.run_started:  # a shadow only where the screen can find it stuck
+            self._shadow = ((self.x.copy(), self.p.copy(), stamp_ns) if self.screen.stuck_ns
+                            and self.height >= RangeScreen.STUCK_MIN_HEIGHT_M else None)
         return True
 
     def _distrust(self, problem: str) -> bool:

@@ -152,6 +152,14 @@ def graded(item: str, value: float, text: str, warn: float, fail: float, action:
     return Row(item, PASS, text)
 
 
+def stream_rate_hz(stamps_ns: Sequence[int]) -> float:
+    """A sensor's rate from its stamps: one over the median step between them. A sample
+    that a loaded computer's loopback dropped on its way here makes one step twice as long
+    and leaves the median as it was: it is not the sensor's (the largest gap shows it)."""
+    steps = [b - a for a, b in itertools.pairwise(stamps_ns) if b > a]
+    return 1e9 / statistics.median(steps) if steps else math.nan
+
+
 # -- IMU ------------------------------------------------------------------------------------
 def check_imu(observed: Observed, expected: Expected, timeout_s: float) -> list[Row]:
     readings = observed.imu
@@ -159,8 +167,7 @@ def check_imu(observed: Observed, expected: Expected, timeout_s: float) -> list[
         return [Row('IMU: data', FAIL, f'{len(readings)} samples on {contract.TOPIC_IMU}',
                     'start imu_driver; check the INS550 cable and its port (udev: /dev/ins550)')]
     stamps = [r.stamp_ns for r in readings]
-    span_s = (stamps[-1] - stamps[0]) * 1e-9
-    rate = (len(stamps) - 1) / span_s if span_s > 0 else math.nan
+    rate = stream_rate_hz(stamps)
     gap_s = max(b - a for a, b in itertools.pairwise(stamps)) * 1e-9
     rows = [Row('IMU: rate', PASS if rate >= IMU_MIN_RATE_HZ else FAIL, _fmt(rate, 'Hz', 1),
                 '' if rate >= IMU_MIN_RATE_HZ else
@@ -207,8 +214,7 @@ def check_range(observed: Observed, expected: Expected) -> list[Row]:
         return [Row('range: data', FAIL, f'{len(readings)} readings on {contract.TOPIC_RANGE}',
                     'start range_driver; check the TFmini-S cable and its port '
                     '(udev: /dev/tfmini)')]
-    span_s = (readings[-1][0] - readings[0][0]) * 1e-9
-    rate = (len(readings) - 1) / span_s if span_s > 0 else math.nan
+    rate = stream_rate_hz([stamp for stamp, _ in readings])
     distances = [d for _, d in readings if math.isfinite(d)]
     rows = [Row('range: rate', PASS if rate >= RANGE_MIN_RATE_HZ else FAIL, _fmt(rate, 'Hz', 1),
                 '' if rate >= RANGE_MIN_RATE_HZ else 'the TFmini-S must run at 100 Hz')]

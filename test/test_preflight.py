@@ -204,3 +204,11 @@ def test_the_sign_test_fails_an_imu_mounted_upside_down(tmp_path):
     assert rows['sign test: nose down']['verdict'] == 'FAIL', text
     assert rows['sign test: left side down']['verdict'] == 'FAIL', text
     assert 'wrong sign' in rows['sign test: nose down']['value']
+
+
+def test_a_stream_s_rate_is_its_sensor_s_not_what_a_loaded_loopback_dropped():
+    stamps = [k * 4_000_000 for k in range(1000)]
+    dropped = [s for k, s in enumerate(stamps) if k % 10 != 3]  # every tenth lost here
+    assert checks.stream_rate_hz(dropped) == pytest.approx(250.0)
+    assert checks.stream_rate_hz(stamps[::2]) == pytest.approx(125.0)  # a slow IMU
+    assert math.isnan(checks.stream_rate_hz([5, 5]))
