@@ -196,9 +196,12 @@ class OperatorApp(App):
         super().__init__()
         self.link = link
         self.releasing = False
+        # held, not queried: a refresh timed against a loaded machine's mount found no
+        # '#live' on the screen yet, and its exception ended the console
+        self.live = Static(id='live')
 
     def compose(self) -> ComposeResult:
-        yield Static(id='live')
+        yield self.live
 
     def on_mount(self):
         self.refresh_view()
@@ -208,7 +211,7 @@ class OperatorApp(App):
         text = '\n'.join(self.link.snapshot_lines())
         if self.releasing:
             text += '\n\nRelease the e-stop? y = yes, any other action = no'
-        self.query_one('#live', Static).update(text)
+        self.live.update(text)
 
     def action_estop(self):
         self.releasing = False
